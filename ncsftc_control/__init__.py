@@ -1,0 +1,56 @@
+# ncsftc_control - integrated fault diagnosis and FTC for networked systems
+"""Integrated fault diagnosis and fault-tolerant control for nonlinear
+networked control systems, as python-control blocks.
+
+The loop's data flow, one module per block family:
+
+* :mod:`~ncsftc_control.model` and :mod:`~ncsftc_control.robot`: the plant
+  model (1), its augmented form (9), and the Section 5 example;
+* :mod:`~ncsftc_control.faults`: fault profiles, disturbance and noise;
+* :mod:`~ncsftc_control.reference`: the reference generator;
+* :mod:`~ncsftc_control.plant`: the nonlinear plant block;
+* :mod:`~ncsftc_control.delay`: the mean-value network filter;
+* :mod:`~ncsftc_control.observers`: the learning observer (10);
+* :mod:`~ncsftc_control.controllers`: the FTC law (28);
+* :mod:`~ncsftc_control.closedloop`: the loop, via ``control.interconnect``;
+* :mod:`~ncsftc_control.design` and :mod:`~ncsftc_control.lmi`: the gains;
+* :mod:`~ncsftc_control.simulation`: running scenarios and their metrics.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .closedloop import create_ncs_iosystem, default_gains
+from .controllers import create_ftc_iosystem
+from .delay import create_delay_iosystem
+from .design import (LoopGains, design_pole_placement, fault_dc_gain,
+                     fault_matching_gain, place_joint_observer,
+                     place_state_feedback, regulator_feedforward,
+                     sine_exosystem)
+from .errors import LMIInfeasibleError, SimulationDivergedError
+from .faults import (SCENARIOS, Constant, ExponentialApproach, GaussianNoise,
+                     Intermittent, Ramp, Sinusoid, SinusoidalDisturbance, Step,
+                     case1, case2, create_fault_iosystem, no_fault)
+from .model import AugmentedModel, NCSModel
+from .observers import create_learning_observer_iosystem
+from .plant import create_plant_iosystem
+from .reference import create_reference_iosystem
+from .robot import PAPER_GAINS, single_link_robot
+
+try:
+    __version__ = version('ncsftc_control')
+except PackageNotFoundError:  # pragma: no cover - running from a checkout
+    __version__ = '0.1.0'
+
+__all__ = [
+    'NCSModel', 'AugmentedModel', 'single_link_robot', 'PAPER_GAINS',
+    'create_plant_iosystem', 'create_delay_iosystem',
+    'create_learning_observer_iosystem', 'create_ftc_iosystem',
+    'create_fault_iosystem', 'create_reference_iosystem',
+    'create_ncs_iosystem', 'default_gains', 'LoopGains',
+    'design_pole_placement', 'place_joint_observer', 'place_state_feedback',
+    'fault_matching_gain', 'regulator_feedforward', 'fault_dc_gain',
+    'sine_exosystem', 'SimulationDivergedError', 'LMIInfeasibleError',
+    'Constant', 'Step', 'Ramp', 'ExponentialApproach', 'Sinusoid',
+    'Intermittent', 'case1', 'case2', 'no_fault', 'SinusoidalDisturbance',
+    'GaussianNoise', 'SCENARIOS', '__version__',
+]

@@ -1,0 +1,130 @@
+# _validation.py - argument checking shared by every module
+"""Argument checking helpers.
+
+Every public function of the package validates its arguments with these
+helpers so that a bad input raises an exception that names the argument, says
+what was expected and what was received.
+"""
+
+import numbers
+
+import numpy as np
+from control.exception import ControlArgument
+
+__all__ = []
+
+
+def as_matrix(value, name, shape=None, *, allow_empty=False):
+    """Return `value` as a finite 2-D float array, checking its shape.
+
+    `shape` is a tuple whose entries are ints or None (any size).  A 1-D
+    input is accepted only when `shape` fixes one of the two sizes to 1.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ControlArgument(
+            f"{name} must be a real matrix; received {type(value).__name__} "
+            f"({exc})") from None
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1:
+        if shape is not None and shape[0] == 1:
+            arr = arr.reshape(1, -1)
+        elif shape is not None and shape[1] == 1:
+            arr = arr.reshape(-1, 1)
+        else:
+            raise ValueError(
+                f"{name} must be a 2-D matrix of shape {_fmt(shape)}; "
+                f"received a 1-D array of shape {arr.shape}")
+    if arr.ndim != 2:
+        raise ValueError(
+            f"{name} must be a 2-D matrix of shape {_fmt(shape)}; received "
+            f"an array with {arr.ndim} dimensions, shape {arr.shape}")
+    if shape is not None:
+        for k, want in enumerate(shape):
+            if want is not None and arr.shape[k] != want:
+                raise ValueError(
+                    f"{name} must have shape {_fmt(shape)}; received shape "
+                    f"{arr.shape}")
+    if not allow_empty and arr.size == 0:
+        raise ValueError(f"{name} must not be empty; received shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must have finite entries; received {arr!r}")
+    return arr
+
+
+def as_vector(value, name, size=None):
+    """Return `value` as a finite 1-D float array of length `size`."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ControlArgument(
+            f"{name} must be a real vector; received {type(value).__name__} "
+            f"({exc})") from None
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise ValueError(
+            f"{name} must be a 1-D vector of length {size}; received shape "
+            f"{arr.shape}")
+    if size is not None and arr.shape[0] != size:
+        raise ValueError(
+            f"{name} must have length {size}; received length {arr.shape[0]}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must have finite entries; received {arr!r}")
+    return arr
+
+
+def as_scalar(value, name, *, positive=False, nonnegative=False,
+              integer=False, allow_none=False):
+    """Return `value` as a finite float (or int), checking its sign."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ControlArgument(
+            f"{name} must be a real number; received {value!r} "
+            f"({type(value).__name__})")
+    if not np.isfinite(value):
+        raise ValueError(f"{name} must be finite; received {value!r}")
+    if positive and not value > 0:
+        raise ValueError(f"{name} must be > 0; received {value!r}")
+    if nonnegative and not value >= 0:
+        raise ValueError(f"{name} must be >= 0; received {value!r}")
+    if integer:
+        if float(value) != int(value):
+            raise ValueError(f"{name} must be an integer; received {value!r}")
+        return int(value)
+    return float(value)
+
+
+def check_dt(dt, name="dt"):
+    """Validate a python-control timebase: 0 (continuous), > 0, or True."""
+    if dt is None or dt is True:
+        return dt
+    dt = as_scalar(dt, name, nonnegative=True)
+    return dt
+
+
+def multiple_of(value, base, value_name, base_name, rtol=1e-9):
+    """Return the integer ratio value/base, or raise if it is not one."""
+    ratio = value / base
+    k = int(round(ratio))
+    if k < 1 or abs(ratio - k) > rtol * max(1.0, abs(ratio)):
+        raise ValueError(
+            f"{value_name} must be a positive integer multiple of "
+            f"{base_name}={base!r}; received {value_name}={value!r} "
+            f"(ratio {ratio:.6g})")
+    return k
+
+
+def reject_kwargs(kwargs):
+    """Raise the python-control error for leftover keyword arguments."""
+    if kwargs:
+        raise TypeError("unrecognized keywords: " + ", ".join(sorted(kwargs)))
+
+
+def _fmt(shape):
+    if shape is None:
+        return "(any, any)"
+    return "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"

@@ -1,0 +1,114 @@
+# controllers.py - the FTC law (28) and other controllers
+r"""Fault-tolerant controllers.
+
+:func:`create_ftc_iosystem` is the state-feedback FTC law of eq. (28) with
+an optional reference feedforward on the exosystem state :math:`w`:
+
+.. math::
+
+    u = -L_2 \hat x - L_3 \hat f - \bar B^* \bar g(t, \hat x)
+        + D (Y - Y_d) + N w .
+
+No finite :math:`D` makes :math:`Y` track :math:`\sin t` exactly; the
+feedforward :math:`N` from the regulator equations does
+(:func:`regulator_feedforward`).
+"""
+
+import numpy as np
+from control import nlsys
+
+from ._validation import as_matrix, check_dt, reject_kwargs
+from .model import NCSModel
+
+__all__ = ['create_ftc_iosystem']
+
+
+def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
+                        nonlinear_compensation=True, inputs=None,
+                        outputs=None, name='ftc', dt=None, params=None,
+                        **kwargs):
+    r"""Create the FTC law of eq. (28) as a static python-control block.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    L2 : array_like, shape (m, n+m)
+        State-feedback gain on :math:`\hat x`.
+    L3 : array_like, shape (m, l)
+        Fault-compensation gain on :math:`\hat f`.
+    D : array_like, shape (m, p), optional
+        Gain on :math:`V = Y - Y_d`; zero if omitted.
+    feedforward : array_like, shape (m, q), optional
+        Reference feedforward :math:`N`; if given the block has the
+        exosystem inputs ``w[i]`` (q of them).
+    nonlinear_compensation : bool, optional
+        Include :math:`-\bar B^* \bar g(t, \hat x)` (default True).  It is
+        identically zero for the robot (audit).
+    inputs, outputs : list of str, optional
+        Defaults: inputs ``xhat[i]``, ``fhat[j]``, ``ym[i]``, ``yd[i]``
+        (then ``w[i]``); outputs ``u[k]``.
+    name : str, optional
+        System name (default ``'ftc'``).
+    dt : None, 0 or float, optional
+        The block is static; ``None`` (default) fits either timebase.
+    params : dict, optional
+        Run-time keys ``ftc_L2``, ``ftc_L3``, ``ftc_D``, ``ftc_N``.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> import ncsftc_control as nc
+    >>> robot = nc.single_link_robot()
+    >>> g = nc.design_pole_placement(robot)
+    >>> ftc = nc.create_ftc_iosystem(robot, g.L2, g.L3, feedforward=g.feedforward)
+    >>> ftc.ninputs, ftc.noutputs
+    (12, 1)
+    """
+    reject_kwargs(kwargs)
+    if not isinstance(model, NCSModel):
+        raise TypeError(
+            f"model must be an NCSModel; received {type(model).__name__}")
+    dt = check_dt(dt)
+    aug = model.augmented()
+    nb, m, p, l = aug.nbar, model.m, model.p, model.l
+    L20 = as_matrix(L2, 'L2', (m, nb))
+    L30 = as_matrix(L3, 'L3', (m, l))
+    D0 = np.zeros((m, p)) if D is None else as_matrix(D, 'D', (m, p))
+    if feedforward is None:
+        q = 0
+        N0 = np.zeros((m, 0))
+    else:
+        N0 = as_matrix(feedforward, 'feedforward', (m, None))
+        q = N0.shape[1]
+    Bstar = aug.B_pinv
+    use_g = bool(nonlinear_compensation) and model._g is not None
+    gb = aug.g
+    i_f, i_y, i_yd, i_w = nb, nb + l, nb + l + p, nb + l + 2 * p
+
+    def outfcn(t, x, u, params):
+        L2g, L3g = params.get('ftc_L2', L20), params.get('ftc_L3', L30)
+        Dg, Ng = params.get('ftc_D', D0), params.get('ftc_N', N0)
+        xh = u[:nb]
+        out = -L2g @ xh - L3g @ u[i_f:i_y] + Dg @ (u[i_y:i_yd] - u[i_yd:i_w])
+        if q:
+            out = out + Ng @ u[i_w:i_w + q]
+        if use_g:
+            out = out - Bstar @ gb(t, xh)
+        return out
+
+    if inputs is None:
+        inputs = ([f'xhat[{i}]' for i in range(nb)]
+                  + [f'fhat[{j}]' for j in range(l)]
+                  + [f'ym[{i}]' for i in range(p)]
+                  + [f'yd[{i}]' for i in range(p)]
+                  + [f'w[{i}]' for i in range(q)])
+    defaults = {'ftc_L2': L20, 'ftc_L3': L30, 'ftc_D': D0, 'ftc_N': N0}
+    defaults.update(params or {})
+    return nlsys(None, outfcn, inputs=inputs,
+                 outputs=outputs or [f'u[{k}]' for k in range(m)],
+                 name=name, dt=dt, params=defaults)

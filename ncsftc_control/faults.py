@@ -1,0 +1,584 @@
+# faults.py - fault profiles, disturbances, measurement noise and their block
+r"""Fault injection: profiles, disturbances, noise, and the exogenous block.
+
+A *profile* is a callable ``f(t)`` that accepts a scalar or an array of
+times.  Profiles add (``Step(20, 0.5) + Ramp(60, 0.1)``) and scale
+(``2 * Sinusoid(1, 0.5)``).  :func:`case1` and :func:`case2` are the
+paper's Section 5 faults.  :class:`SinusoidalDisturbance` and
+:class:`GaussianNoise` are seeded, deterministic functions of time, so a
+run is reproducible from its seed alone and the block fits either
+timebase.  :func:`create_fault_iosystem` turns them into the block that
+feeds ``f[j]`` (and ``d[i]``, ``v[i]``) to the plant.
+"""
+
+import numbers
+
+import numpy as np
+from control import nlsys
+
+from ._validation import as_matrix, as_scalar, as_vector, check_dt, reject_kwargs
+
+__all__ = ['FaultProfile', 'Constant', 'Step', 'Ramp', 'ExponentialApproach',
+           'Sinusoid', 'Intermittent', 'SumProfile', 'ScaledProfile',
+           'case1', 'case2', 'no_fault', 'SinusoidalDisturbance',
+           'GaussianNoise', 'create_fault_iosystem', 'fault_change_times',
+           'SCENARIOS', 'scenario_exogenous']
+
+
+class FaultProfile:
+    """Base class of fault profiles: a function of time, scalar or array."""
+
+    #: Times at which the profile changes abruptly or starts (s).
+    change_times = ()
+
+    def __call__(self, t):
+        """Evaluate the profile at time(s) `t`.
+
+        Parameters
+        ----------
+        t : float or ndarray
+            Time(s) (s).
+
+        Returns
+        -------
+        float or ndarray
+            Same shape as `t`.
+        """
+        raise NotImplementedError
+
+    def __add__(self, other):
+        if not isinstance(other, FaultProfile):
+            return NotImplemented
+        return SumProfile(self, other)
+
+    def __mul__(self, k):
+        if isinstance(k, bool) or not isinstance(k, numbers.Real):
+            return NotImplemented
+        return ScaledProfile(self, float(k))
+
+    __rmul__ = __mul__
+
+
+def _on(t, start):
+    return np.asarray(t, dtype=float) >= start
+
+
+class Constant(FaultProfile):
+    """A constant fault ``value`` at all times.
+
+    Parameters
+    ----------
+    value : float
+    """
+
+    def __init__(self, value):
+        self.value = as_scalar(value, 'value')
+
+    def __call__(self, t):
+        return np.zeros_like(np.asarray(t, dtype=float)) + self.value
+
+    def __repr__(self):
+        return f"Constant({self.value:g})"
+
+
+class Step(FaultProfile):
+    """A step of height ``value`` at time ``time``.
+
+    Parameters
+    ----------
+    time : float
+        Onset (s).
+    value : float
+        Height.
+    """
+
+    def __init__(self, time, value):
+        self.time = as_scalar(time, 'time', nonnegative=True)
+        self.value = as_scalar(value, 'value')
+        self.change_times = (self.time,)
+
+    def __call__(self, t):
+        return np.where(_on(t, self.time), self.value, 0.0)
+
+    def __repr__(self):
+        return f"Step({self.time:g}, {self.value:g})"
+
+
+class Ramp(FaultProfile):
+    """A ramp of slope ``slope`` from ``start``, saturating at ``stop``.
+
+    Parameters
+    ----------
+    start : float
+        Start time (s).
+    slope : float
+        Slope (per s).
+    stop : float, optional
+        Time after which the ramp holds its value (never, if omitted).
+    """
+
+    def __init__(self, start, slope, stop=None):
+        self.start = as_scalar(start, 'start', nonnegative=True)
+        self.slope = as_scalar(slope, 'slope')
+        self.stop = as_scalar(stop, 'stop', allow_none=True)
+        if self.stop is not None and self.stop <= self.start:
+            raise ValueError(f"stop must be > start={self.start}; received "
+                             f"{self.stop}")
+        self.change_times = (self.start,)
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        end = np.inf if self.stop is None else self.stop
+        return self.slope * np.clip(t - self.start, 0.0, end - self.start)
+
+    def __repr__(self):
+        return f"Ramp({self.start:g}, {self.slope:g}, stop={self.stop})"
+
+
+class ExponentialApproach(FaultProfile):
+    r"""``value * (1 - exp(-rate (t - start)))`` for ``t >= start``.
+
+    Parameters
+    ----------
+    start : float
+        Start time (s).
+    value : float
+        Final value.
+    rate : float
+        Rate (1/s), > 0.
+    """
+
+    def __init__(self, start, value, rate):
+        self.start = as_scalar(start, 'start', nonnegative=True)
+        self.value = as_scalar(value, 'value')
+        self.rate = as_scalar(rate, 'rate', positive=True)
+        self.change_times = (self.start,)
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        s = np.maximum(t - self.start, 0.0)
+        return np.where(t >= self.start,
+                        self.value * (1.0 - np.exp(-self.rate * s)), 0.0)
+
+    def __repr__(self):
+        return (f"ExponentialApproach({self.start:g}, {self.value:g}, "
+                f"{self.rate:g})")
+
+
+class Sinusoid(FaultProfile):
+    """``amplitude * sin(omega (t - start) + phase)`` for ``t >= start``.
+
+    Parameters
+    ----------
+    amplitude : float
+    omega : float
+        Angular frequency (rad/s), > 0.
+    phase : float, optional
+    start : float, optional
+        Onset (s); default 0.
+    """
+
+    def __init__(self, amplitude, omega, phase=0.0, start=0.0):
+        self.amplitude = as_scalar(amplitude, 'amplitude')
+        self.omega = as_scalar(omega, 'omega', positive=True)
+        self.phase = as_scalar(phase, 'phase')
+        self.start = as_scalar(start, 'start', nonnegative=True)
+        self.change_times = (self.start,)
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        val = self.amplitude * np.sin(self.omega * (t - self.start) + self.phase)
+        return np.where(t >= self.start, val, 0.0)
+
+    def __repr__(self):
+        return f"Sinusoid({self.amplitude:g}, {self.omega:g})"
+
+
+class Intermittent(FaultProfile):
+    """A fault of height ``value`` that is on for ``duty * period`` of each period.
+
+    Parameters
+    ----------
+    start : float
+        First onset (s).
+    period : float
+        Repetition period (s), > 0.
+    duty : float
+        Fraction of each period the fault is on, in (0, 1].
+    value : float
+        Height.
+    stop : float, optional
+        No fault after this time.
+    """
+
+    def __init__(self, start, period, duty, value, stop=None):
+        self.start = as_scalar(start, 'start', nonnegative=True)
+        self.period = as_scalar(period, 'period', positive=True)
+        self.duty = as_scalar(duty, 'duty', positive=True)
+        if self.duty > 1:
+            raise ValueError(f"duty must be in (0, 1]; received {self.duty}")
+        self.value = as_scalar(value, 'value')
+        self.stop = as_scalar(stop, 'stop', allow_none=True)
+        self.change_times = (self.start,)
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        phase = np.mod(t - self.start, self.period)
+        on = (t >= self.start) & (phase < self.duty * self.period)
+        if self.stop is not None:
+            on &= t < self.stop
+        return np.where(on, self.value, 0.0)
+
+    def __repr__(self):
+        return (f"Intermittent({self.start:g}, {self.period:g}, "
+                f"{self.duty:g}, {self.value:g})")
+
+
+class SumProfile(FaultProfile):
+    """Sum of profiles (built by ``+``).
+
+    Parameters
+    ----------
+    *terms : FaultProfile
+    """
+
+    def __init__(self, *terms):
+        for k, term in enumerate(terms):
+            if not isinstance(term, FaultProfile):
+                raise TypeError(f"terms[{k}] must be a FaultProfile; received "
+                                f"{type(term).__name__}")
+        self.terms = terms
+        self.change_times = tuple(sorted({c for term in terms
+                                          for c in term.change_times}))
+
+    def __call__(self, t):
+        return sum(term(t) for term in self.terms)
+
+    def __repr__(self):
+        return " + ".join(repr(term) for term in self.terms)
+
+
+class ScaledProfile(FaultProfile):
+    """A profile multiplied by a constant (built by ``k * profile``).
+
+    Parameters
+    ----------
+    profile : FaultProfile
+    gain : float
+    """
+
+    def __init__(self, profile, gain):
+        self.profile, self.gain = profile, as_scalar(gain, 'gain')
+        self.change_times = profile.change_times
+
+    def __call__(self, t):
+        return self.gain * self.profile(t)
+
+    def __repr__(self):
+        return f"{self.gain:g} * ({self.profile!r})"
+
+
+def no_fault():
+    """Return the zero fault profile.
+
+    Returns
+    -------
+    Constant
+    """
+    return Constant(0.0)
+
+
+def case1():
+    """The paper's Case 1: 0, then 0.5 from 20 s, then 1.5 from 50 s.
+
+    Returns
+    -------
+    FaultProfile
+    """
+    return Step(20.0, 0.5) + Step(50.0, 1.0)
+
+
+def case2():
+    """The paper's Case 2: 0.5 from 20 s, then 1.5 - exp(-0.15 (t - 50)) from 50 s.
+
+    Returns
+    -------
+    FaultProfile
+    """
+    return Step(20.0, 0.5) + ExponentialApproach(50.0, 1.0, 0.15)
+
+
+class SinusoidalDisturbance:
+    r"""Seeded band-limited process disturbance :math:`d(t) = E_d s(t)`.
+
+    :math:`s(t) = \sum_k a_k \sin(\omega_k t + \phi_k)` with phases drawn
+    from ``numpy.random.default_rng([seed, 0])``.
+
+    Parameters
+    ----------
+    Ed : array_like, shape (n, r)
+        Distribution of the r disturbance channels into the state.
+    amplitudes : array_like, shape (K,)
+        Amplitudes of the K sinusoids (the same on each channel).
+    omegas : array_like, shape (K,)
+        Angular frequencies (rad/s).
+    seed : int, optional
+        Seed of the phases (default 0).
+    """
+
+    def __init__(self, Ed, amplitudes, omegas, seed=0):
+        self.Ed = as_matrix(Ed, 'Ed')
+        self.amplitudes = as_vector(amplitudes, 'amplitudes')
+        self.omegas = as_vector(omegas, 'omegas', self.amplitudes.size)
+        self.seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
+        rng = np.random.default_rng([self.seed, 0])
+        self.phases = rng.uniform(0, 2 * np.pi,
+                                  (self.Ed.shape[1], self.amplitudes.size))
+
+    @property
+    def n(self):
+        """State dimension the disturbance enters."""
+        return self.Ed.shape[0]
+
+    def __call__(self, t):
+        """Disturbance at time `t` (scalar): ndarray of shape (n,).
+
+        Parameters
+        ----------
+        t : float
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """
+        s = np.sin(self.omegas * t + self.phases) @ self.amplitudes
+        return self.Ed @ s
+
+
+class GaussianNoise:
+    """Seeded zero-mean Gaussian noise, held constant over each sample period.
+
+    Sample ``k`` covers ``[k h, (k + 1) h)``; values are drawn in chunks from
+    ``numpy.random.default_rng([seed, 1, chunk])``, so the value at any time
+    depends on (seed, time) alone.
+
+    Parameters
+    ----------
+    std : array_like, shape (p,)
+        Standard deviation of each channel.
+    period : float
+        Sample period h (s), > 0.
+    seed : int, optional
+        Seed (default 0).
+    """
+
+    _CHUNK = 4096
+
+    def __init__(self, std, period, seed=0):
+        self.std = as_vector(std, 'std')
+        if np.any(self.std < 0):
+            raise ValueError(f"std must be >= 0; received {self.std}")
+        self.period = as_scalar(period, 'period', positive=True)
+        self.seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
+        self._chunks = {}
+
+    @property
+    def p(self):
+        """Number of channels."""
+        return self.std.size
+
+    def samples(self, k):
+        """Noise samples of indices `k` (int array): shape ``k.shape + (p,)``.
+
+        Parameters
+        ----------
+        k : int or ndarray of int
+
+        Returns
+        -------
+        ndarray
+        """
+        k = np.asarray(k, dtype=np.int64)
+        chunk, off = np.divmod(k, self._CHUNK)
+        out = np.empty(k.shape + (self.p,))
+        for c in np.unique(chunk):
+            block = self._chunks.get(int(c))
+            if block is None:
+                rng = np.random.default_rng([self.seed, 1, int(c)])
+                block = rng.standard_normal((self._CHUNK, self.p)) * self.std
+                self._chunks[int(c)] = block
+            sel = chunk == c
+            out[sel] = block[off[sel]]
+        return out
+
+    def __call__(self, t):
+        """Noise at time `t` (scalar): ndarray of shape (p,).
+
+        Parameters
+        ----------
+        t : float
+
+        Returns
+        -------
+        ndarray, shape (p,)
+        """
+        k = int(np.floor(t / self.period + 1e-9))
+        return self.samples(np.array([max(k, 0)]))[0]
+
+
+def fault_change_times(profiles):
+    """Sorted union of the change times of a list of profiles.
+
+    Parameters
+    ----------
+    profiles : list of FaultProfile
+
+    Returns
+    -------
+    list of float
+    """
+    return sorted({c for prof in profiles for c in prof.change_times})
+
+
+def _as_profiles(fault, l):
+    if isinstance(fault, str):
+        if fault not in _CASES:
+            raise ValueError(f"fault must be one of {sorted(_CASES)} or a "
+                             f"FaultProfile; received {fault!r}")
+        fault = _CASES[fault]()
+    if isinstance(fault, FaultProfile):
+        fault = [fault] + [no_fault() for _ in range(l - 1)]
+    fault = list(fault)
+    if len(fault) != l:
+        raise ValueError(f"fault must give {l} profiles (one per fault "
+                         f"channel); received {len(fault)}")
+    for j, prof in enumerate(fault):
+        if not isinstance(prof, FaultProfile):
+            raise TypeError(f"fault[{j}] must be a FaultProfile; received "
+                            f"{type(prof).__name__}")
+    return fault
+
+
+_CASES = {'case1': case1, 'case2': case2, 'nofault': no_fault,
+          'none': no_fault}
+
+
+def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
+                          outputs=None, name='fault', dt=None, params=None,
+                          **kwargs):
+    r"""Create the exogenous block: fault ``f[j]``, disturbance, noise.
+
+    Parameters
+    ----------
+    l : int, optional
+        Number of fault channels (``model.l``).
+    fault : str, FaultProfile or list of FaultProfile, optional
+        ``'case1'`` (default), ``'case2'``, ``'nofault'``, a profile (fault
+        channel 0; others zero) or one profile per channel.
+    disturbance : SinusoidalDisturbance or callable, optional
+        Process disturbance ``d(t)`` of shape (n,): adds outputs ``d[i]``.
+    noise : GaussianNoise or callable, optional
+        Measurement noise ``v(t)`` of shape (p,): adds outputs ``v[i]``.
+    outputs : list of str, optional
+        Defaults ``f[j]`` then ``d[i]`` and ``v[i]``.
+    name : str, optional
+        System name (default ``'fault'``).
+    dt : None, 0 or float, optional
+        Static block; ``None`` (default) fits either timebase.
+    params : dict, optional
+        Run-time key ``fault_scale`` (multiplies the fault, default 1).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+
+    Examples
+    --------
+    >>> import ncsftc_control as nc
+    >>> flt = nc.create_fault_iosystem(1, 'case1')
+    >>> float(flt.output(30.0, [], [])[0])
+    0.5
+    """
+    reject_kwargs(kwargs)
+    l = as_scalar(l, 'l', integer=True, positive=True)
+    dt = check_dt(dt)
+    profiles = _as_profiles(fault, l)
+    nd = nv = 0
+    if disturbance is not None:
+        if not callable(disturbance):
+            raise TypeError("disturbance must be callable d(t) -> ndarray; "
+                            f"received {type(disturbance).__name__}")
+        nd = np.asarray(disturbance(0.0)).size
+    if noise is not None:
+        if not callable(noise):
+            raise TypeError("noise must be callable v(t) -> ndarray; received "
+                            f"{type(noise).__name__}")
+        nv = np.asarray(noise(0.0)).size
+
+    def outfcn(t, x, u, params):
+        scale = params.get('fault_scale', 1.0)
+        parts = [np.array([scale * float(prof(t)) for prof in profiles])]
+        if nd:
+            parts.append(np.asarray(disturbance(t), dtype=float))
+        if nv:
+            parts.append(np.asarray(noise(t), dtype=float))
+        return np.concatenate(parts)
+
+    if outputs is None:
+        outputs = ([f'f[{j}]' for j in range(l)] + [f'd[{i}]' for i in range(nd)]
+                   + [f'v[{i}]' for i in range(nv)])
+    defaults = {'fault_scale': 1.0}
+    defaults.update(params or {})
+    sys = nlsys(None, outfcn, inputs=0, outputs=outputs, name=name,
+                dt=dt, params=defaults)
+    sys.fault_profiles = profiles
+    sys.disturbance = disturbance
+    sys.noise = noise
+    return sys
+
+
+#: Scenario names accepted by the command line and :func:`scenario_exogenous`.
+SCENARIOS = ('case1', 'case2', 'case2-disturbed', 'nofault')
+
+
+def scenario_exogenous(model, scenario, seed=0):
+    r"""Fault, disturbance and noise of a named scenario.
+
+    ``case2-disturbed`` is Case 2 plus (the paper's Figure 3 does not say
+    which disturbance it used):
+
+    * a load-torque disturbance on the motor, entering like the fault
+      (through ``E``): :math:`0.05 (\sin(0.7 t + \phi_1) +
+      0.5 \sin(2.3 t + \phi_2) + 0.25 \sin(6.1 t + \phi_3))`, about 10 % of
+      the first fault step, with seeded phases;
+    * measurement noise, standard deviation 1 mrad on :math:`\theta_m` and
+      0.01 rad/s on :math:`\omega_m` for the robot (1e-3 on every output
+      otherwise), a new sample every 10 ms.
+
+    Parameters
+    ----------
+    model : NCSModel
+    scenario : str
+        One of :data:`SCENARIOS`.
+    seed : int, optional
+        Seed of the disturbance phases and noise samples.
+
+    Returns
+    -------
+    dict
+        Keys ``fault`` (list of profiles), ``disturbance`` and ``noise``
+        (None unless ``case2-disturbed``).
+    """
+    if scenario not in SCENARIOS:
+        raise ValueError(f"scenario must be one of {list(SCENARIOS)}; "
+                         f"received {scenario!r}")
+    seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
+    base = 'case2' if scenario == 'case2-disturbed' else scenario
+    out = {'fault': _as_profiles(base, model.l), 'disturbance': None,
+           'noise': None}
+    if scenario == 'case2-disturbed':
+        out['disturbance'] = SinusoidalDisturbance(
+            model.E[:, :1], [0.05, 0.025, 0.0125], [0.7, 2.3, 6.1], seed=seed)
+        std = [1e-3, 1e-2] if model.p == 2 else [1e-3] * model.p
+        out['noise'] = GaussianNoise(std, 0.01, seed=seed)
+    return out

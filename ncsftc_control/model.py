@@ -1,0 +1,331 @@
+# model.py - the networked plant model and its augmented form (9)
+r"""Model of a Lipschitz nonlinear networked control system.
+
+The plant of the paper, eq. (1),
+
+.. math::
+
+    \dot x = A x + g(t, x) + B u(t - \tau) + E f(t), \qquad y = C x,
+
+receives its actuator signal through a network whose delay
+:math:`\tau \sim \mathrm{Exp}(\lambda)`.  The expected delayed input is the
+first-order filter :math:`\lambda/(s + \lambda)` (eq. (4)-(8)); appending its
+state :math:`z \in \mathbb R^m` gives the augmented model of eq. (9),
+
+.. math::
+
+    \dot{\bar x} = \bar A \bar x + \bar g(t, \bar x) + \bar B u + \bar E f,
+    \qquad Y = \bar C \bar x,
+
+with :math:`\bar A = [[A, B], [0, -\lambda I_m]]`,
+:math:`\bar B = [0; \lambda I_m]`, :math:`\bar E = [E; 0]`,
+:math:`\bar C = [C, 0]` and :math:`\bar g = [g; 0]`.
+"""
+
+import numpy as np
+from control import ctrb, obsv
+
+from ._validation import as_matrix, as_scalar, as_vector, reject_kwargs
+
+__all__ = ['NCSModel', 'AugmentedModel']
+
+
+class NCSModel:
+    r"""Lipschitz nonlinear plant with an exponentially delayed input.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    B : array_like, shape (n, m)
+        Actuator input matrix.
+    C : array_like, shape (p, n)
+        Output matrix.
+    E : array_like, shape (n, l)
+        Fault distribution matrix.
+    g : callable, optional
+        Nonlinear term ``g(t, x) -> ndarray (n,)``; zero if omitted.
+    gamma : float, optional
+        Lipschitz constant of `g` (``>= 0``): ``|g(t,x1)-g(t,x2)| <=
+        gamma |x1 - x2|``.  Must be 0 when `g` is omitted.
+    lam : float, optional
+        Rate :math:`\lambda > 0` of the exponential network delay (mean
+        delay ``1/lam`` seconds).  Default 1.
+    g_jacobian : callable, optional
+        ``g_jacobian(t, x) -> ndarray (n, n)``, the Jacobian of `g`.  If
+        omitted it is computed by central differences.
+    name : str, optional
+        Name used for the plant block.
+
+    Attributes
+    ----------
+    n, m, p, l : int
+        Numbers of states, inputs, outputs and faults.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import ncsftc_control as nc
+    >>> model = nc.NCSModel(A=[[0, 1], [-2, -3]], B=[[0], [1]],
+    ...                     C=[[1, 0]], E=[[0], [1]], lam=2.0)
+    >>> model.augmented().A.shape
+    (3, 3)
+    """
+
+    def __init__(self, A, B, C, E, g=None, gamma=0.0, lam=1.0,
+                 g_jacobian=None, name='plant', **kwargs):
+        reject_kwargs(kwargs)
+        self.A = as_matrix(A, 'A')
+        n = self.A.shape[0]
+        if self.A.shape != (n, n):
+            raise ValueError(
+                f"A must be square (n, n); received shape {self.A.shape}")
+        self.B = as_matrix(B, 'B', (n, None))
+        self.C = as_matrix(C, 'C', (None, n))
+        self.E = as_matrix(E, 'E', (n, None))
+        self.gamma = as_scalar(gamma, 'gamma', nonnegative=True)
+        self.lam = as_scalar(lam, 'lam', positive=True)
+        if g is not None and not callable(g):
+            raise TypeError(
+                f"g must be a callable g(t, x) -> ndarray of shape ({n},); "
+                f"received {type(g).__name__}")
+        if g_jacobian is not None and not callable(g_jacobian):
+            raise TypeError(
+                f"g_jacobian must be a callable g_jacobian(t, x) -> ndarray "
+                f"of shape ({n}, {n}); received {type(g_jacobian).__name__}")
+        if not isinstance(name, str):
+            raise TypeError(f"name must be a str; received {name!r}")
+        self._g = g
+        self._g_jacobian = g_jacobian
+        self.name = name
+        if g is not None:
+            val = np.asarray(g(0.0, np.zeros(n)), dtype=float)
+            if val.shape != (n,):
+                raise ValueError(
+                    f"g(t, x) must return an array of shape ({n},); "
+                    f"received shape {val.shape}")
+            if not np.all(np.isfinite(val)):
+                raise ValueError(f"g(0, 0) must be finite; received {val}")
+
+    # Sizes
+    @property
+    def n(self):
+        """Number of plant states."""
+        return self.A.shape[0]
+
+    @property
+    def m(self):
+        """Number of control inputs."""
+        return self.B.shape[1]
+
+    @property
+    def p(self):
+        """Number of measured outputs."""
+        return self.C.shape[0]
+
+    @property
+    def l(self):  # noqa: E743 - the paper's name for the fault dimension
+        """Number of fault channels."""
+        return self.E.shape[1]
+
+    def g(self, t, x):
+        """Evaluate the nonlinear term :math:`g(t, x)` (zeros if absent).
+
+        Parameters
+        ----------
+        t : float
+            Time.
+        x : ndarray, shape (n,)
+            Plant state.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """
+        if self._g is None:
+            return np.zeros(self.n)
+        return np.asarray(self._g(t, x), dtype=float)
+
+    def g_jacobian(self, t=0.0, x=None):
+        """Jacobian of `g` at ``(t, x)`` (default ``x = 0``).
+
+        Parameters
+        ----------
+        t : float, optional
+            Time.
+        x : ndarray, shape (n,), optional
+            Plant state; zero if omitted.
+
+        Returns
+        -------
+        ndarray, shape (n, n)
+        """
+        n = self.n
+        x = np.zeros(n) if x is None else as_vector(x, 'x', n)
+        if self._g is None:
+            return np.zeros((n, n))
+        if self._g_jacobian is not None:
+            return as_matrix(self._g_jacobian(t, x), 'g_jacobian(t, x)', (n, n))
+        jac = np.zeros((n, n))
+        h = 1e-6
+        for k in range(n):
+            dx = np.zeros(n)
+            dx[k] = h
+            jac[:, k] = (self.g(t, x + dx) - self.g(t, x - dx)) / (2 * h)
+        return jac
+
+    def augmented(self):
+        """Return the augmented model of eq. (9).
+
+        Returns
+        -------
+        AugmentedModel
+        """
+        return AugmentedModel(self)
+
+    def is_observable(self):
+        """True if (A, C) is observable (rank test on the observability matrix)."""
+        return _full_rank(obsv(self.A, self.C))
+
+    def is_controllable(self):
+        """True if (A, B) is controllable (rank test on the controllability matrix)."""
+        return _full_rank(ctrb(self.A, self.B))
+
+    def __repr__(self):
+        return (f"NCSModel(n={self.n}, m={self.m}, p={self.p}, l={self.l}, "
+                f"gamma={self.gamma:g}, lam={self.lam:g}, name={self.name!r})")
+
+
+class AugmentedModel:
+    r"""Augmented model of eq. (9): the plant with the delay filter state.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The networked plant.
+
+    Attributes
+    ----------
+    A, B, E, C : ndarray
+        :math:`\bar A, \bar B, \bar E, \bar C` of eq. (9), of shapes
+        (n+m, n+m), (n+m, m), (n+m, l), (p, n+m).
+    model : NCSModel
+        The original model.
+    nbar : int
+        Augmented state dimension ``n + m``.
+    """
+
+    def __init__(self, model):
+        if not isinstance(model, NCSModel):
+            raise TypeError(
+                f"model must be an NCSModel; received {type(model).__name__}")
+        n, m, p, l = model.n, model.m, model.p, model.l
+        lam = model.lam
+        self.model = model
+        self.nbar = n + m
+        self.A = np.block([[model.A, model.B],
+                           [np.zeros((m, n)), -lam * np.eye(m)]])
+        self.B = np.vstack([np.zeros((n, m)), lam * np.eye(m)])
+        self.E = np.vstack([model.E, np.zeros((m, l))])
+        self.C = np.hstack([model.C, np.zeros((p, m))])
+
+    def g(self, t, xbar):
+        r"""Evaluate :math:`\bar g(t, \bar x) = [g(t, x); 0]`.
+
+        Parameters
+        ----------
+        t : float
+            Time.
+        xbar : ndarray, shape (n+m,)
+            Augmented state.
+
+        Returns
+        -------
+        ndarray, shape (n+m,)
+        """
+        n = self.model.n
+        out = np.zeros(self.nbar)
+        out[:n] = self.model.g(t, xbar[:n])
+        return out
+
+    def g_jacobian(self, t=0.0, xbar=None):
+        r"""Jacobian of :math:`\bar g` at ``(t, xbar)`` (default 0).
+
+        Parameters
+        ----------
+        t : float, optional
+            Time.
+        xbar : ndarray, shape (n+m,), optional
+            Augmented state; zero if omitted.
+
+        Returns
+        -------
+        ndarray, shape (n+m, n+m)
+        """
+        n = self.model.n
+        x = None if xbar is None else as_vector(xbar, 'xbar', self.nbar)[:n]
+        jac = np.zeros((self.nbar, self.nbar))
+        jac[:n, :n] = self.model.g_jacobian(t, x)
+        return jac
+
+    @property
+    def A_lin(self):
+        r""":math:`\bar A` plus the Jacobian of :math:`\bar g` at the origin."""
+        return self.A + self.g_jacobian()
+
+    @property
+    def B_pinv(self):
+        r""":math:`\bar B^* = \bar B^+`, the pseudo-inverse used in eq. (28)."""
+        return np.linalg.pinv(self.B)
+
+    def is_observable(self):
+        r"""True if :math:`(\bar A, \bar C)` is observable."""
+        return _full_rank(obsv(self.A, self.C))
+
+    def is_controllable(self):
+        r"""True if :math:`(\bar A, \bar B)` is controllable."""
+        return _full_rank(ctrb(self.A, self.B))
+
+    def joint_observable(self):
+        r"""True if the joint state/fault pair is observable.
+
+        The pair is :math:`([[\bar A, \bar E], [0, 0]], [\bar C, 0])`, the
+        model a fault estimator with integral action (constant faults) uses.
+        """
+        Aa, Ca = self.joint_matrices()
+        return _full_rank(obsv(Aa, Ca))
+
+    def joint_matrices(self, linearized=False):
+        r"""Return :math:`([[\bar A, \bar E], [0, 0]], [\bar C, 0])`.
+
+        Parameters
+        ----------
+        linearized : bool, optional
+            Use :attr:`A_lin` (with the Jacobian of :math:`\bar g` at the
+            origin) in place of :math:`\bar A`.
+
+        Returns
+        -------
+        Aa : ndarray, shape (n+m+l, n+m+l)
+        Ca : ndarray, shape (p, n+m+l)
+        """
+        l = self.model.l
+        A = self.A_lin if linearized else self.A
+        Aa = np.block([[A, self.E],
+                       [np.zeros((l, self.nbar)), np.zeros((l, l))]])
+        Ca = np.hstack([self.C, np.zeros((self.C.shape[0], l))])
+        return Aa, Ca
+
+    def assumption_41_holds(self, tol=1e-9):
+        r"""Check Assumption 4.1: rank [B̄, Ē] = rank B̄."""
+        r1 = np.linalg.matrix_rank(np.hstack([self.B, self.E]), tol)
+        return r1 == np.linalg.matrix_rank(self.B, tol)
+
+    def __repr__(self):
+        m = self.model
+        return f"AugmentedModel(nbar={self.nbar}, m={m.m}, p={m.p}, l={m.l})"
+
+
+def _full_rank(mat):
+    sv = np.linalg.svd(mat, compute_uv=False)
+    return bool(sv.size and sv.min() > 1e-10 * max(1.0, sv.max()))

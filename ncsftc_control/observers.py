@@ -1,0 +1,170 @@
+# observers.py - the learning observer (10) and other state/fault estimators
+r"""State and fault observers.
+
+:func:`create_learning_observer_iosystem` is the learning observer of
+eq. (10), with the sign convention that makes the error dynamics (13) true
+(:math:`\varepsilon = Y - \hat Y`, :math:`e = \bar x - \hat x`):
+
+.. math::
+
+    \dot{\hat x} &= \bar A \hat x + \bar g(t, \hat x) + \bar B u + \bar E Z
+                   + \bar L \varepsilon, \qquad
+                   \varepsilon = Y - \bar C \hat x, \\
+    Z(t) &= K_1 Z(t - \tau_1) + K_2 \varepsilon(t - \tau_1),
+
+and the fault estimate is :math:`\hat f = Z`.  The paper's third line
+:math:`\dot{\hat f} = W Z` is not used: :math:`W` is never given and once
+:math:`Z \to f` its integral ramps without bound, so it cannot be a fault
+estimate.
+"""
+
+import numpy as np
+from control import nlsys
+from control.exception import ControlArgument
+
+from ._integrate import rk4_step
+from ._validation import (as_matrix, as_scalar, as_vector, check_dt,
+                          multiple_of, reject_kwargs)
+from .model import NCSModel
+
+__all__ = ['create_learning_observer_iosystem']
+
+
+def create_learning_observer_iosystem(
+        model, L, K1, K2, tau1, *, xhat0=None, inputs=None, outputs=None,
+        states=None, name='observer', dt=0, params=None, **kwargs):
+    r"""Create the learning observer of eq. (10).
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant (the observer runs on its augmented model (9)).
+    L : array_like, shape (n+m, p)
+        Observer gain :math:`\bar L`.
+    K1 : array_like, shape (l, l)
+        Memory gain of the learning law.
+    K2 : array_like, shape (l, p)
+        Residual gain of the learning law.
+    tau1 : float
+        Learning period (s).  In sampled time it must be an integer multiple
+        of `dt`.
+    xhat0 : array_like, shape (n+m,), optional
+        Unused offset kept at zero; present for symmetry with
+        python-control estimators (initial states are passed to the
+        simulation).
+    inputs, outputs, states : list of str, optional
+        Defaults: inputs ``ym[i]``, ``u[k]``; outputs ``xhat[i]``,
+        ``fhat[j]``; states ``xhat[i]``, ``Z[j]`` (and ``Zn[j]`` in sampled
+        time, the value ``Z`` takes at the next learning instant).
+    name : str, optional
+        System name (default ``'observer'``).
+    dt : float, optional
+        0: continuous time.  Only the :math:`K_1 = I` limit of the learning
+        law exists there: :math:`\dot Z = \Gamma \varepsilon` with
+        :math:`\Gamma = K_2/\tau_1`; any other `K1` raises ``ValueError``.
+        ``dt > 0``: the recursion is implemented exactly as a sampled
+        update of period `tau1` (learning instants :math:`t = j\tau_1`),
+        and the observer's state equation is integrated over each `dt` by
+        RK4 with `u`, `ym` and `Z` held.
+    params : dict, optional
+        Default parameters; run-time keys ``obs_L``, ``obs_K1``, ``obs_K2``.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+
+    Notes
+    -----
+    In sampled time the state ``Zn`` holds
+    :math:`K_1 Z(t_j) + K_2 \varepsilon(t_j)` computed at the last learning
+    instant :math:`t_j`; at :math:`t_{j+1} = t_j + \tau_1` it becomes
+    ``Z``, which is exactly :math:`Z(t) = K_1 Z(t-\tau_1) +
+    K_2 \varepsilon(t-\tau_1)`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import ncsftc_control as nc
+    >>> robot = nc.single_link_robot()
+    >>> gains = nc.design_pole_placement(robot)
+    >>> obs = nc.create_learning_observer_iosystem(
+    ...     robot, gains.L, gains.K1, gains.K2, gains.tau1)
+    >>> obs.output_labels[-1]
+    'fhat[0]'
+    """
+    reject_kwargs(kwargs)
+    if not isinstance(model, NCSModel):
+        raise TypeError(
+            f"model must be an NCSModel; received {type(model).__name__}")
+    dt = check_dt(dt)
+    aug = model.augmented()
+    nb, m, p, l = aug.nbar, model.m, model.p, model.l
+    L0 = as_matrix(L, 'L', (nb, p))
+    K10 = as_matrix(K1, 'K1', (l, l))
+    K20 = as_matrix(K2, 'K2', (l, p))
+    tau1 = as_scalar(tau1, 'tau1', positive=True)
+    if xhat0 is not None:
+        as_vector(xhat0, 'xhat0', nb)
+    Ab, Bb, Eb, Cb, gb = aug.A, aug.B, aug.E, aug.C, aug.g
+
+    def xhat_dot(t, xh, Z, ym, u, Lg):
+        eps = ym - Cb @ xh
+        return Ab @ xh + gb(t, xh) + Bb @ u + Eb @ Z + Lg @ eps
+
+    defaults = {'obs_L': L0, 'obs_K1': K10, 'obs_K2': K20}
+    defaults.update(params or {})
+
+    if dt == 0:
+        if not np.allclose(K10, np.eye(l), rtol=0, atol=1e-12):
+            raise ValueError(
+                "K1 must be the identity in continuous time (dt=0): only the "
+                "K1 = I limit of the learning law, Z' = (K2/tau1) eps, exists "
+                f"there; received K1={K10.tolist()}. Use a sampled observer "
+                "(dt > 0) for K1 != I")
+
+        def updfcn(t, x, u, params):
+            Lg, K2g = params.get('obs_L', L0), params.get('obs_K2', K20)
+            xh, Z = x[:nb], x[nb:]
+            ym, uu = u[:p], u[p:]
+            eps = ym - Cb @ xh
+            return np.concatenate([xhat_dot(t, xh, Z, ym, uu, Lg),
+                                   (K2g / tau1) @ eps])
+        state_labels = ([f'xhat[{i}]' for i in range(nb)]
+                        + [f'Z[{j}]' for j in range(l)])
+    else:
+        if dt is True:
+            raise ValueError("dt must be a number (0 or > 0) for the learning "
+                             "observer; received dt=True")
+        N = multiple_of(tau1, dt, 'tau1', 'dt')
+
+        def updfcn(t, x, u, params):
+            Lg = params.get('obs_L', L0)
+            K1g, K2g = params.get('obs_K1', K10), params.get('obs_K2', K20)
+            xh, Z, Zn = x[:nb], x[nb:nb + l], x[nb + l:]
+            ym, uu = u[:p], u[p:]
+            k = int(round(t / dt))
+            if k % N == 0:              # learning instant t_j = k dt
+                Zn = K1g @ Z + K2g @ (ym - Cb @ xh)
+            xh_next = rk4_step(lambda s, xs: xhat_dot(s, xs, Z, ym, uu, Lg),
+                               t, xh, dt)
+            Z_next = Zn if (k + 1) % N == 0 else Z
+            return np.concatenate([xh_next, Z_next, Zn])
+        state_labels = ([f'xhat[{i}]' for i in range(nb)]
+                        + [f'Z[{j}]' for j in range(l)]
+                        + [f'Zn[{j}]' for j in range(l)])
+
+    def outfcn(t, x, u, params):
+        return np.array(x[:nb + l], dtype=float)
+
+    if inputs is None:
+        inputs = [f'ym[{i}]' for i in range(p)] + [f'u[{k}]' for k in range(m)]
+    if outputs is None:
+        outputs = ([f'xhat[{i}]' for i in range(nb)]
+                   + [f'fhat[{j}]' for j in range(l)])
+    if len(outputs) != nb + l:
+        raise ControlArgument(
+            f"outputs must list {nb + l} labels (xhat then fhat); received "
+            f"{len(outputs)}")
+    return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
+                 states=states or state_labels, name=name, dt=dt,
+                 params=defaults)

@@ -1,0 +1,113 @@
+# plant.py - the nonlinear networked plant (1) as a python-control block
+r"""The nonlinear plant of eq. (1) as a python-control block.
+
+The block's input is the signal the actuator actually applies, ``z[k]``
+(the output of the network block: the mean-value delay filter or a random
+channel), and the fault ``f[j]``.  Optionally a process disturbance
+``d[i]`` (added to :math:`\dot x`) and a measurement noise ``v[i]`` enter.
+It outputs the true output ``y[i]`` and the measurement ``ym[i] = y + v``.
+"""
+
+import numpy as np
+from control import nlsys
+
+from ._integrate import rk4_step
+from ._validation import as_scalar, check_dt, reject_kwargs
+from .errors import SimulationDivergedError
+from .model import NCSModel
+
+__all__ = ['create_plant_iosystem']
+
+
+def create_plant_iosystem(model, *, disturbance=False, noise=False,
+                          divergence_bound=1e6, inputs=None, outputs=None,
+                          states=None, name=None, dt=0, params=None,
+                          **kwargs):
+    r"""Create the plant :math:`\dot x = Ax + g(t,x) + B z + E f (+ d)`.
+
+    Parameters
+    ----------
+    model : NCSModel
+        Plant model.
+    disturbance : bool, optional
+        Add the process-disturbance input ``d[i]`` (n of them).
+    noise : bool, optional
+        Add the measurement-noise input ``v[i]`` (p of them).
+    divergence_bound : float, optional
+        If the state norm exceeds this value (or is not finite) the block
+        raises :class:`SimulationDivergedError` with the time and norm.
+        Parameter ``plant_divergence_bound`` overrides it at run time.
+    inputs, outputs, states : list of str, optional
+        Signal labels; defaults ``z[k]``, ``f[j]`` (then ``d[i]``, ``v[i]``),
+        ``y[i]``, ``ym[i]`` and ``x[i]``.
+    name : str, optional
+        System name; defaults to ``model.name``.
+    dt : float, optional
+        0 for continuous time; ``dt > 0`` gives a sampled block that
+        integrates the dynamics over one ``dt`` by RK4 with inputs held.
+    params : dict, optional
+        Default parameter values.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+
+    Examples
+    --------
+    >>> import ncsftc_control as nc
+    >>> plant = nc.create_plant_iosystem(nc.single_link_robot())
+    >>> plant.input_labels
+    ['z[0]', 'f[0]']
+    """
+    reject_kwargs(kwargs)
+    if not isinstance(model, NCSModel):
+        raise TypeError(
+            f"model must be an NCSModel; received {type(model).__name__}")
+    dt = check_dt(dt)
+    bound0 = as_scalar(divergence_bound, 'divergence_bound', positive=True)
+    n, m, p, l = model.n, model.m, model.p, model.l
+    A, B, C, E = model.A, model.B, model.C, model.E
+    g = model.g
+    nd = n if disturbance else 0
+    nv = p if noise else 0
+    i_f, i_d, i_v = m, m + l, m + l + nd
+    plant_name = model.name if name is None else name
+
+    def deriv(t, x, u):
+        xdot = A @ x + g(t, x) + B @ u[:m] + E @ u[i_f:i_d]
+        if nd:
+            xdot = xdot + u[i_d:i_v]
+        return xdot
+
+    def check(t, x, params):
+        bound = params.get('plant_divergence_bound', bound0)
+        nrm = np.linalg.norm(x)
+        if not nrm <= bound:
+            raise SimulationDivergedError(t, nrm, bound, plant_name)
+
+    if dt == 0:
+        def updfcn(t, x, u, params):
+            check(t, x, params)
+            return deriv(t, x, u)
+    else:
+        def updfcn(t, x, u, params):
+            check(t, x, params)
+            return rk4_step(lambda s, xs: deriv(s, xs, u), t, x, dt)
+
+    def outfcn(t, x, u, params):
+        y = C @ x
+        ym = y + u[i_v:i_v + nv] if nv else y
+        return np.concatenate([y, ym])
+
+    if inputs is None:
+        inputs = ([f'z[{k}]' for k in range(m)] + [f'f[{j}]' for j in range(l)]
+                  + [f'd[{i}]' for i in range(nd)]
+                  + [f'v[{i}]' for i in range(nv)])
+    if outputs is None:
+        outputs = [f'y[{i}]' for i in range(p)] + [f'ym[{i}]' for i in range(p)]
+    if states is None:
+        states = [f'x[{i}]' for i in range(n)]
+    defaults = {'plant_divergence_bound': bound0}
+    defaults.update(params or {})
+    return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
+                 states=states, name=plant_name, dt=dt, params=defaults)
