@@ -547,13 +547,14 @@ def scenario_exogenous(model, scenario, seed=0):
     ``case2-disturbed`` is Case 2 plus (the paper's Figure 3 does not say
     which disturbance it used):
 
-    * a load-torque disturbance on the motor, entering like the fault
-      (through ``E``): :math:`0.05 (\sin(0.7 t + \phi_1) +
-      0.5 \sin(2.3 t + \phi_2) + 0.25 \sin(6.1 t + \phi_3))`, about 10 % of
-      the first fault step, with seeded phases;
-    * measurement noise, standard deviation 1 mrad on :math:`\theta_m` and
-      0.01 rad/s on :math:`\omega_m` for the robot (1e-3 on every output
-      otherwise), a new sample every 10 ms.
+    * a load disturbance on the last state equation (for the robot: a
+      torque on the link, :math:`\dot\omega_1`), which the fault channel
+      ``E`` does not span, so it is a disturbance and not a fault:
+      :math:`0.02 (\sin(0.7 t + \phi_1) + 0.5 \sin(2.3 t + \phi_2) +
+      0.25 \sin(6.1 t + \phi_3))` with seeded phases;
+    * measurement noise, standard deviation 0.5 mrad on :math:`\theta_m`
+      and 2 mrad/s on :math:`\omega_m` for the robot (5e-4 on every output
+      otherwise), a new sample every 10 ms (an encoder-grade sensor).
 
     Parameters
     ----------
@@ -577,8 +578,10 @@ def scenario_exogenous(model, scenario, seed=0):
     out = {'fault': _as_profiles(base, model.l), 'disturbance': None,
            'noise': None}
     if scenario == 'case2-disturbed':
+        Ed = np.zeros((model.n, 1))
+        Ed[-1, 0] = 1.0
         out['disturbance'] = SinusoidalDisturbance(
-            model.E[:, :1], [0.05, 0.025, 0.0125], [0.7, 2.3, 6.1], seed=seed)
-        std = [1e-3, 1e-2] if model.p == 2 else [1e-3] * model.p
+            Ed, [0.02, 0.01, 0.005], [0.7, 2.3, 6.1], seed=seed)
+        std = [5e-4, 2e-3] if model.p == 2 else [5e-4] * model.p
         out['noise'] = GaussianNoise(std, 0.01, seed=seed)
     return out
