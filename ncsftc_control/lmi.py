@@ -59,8 +59,13 @@ import numpy as np
 from scipy.linalg import expm
 
 from ._validation import as_matrix, as_scalar, reject_kwargs
-from .design import (LoopGains, default_exosystem, fault_dc_gain,
-                     fault_matching_gain, regulator_feedforward)
+from .design import (
+    LoopGains,
+    default_exosystem,
+    fault_dc_gain,
+    fault_matching_gain,
+    regulator_feedforward,
+)
 from .errors import LMIInfeasibleError
 from .model import NCSModel
 from .robot import PAPER_GAINS, single_link_robot
@@ -81,6 +86,16 @@ _SOLVER_DEFAULTS = {
     'SCS': ({'eps_abs': 1e-7, 'eps_rel': 1e-7, 'max_iters': 50000}, 1e-7),
 }
 _TOL_KEYS = ('tol_feas', 'eps_abs', 'eps', 'feastol')
+#: Weight 1/_PA_REG of trace(Pa) added to the joint observer's objective:
+#: the H-infinity infimum is approached only as Pa becomes singular, so a
+#: small trace penalty keeps the optimum interior and well conditioned.
+_PA_REG = 1e5
+#: Strictness margin of every LMI, as a multiple of the solver tolerance:
+#: each LMI is imposed as  F << -margin I  and re-checked at margin / 2.
+_MARGIN_FACTOR = 1e4
+#: Weight of the H-infinity level in the controller objective (the gain
+#: proxy ||M|| is minimised first; h breaks ties and stays finite).
+_H_WEIGHT = 1e-3
 
 
 @dataclass
@@ -127,6 +142,7 @@ class LMIInfo:
         Continuous learning rate (joint observer only).
     extra : dict
         Design-specific numbers (multipliers, bounds, attempts).
+
     """
 
     design: str
@@ -164,6 +180,7 @@ class LMIDesignInfo:
         Steady-state fault-estimate gain :math:`Z_{ss}/f`.
     assumption_41 : bool
         Whether Assumption 4.1 holds for the augmented system.
+
     """
 
     observer: LMIInfo
@@ -287,7 +304,7 @@ def _solve_certified(design, build, certify, knobs, solver, solver_options):
             opts = dict(_SOLVER_DEFAULTS.get(name, ({}, 1e-8))[0])
         tol = next((float(opts[key]) for key in _TOL_KEYS if key in opts),
                    _SOLVER_DEFAULTS.get(name, ({}, 1e-8))[1])
-        margin = max(1e-6, 100.0 * tol)
+        margin = max(1e-6, _MARGIN_FACTOR * tol)
         t0 = time.perf_counter()
         prob, var = build(margin, ())
         try:
@@ -371,6 +388,32 @@ def _region_blocks(P, M, region, bmat, dual=False):
     return out
 
 
+def _lipschitz_structure(aug, n_samples=8, seed=0):
+    r"""Input and output selectors ``(B_g, H)`` of the nonlinearity.
+
+    Rows of :math:`\bar g` that can be nonzero and states it depends on
+    are read from its Jacobian at the origin and at a few random points;
+    then :math:`\bar g(x) - \bar g(y) = B_g \phi` with
+    :math:`|\phi| \le \gamma |H (x - y)|`.  Without a nonlinearity
+    (:math:`\gamma = 0`) a single zero column is returned.
+    """
+    nb = aug.nbar
+    model = aug.model
+    if model.gamma == 0 or model._g is None:
+        return np.zeros((nb, 1)), np.zeros((1, nb))
+    rng = np.random.default_rng(seed)
+    jac = np.abs(aug.g_jacobian())
+    for _ in range(n_samples):
+        jac = jac + np.abs(aug.g_jacobian(0.0, rng.normal(size=nb)))
+    rows = np.flatnonzero(jac.max(axis=1) > 0)
+    cols = np.flatnonzero(jac.max(axis=0) > 0)
+    if rows.size == 0:
+        rows = np.arange(model.n)
+        cols = np.arange(model.n)
+    eye = np.eye(nb)
+    return eye[:, rows], eye[cols, :]
+
+
 def _time_scale(aug):
     return float(max(1.0, np.linalg.norm(aug.A, 2)))
 
@@ -442,6 +485,9 @@ def design_lipschitz_observer(model, *, alpha=0.5, region=None, K1=None,
     solver_options : dict, optional
         Passed straight to ``Problem.solve``.
 
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
+
     Returns
     -------
     L : ndarray, shape (n+m, p)
@@ -453,10 +499,11 @@ def design_lipschitz_observer(model, *, alpha=0.5, region=None, K1=None,
     ------
     LMIInfeasibleError
         If the LMIs are infeasible or the certificate does not re-check.
+
     """
     reject_kwargs(kwargs)
     aug = _check_model(model)
-    nb, n, p, l = aug.nbar, model.n, model.p, model.l
+    nb, p, l = aug.nbar, model.p, model.l
     alpha = as_scalar(alpha, 'alpha', nonnegative=True)
     sigma = as_scalar(sigma, 'sigma', positive=True)
     gain_bound = as_scalar(gain_bound, 'gain_bound', positive=True)
@@ -475,8 +522,7 @@ def design_lipschitz_observer(model, *, alpha=0.5, region=None, K1=None,
         K2 = as_matrix(K2, 'K2', (l, p))
     A, C, E = aug.A, aug.C, aug.E
     gamma = model.gamma
-    H = np.hstack([np.eye(n), np.zeros((n, nb - n))])
-    Bg = H.T
+    Bg, H = _lipschitz_structure(aug)
 
     def build(margin, drop):
         P = cp.Variable((nb, nb), symmetric=True, name='P')
@@ -557,6 +603,7 @@ def _lipschitz_blocks(P, Y, R, nu, A, C, E, Bg, H, gamma, alpha, K2, c418,
     nb, p = Y.shape
     n = Bg.shape[1]
     l = E.shape[1]
+
     PA = P @ A - Y @ C
     PAt = A.T @ P - C.T @ Y.T
     neg = {}
@@ -570,7 +617,7 @@ def _lipschitz_blocks(P, Y, R, nu, A, C, E, Bg, H, gamma, alpha, K2, c418,
         if key not in drop:
             neg[key] = blk
     if 'gain_bound' not in drop:
-        pos['gain_bound'] = bmat([[gain_bound * np.eye(nb), Y],
+        pos['gain_bound'] = bmat([[gain_bound * np.eye(Y.shape[0]), Y],
                                   [Y.T, gain_bound * np.eye(p)]])
     pos['P>I'] = P - np.eye(nb)
     if K2 is not None:
@@ -657,9 +704,19 @@ def design_joint_observer(model, *, tau1=0.01, alpha=2.0,
         Without a region the H-infinity minimisation drives the gain up.
     hinf_bound : float, optional
         If given, require :math:`h \le` `hinf_bound` and minimise the gain
-        norm :math:`\|Y_a\|_F`; otherwise minimise :math:`h`.
+        norm :math:`\|Y_a\|_F`; otherwise minimise :math:`h` (plus a small
+        trace penalty on :math:`P_a` that keeps the optimum well
+        conditioned).
+    gain_bound : float, optional
+        Bound on :math:`\|[\bar L; \Gamma]\|`, imposed as
+        :math:`\begin{bmatrix} P_a & Y_a \\ Y_a^T & \kappa^2 I
+        \end{bmatrix} \succeq 0` with :math:`P_a \succeq I`.  It keeps the
+        sampled learning loop stable (large gains defeat the sampling).
     solver, solver_options
         As for :func:`design_lipschitz_observer`.
+
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
 
     Returns
     -------
@@ -670,6 +727,7 @@ def design_joint_observer(model, *, tau1=0.01, alpha=2.0,
         :math:`\tau_1 \Gamma`.
     info : LMIInfo
         ``info.Gamma`` holds :math:`\Gamma`.
+
     """
     reject_kwargs(kwargs)
     aug = _check_model(model)
@@ -689,8 +747,10 @@ def design_joint_observer(model, *, tau1=0.01, alpha=2.0,
     s = _time_scale(aug)
     As, gs, als = Aa / s, model.gamma / s, alpha / s
     regs = _scale_region(reg, s)
-    H = np.hstack([np.eye(n), np.zeros((n, na - n))])
-    Bg = H.T
+    Bg0, H0 = _lipschitz_structure(aug)
+    n = Bg0.shape[1]
+    Bg = np.vstack([Bg0, np.zeros((l, n))])
+    H = np.hstack([H0, np.zeros((n, l))])
     Bf = np.vstack([np.zeros((nb, l)), np.eye(l)]) / s
     Cf = np.hstack([np.zeros((l, nb)), np.eye(l)])
     gbs = gain_bound / s
@@ -709,8 +769,8 @@ def design_joint_observer(model, *, tau1=0.01, alpha=2.0,
                 neg[key] = blk
         pos = {'Pa>I': Pa - np.eye(na)}
         if 'gain_bound' not in drop:
-            pos['gain_bound'] = bmat([[gbs * np.eye(na), Ya],
-                                      [Ya.T, gbs * np.eye(p)]])
+            pos['gain_bound'] = bmat([[Pa, Ya],
+                                      [Ya.T, gbs ** 2 * np.eye(p)]])
         return {'neg': neg, 'pos': pos}
 
     def build(margin, drop):
@@ -726,7 +786,7 @@ def design_joint_observer(model, *, tau1=0.01, alpha=2.0,
             cons.append(h <= hinf_bound)
             obj = cp.Minimize(cp.norm(Ya, 'fro'))
         else:
-            obj = cp.Minimize(h)
+            obj = cp.Minimize(h + cp.trace(Pa) / (na * _PA_REG))
         return cp.Problem(obj, cons), {'Pa': Pa, 'Ya': Ya, 'nu': nu,
                                        'h': h}
 
@@ -776,8 +836,9 @@ def _scale_region(reg, s):
 
 
 def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
-                          gain_bound=20.0, S=None, Q=None, outputs=None,
-                          solver=None, solver_options=None, **kwargs):
+                          gain_bound=1e6, hinf_bound=None, S=None, Q=None,
+                          outputs=None, solver=None, solver_options=None,
+                          **kwargs):
     r"""FTC state feedback :math:`L_2` by the bounded real lemma, corrected.
 
     The closed loop :math:`\dot{\bar x} = (\bar A - \bar B L_2)\bar x +
@@ -789,20 +850,25 @@ def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
     .. math::
 
         \begin{bmatrix}
-        \Pi + 2\alpha X + \mu B_g B_g^T & B_w & \gamma X H^T & X \\
-        B_w^T & -h^2 I & 0 & 0 \\
+        \Pi + 2\alpha X + \mu B_g B_g^T & B_w & \gamma X H^T
+          & X \bar C^T \\
+        B_w^T & -h I & 0 & 0 \\
         \gamma H X & 0 & -\mu I & 0 \\
-        X & 0 & 0 & -I
+        \bar C X & 0 & 0 & -h I
         \end{bmatrix} \prec 0,
         \qquad \Pi = \bar A X - \bar B M + X \bar A^T - M^T \bar B^T,
 
-    the corrected (33)/(34) (the S-procedure in the dual form with
-    :math:`\mu = 1/\nu`, the performance output :math:`z = \bar x`, the
-    sign of the last block fixed).  Added: a decay rate :math:`\alpha`, a
-    pole region for :math:`\bar A - \bar B L_2` (dual Chilali-Gahinet
-    form) and :math:`\|M\| \le` `gain_bound`, which with :math:`X \succeq
-    I` bounds :math:`\|L_2\|`; minimising :math:`h` without it is
-    ill-posed (gains of order 1e5).  :math:`h` is minimised.
+    the corrected (33)/(34): the S-procedure in the dual form with
+    :math:`\mu = 1/\nu`, the sign of the last block fixed, and the
+    performance output the measured output :math:`Y = \bar C \bar x`
+    (certified L2 gain :math:`h` from the estimation errors to the
+    outputs).  Added: a decay rate :math:`\alpha`, a pole region for
+    :math:`\bar A - \bar B L_2` (dual Chilali-Gahinet form) and
+    :math:`\|M\| \le \kappa` with :math:`X \succeq I`, so that
+    :math:`\|L_2\| \le \kappa`.  Minimising :math:`h` alone is ill-posed
+    (gains of order 1e5); the objective is :math:`\kappa + 10^{-3} h`.
+    :math:`B_g, H` select the rows of :math:`\bar g` and the states it
+    depends on (read from its Jacobian).
 
     Then :math:`L_3` follows from the DC matching condition
     (:func:`~ncsftc_control.design.fault_matching_gain`) and the reference
@@ -820,7 +886,10 @@ def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
     region : tuple or dict or None, optional
         Pole region; default the disk of center -6 and radius 5.
     gain_bound : float, optional
-        Bound on :math:`\|M\| = \|L_2 X\|` (hence on :math:`\|L_2\|`).
+        Bound on :math:`\|M\| = \|L_2 X\|` (hence on :math:`\|L_2\|`);
+        :math:`\|M\|` is minimised.
+    hinf_bound : float, optional
+        Require the certified H-infinity level :math:`h \le` `hinf_bound`.
     S, Q : array_like, optional
         Exosystem of the reference; default
         :func:`~ncsftc_control.design.default_exosystem`.
@@ -829,6 +898,9 @@ def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
     solver, solver_options
         As for :func:`design_lipschitz_observer`.
 
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
+
     Returns
     -------
     L2 : ndarray, shape (m, n+m)
@@ -836,11 +908,14 @@ def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
     N : ndarray, shape (m, q)
         Feedforward :math:`u_{ff} = N w`.
     info : LMIInfo
+
     """
     reject_kwargs(kwargs)
     aug = _check_model(model)
     alpha = as_scalar(alpha, 'alpha', nonnegative=True)
     gain_bound = as_scalar(gain_bound, 'gain_bound', positive=True)
+    hinf_bound = as_scalar(hinf_bound, 'hinf_bound', positive=True,
+                           allow_none=True)
     reg = _check_region(region, alpha, 'region')
     S, Q = default_exosystem(model, S, Q)
     if not aug.is_controllable():
@@ -852,45 +927,53 @@ def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
     nw = m + l
     gs, als = model.gamma / s, alpha / s
     regs = _scale_region(reg, s)
-    H = np.hstack([np.eye(n), np.zeros((n, nb - n))])
-    Bg = H.T
+    Bg, H = _lipschitz_structure(aug)
+    n = Bg.shape[1]
+    Cz = aug.C
+    nz = Cz.shape[0]
 
-    def blocks_of(X, M, mu, h2, bmat, drop=()):
+    def blocks_of(X, M, mu, h, kappa, bmat, drop=()):
         AX = As @ X - Bs @ M
         XAt = X @ As.T - M.T @ Bs.T
         neg = {'controller_brl': bmat([
             [AX + XAt + 2 * als * X + mu * (Bg @ Bg.T), Bw, gs * X @ H.T,
-             X],
-            [Bw.T, -h2 * np.eye(nw), np.zeros((nw, n)), np.zeros((nw, nb))],
+             X @ Cz.T],
+            [Bw.T, -h * np.eye(nw), np.zeros((nw, n)), np.zeros((nw, nz))],
             [gs * H @ X, np.zeros((n, nw)), -mu * np.eye(n),
-             np.zeros((n, nb))],
-            [X, np.zeros((nb, nw)), np.zeros((nb, n)), -np.eye(nb)]])}
+             np.zeros((n, nz))],
+            [Cz @ X, np.zeros((nz, nw)), np.zeros((nz, n)),
+             -h * np.eye(nz)]])}
         for key, blk in _region_blocks(X, AX, regs, bmat,
                                        dual=True).items():
             if key not in drop:
                 neg[key] = blk
-        pos = {'X>I': X - np.eye(nb)}
-        if 'gain_bound' not in drop:
-            pos['gain_bound'] = bmat([[gain_bound * np.eye(m), M],
-                                      [M.T, gain_bound * np.eye(nb)]])
+        pos = {'X>I': X - np.eye(nb),
+               'M_norm': bmat([[kappa * np.eye(m), M],
+                               [M.T, kappa * np.eye(nb)]])}
         return {'neg': neg, 'pos': pos}
 
     def build(margin, drop):
         X = cp.Variable((nb, nb), symmetric=True, name='X')
         M = cp.Variable((m, nb), name='M')
         mu = cp.Variable(nonneg=True, name='mu')
-        h2 = cp.Variable(nonneg=True, name='h2')
-        blk = blocks_of(X, M, mu, h2, cp.bmat, drop)
+        h = cp.Variable(nonneg=True, name='h')
+        kappa = cp.Variable(nonneg=True, name='kappa')
+        blk = blocks_of(X, M, mu, h, kappa, cp.bmat, drop)
         cons = [_sym(b) << -margin * np.eye(b.shape[0])
                 for b in blk['neg'].values()]
         cons += [_sym(b) >> 0 for b in blk['pos'].values()]
-        return cp.Problem(cp.Minimize(h2), cons), {'X': X, 'M': M, 'mu': mu,
-                                                   'h2': h2}
+        if 'gain_bound' not in drop:
+            cons.append(kappa <= gain_bound)
+        if hinf_bound is not None and 'hinf_bound' not in drop:
+            cons.append(h <= hinf_bound)
+        prob = cp.Problem(cp.Minimize(kappa + _H_WEIGHT * h), cons)
+        return prob, {'X': X, 'M': M, 'mu': mu, 'h': h, 'kappa': kappa}
 
     def certify(v, margin):
         X = v['X']
         L2 = np.linalg.solve(X.T, v['M'].T).T
-        blk = blocks_of(X, L2 @ X, float(v['mu']), float(v['h2']), np.block)
+        blk = blocks_of(X, L2 @ X, float(v['mu']), float(v['h']),
+                        float(v['kappa']), np.block)
         margins, failed = _check_blocks(blk, margin)
         xmin = _min_eig(X)
         margins['X>0'] = xmin
@@ -921,10 +1004,11 @@ def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
     info = LMIInfo(design='ftc controller', status=status, solver=slv,
                    solve_time=elapsed, P=np.linalg.inv(X), X=X, alpha=alpha,
                    decay_rate=float(-eig_lin.real.max()),
-                   hinf_level=float(np.sqrt(max(float(v['h2']), 0.0))),
+                   hinf_level=float(v['h']),
                    eigenvalues=eig, eigenvalues_linearized=eig_lin,
                    margins=margins, margin=margin, scale=s,
                    extra={'mu': float(v['mu']),
+                          'M_norm_bound': float(v['kappa']),
                           'L2_norm': float(np.linalg.norm(L2, 2)),
                           'S': S, 'Q': Q, 'attempts': attempts})
     return L2, L3, N, info
@@ -936,8 +1020,9 @@ def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
 
 def design_lmi(model, *, tau1=0.01, observer='joint', observer_alpha=2.0,
                observer_region=('disk', -20.0, 18.0), hinf_bound=None,
-               controller_alpha=1.5, controller_region=('disk', -6.0, 5.0),
-               gain_bound=20.0, S=None, Q=None, D=None, outputs=None,
+               observer_gain_bound=300.0, controller_alpha=1.5,
+               controller_region=('disk', -6.0, 5.0), gain_bound=1e6,
+               S=None, Q=None, D=None, outputs=None,
                solver=None, solver_options=None, **kwargs):
     r"""Design every loop gain by certified LMIs.
 
@@ -962,12 +1047,14 @@ def design_lmi(model, *, tau1=0.01, observer='joint', observer_alpha=2.0,
     hinf_bound : float, optional
         H-infinity bound from :math:`\dot f` to the fault-estimation error
         (joint observer); minimised when omitted.
+    observer_gain_bound : float, optional
+        Bound on :math:`\|[\bar L; \Gamma]\|` (joint observer).
     controller_alpha : float, optional
         Closed-loop decay rate (1/s).
     controller_region : tuple or dict or None, optional
         Closed-loop pole region.
     gain_bound : float, optional
-        Bound on :math:`\|L_2 X\|` (controller).
+        Bound on :math:`\|M\| = \|L_2 X\|` (controller).
     S, Q : array_like, optional
         Reference exosystem (default :func:`~ncsftc_control.design.default_exosystem`).
     D : array_like, shape (m, p), optional
@@ -976,6 +1063,9 @@ def design_lmi(model, *, tau1=0.01, observer='joint', observer_alpha=2.0,
         Outputs tracked by the feedforward.
     solver, solver_options
         As for :func:`design_lipschitz_observer`.
+
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
 
     Returns
     -------
@@ -992,6 +1082,7 @@ def design_lmi(model, *, tau1=0.01, observer='joint', observer_alpha=2.0,
     ...     gains = design_lmi(rb.single_link_robot())
     >>> gains.method
     'lmi'
+
     """
     reject_kwargs(kwargs)
     aug = _check_model(model)
@@ -1000,8 +1091,8 @@ def design_lmi(model, *, tau1=0.01, observer='joint', observer_alpha=2.0,
     if observer == 'joint':
         L, K1, K2, oinfo = design_joint_observer(
             model, tau1=tau1, alpha=observer_alpha, region=observer_region,
-            hinf_bound=hinf_bound, solver=solver,
-            solver_options=solver_options)
+            hinf_bound=hinf_bound, gain_bound=observer_gain_bound,
+            solver=solver, solver_options=solver_options)
     elif observer == 'lipschitz':
         L, K1, K2, oinfo = design_lipschitz_observer(
             model, alpha=observer_alpha, region=observer_region,
@@ -1047,14 +1138,20 @@ def fault_estimate_dc_gain(model, L, K1, K2, tau1):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     L : array_like, shape (n+m, p)
+        Observer gain.
     K1 : array_like, shape (l, l)
+        Learning-law memory gain.
     K2 : array_like, shape (l, p)
+        Learning-law residual gain.
     tau1 : float
+        Learning period (s).
 
     Returns
     -------
     ndarray, shape (l, l)
+
     """
     _check_model(model)
     return fault_dc_gain(model, L, K1, K2, tau1)
@@ -1084,15 +1181,21 @@ def learning_loop_decay_rate(model, L, K1, K2, tau1):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     L : array_like, shape (n+m, p)
+        Observer gain.
     K1 : array_like, shape (l, l)
+        Learning-law memory gain.
     K2 : array_like, shape (l, p)
+        Learning-law residual gain.
     tau1 : float
+        Learning period (s).
         Learning period (s).
 
     Returns
     -------
     float
+
     """
     aug = _check_model(model)
     nb, p, l = aug.nbar, model.p, model.l
@@ -1123,13 +1226,18 @@ def observer_error_eigenvalues(model, L, Gamma=None, *, linearized=False):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     L : array_like, shape (n+m, p)
+        Observer gain.
     Gamma : array_like, shape (l, p), optional
+        Learning rate of the joint observer.
     linearized : bool, optional
+        Use the Jacobian-corrected :math:`\bar A_{lin}`.
 
     Returns
     -------
     ndarray (complex), sorted by real part
+
     """
     aug = _check_model(model)
     nb, p, l = aug.nbar, model.p, model.l
@@ -1149,12 +1257,16 @@ def controller_eigenvalues(model, L2, *, linearized=False):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     L2 : array_like, shape (m, n+m)
+        State-feedback gain.
     linearized : bool, optional
+        Use the Jacobian-corrected :math:`\bar A_{lin}`.
 
     Returns
     -------
     ndarray (complex), sorted by real part
+
     """
     aug = _check_model(model)
     L2 = as_matrix(L2, 'L2', (model.m, aug.nbar))
@@ -1180,6 +1292,7 @@ def paper_gains_diagnostics(tau1=0.01):
         (:math:`\bar A - \bar B L_2`), ``P_eigs`` and
         ``P_positive_definite`` (the printed P is indefinite),
         ``learning_decay_rate`` and ``fast_pair_damping``.
+
     """
     tau1 = as_scalar(tau1, 'tau1', positive=True)
     model = single_link_robot()
@@ -1232,6 +1345,7 @@ def design_report(model=None, **kw):
         {"fault_dc_gain", "observer_eigs", "controller_eigs"}}``; matrices
         as nested lists, complex eigenvalues as ``[re, im]`` pairs.  The
         paper's gains are diagnosed only for the robot (``None`` otherwise).
+
     """
     is_robot = model is None
     if model is None:
