@@ -1,0 +1,88 @@
+import numpy as np
+import pytest
+
+import ncsftc_control as nc
+from ncsftc_control.design import default_poles
+from ncsftc_control.robot import PAPER_GAINS
+
+
+def test_matching_gain_paper_value(robot):
+    """Audit: exact cancellation needs L3 = (B+ E)(1 + L2_5) = 0.661 with the printed L2."""
+    L2 = PAPER_GAINS['L2']['value']
+    L3 = nc.fault_matching_gain(robot, L2)
+    Bp_E = (np.linalg.pinv(robot.B) @ robot.E)[0, 0]
+    assert L3[0, 0] == pytest.approx(Bp_E * (1 + L2[0, 4]), rel=1e-12)
+    assert L3[0, 0] == pytest.approx(0.661, abs=5e-4)
+
+
+def test_paper_gains_bias(robot):
+    """The printed learning law leaves the fault estimate near zero (~ -1e-4 f)."""
+    dc = nc.fault_dc_gain(robot, PAPER_GAINS['L1']['value'], PAPER_GAINS['K1']['value'],
+                          PAPER_GAINS['K2']['value'], 0.01)
+    assert -2e-4 < dc[0, 0] < 0
+
+
+def test_pole_placement_design(robot):
+    g = nc.design_pole_placement(robot)
+    aug = robot.augmented()
+    Aa, Ca = aug.joint_matrices(linearized=True)
+    ev = np.linalg.eigvals(Aa - np.vstack([g.L, g.Gamma]) @ Ca)
+    np.testing.assert_allclose(np.sort_complex(ev), np.sort_complex(g.info['observer_poles']),
+                               atol=1e-6)
+    ev = np.linalg.eigvals(aug.A_lin - aug.B @ g.L2)
+    np.testing.assert_allclose(np.sort_complex(ev), np.sort_complex(g.info['controller_poles']),
+                               atol=1e-6)
+    np.testing.assert_allclose(g.K1, np.eye(1))
+    np.testing.assert_allclose(nc.fault_dc_gain(robot, g.L, g.K1, g.K2, g.tau1), 1, atol=1e-12)
+
+
+def test_matching_gain_cancels_constant_fault(robot):
+    g = nc.design_pole_placement(robot)
+    aug = robot.augmented()
+    Acl = aug.A_lin - aug.B @ g.L2
+    x_ss = np.linalg.solve(Acl, -(aug.E - aug.B @ g.L3) * 1.0)   # fhat = f = 1
+    np.testing.assert_allclose(aug.C @ x_ss, 0, atol=1e-12)
+
+
+def test_regulator_feedforward_solves_equations(robot):
+    g = nc.design_pole_placement(robot)
+    aug = robot.augmented()
+    S, Q, _ = nc.sine_exosystem()
+    N, Pi = nc.regulator_feedforward(robot, g.L2, S, Q)
+    Gff = N - g.L2 @ Pi
+    np.testing.assert_allclose(Pi @ S, aug.A_lin @ Pi + aug.B @ Gff, atol=1e-9)
+    np.testing.assert_allclose(aug.C @ Pi, Q, atol=1e-9)
+    # independent check: the linear loop with u = -L2 x + N w has steady output Q w
+    # (frequency response of the closed loop at 1 rad/s)
+    Acl = aug.A_lin - aug.B @ g.L2
+    G = aug.C @ np.linalg.solve(1j * np.eye(5) - Acl, aug.B)
+    # w = [sin, cos] = Im/Re of e^{jt}[ -j, 1 ] ; u_ff phasor = N @ [-j, 1]
+    y = G @ (N @ np.array([-1j, 1.0]))
+    np.testing.assert_allclose(y, Q @ np.array([-1j, 1.0]), atol=1e-9)
+
+
+def test_regulator_inconsistent_reference_raises(robot):
+    g = nc.design_pole_placement(robot)
+    S, _, _ = nc.sine_exosystem()
+    with pytest.raises(ValueError, match='the regulator equations have no solution'):
+        nc.regulator_feedforward(robot, g.L2, S, [[1.0, 0], [1.0, 0]])
+
+
+def test_default_poles():
+    p = default_poles(6, 3, 6, nreal=2)
+    assert p.size == 6 and np.all(p.real < 0)
+    assert np.sum(p.imag == 0) == 2
+    assert default_poles(5, 1, 2, nreal=2).size == 5
+
+
+def test_design_errors(robot):
+    with pytest.raises(ValueError, match='poles must list 6 poles; received 2'):
+        nc.place_joint_observer(robot, [-1, -2])
+    with pytest.raises(ValueError, match='open left half plane'):
+        nc.place_state_feedback(robot, [1, -2, -3, -4, -5])
+    with pytest.raises(ValueError, match='Abar - Bbar L2 must be Hurwitz'):
+        nc.fault_matching_gain(robot, [[0, 0, 0, 0, -5.0]])
+    with pytest.raises(TypeError, match='unrecognized keywords: speed'):
+        nc.design_pole_placement(robot, speed=3)
+    with pytest.raises(ValueError, match='tau1 must be > 0'):
+        nc.design_pole_placement(robot, tau1=-1)
