@@ -22,14 +22,32 @@ from importlib.metadata import PackageNotFoundError, version
 from .closedloop import create_ncs_iosystem, default_gains
 from .controllers import create_ftc_iosystem
 from .delay import create_delay_iosystem
-from .design import (LoopGains, design_pole_placement, fault_dc_gain,
-                     fault_matching_gain, place_joint_observer,
-                     place_state_feedback, regulator_feedforward,
-                     sine_exosystem)
+from .design import (
+    LoopGains,
+    design_pole_placement,
+    fault_dc_gain,
+    fault_matching_gain,
+    place_joint_observer,
+    place_state_feedback,
+    regulator_feedforward,
+    sine_exosystem,
+)
 from .errors import LMIInfeasibleError, SimulationDivergedError
-from .faults import (SCENARIOS, Constant, ExponentialApproach, GaussianNoise,
-                     Intermittent, Ramp, Sinusoid, SinusoidalDisturbance, Step,
-                     case1, case2, create_fault_iosystem, no_fault)
+from .faults import (
+    SCENARIOS,
+    Constant,
+    ExponentialApproach,
+    GaussianNoise,
+    Intermittent,
+    Ramp,
+    Sinusoid,
+    SinusoidalDisturbance,
+    Step,
+    case1,
+    case2,
+    create_fault_iosystem,
+    no_fault,
+)
 from .model import AugmentedModel, NCSModel
 from .observers import create_learning_observer_iosystem
 from .plant import create_plant_iosystem

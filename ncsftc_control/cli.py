@@ -84,6 +84,7 @@ def build_parser():
     Returns
     -------
     argparse.ArgumentParser
+
     """
     from . import __version__
     from .faults import SCENARIOS
@@ -126,6 +127,7 @@ def main(argv=None):
     -------
     int
         Exit status.
+
     """
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -47,6 +47,7 @@ def default_gains(model, tau1=0.01):
     Returns
     -------
     LoopGains
+
     """
     key = (id(model), float(tau1))
     if key in _GAIN_CACHE and _GAIN_CACHE[key][0] is model:
@@ -113,6 +114,7 @@ def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
     >>> resp = ct.input_output_response(clsys, np.linspace(0, 1, 11), 0, 0)
     >>> resp.outputs.shape
     (11, 11)
+
     """
     reject_kwargs(kwargs)
     if not isinstance(model, NCSModel):

@@ -68,6 +68,7 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
     >>> ftc = nc.create_ftc_iosystem(robot, g.L2, g.L3, feedforward=g.feedforward)
     >>> ftc.ninputs, ftc.noutputs
     (12, 1)
+
     """
     reject_kwargs(kwargs)
     if not isinstance(model, NCSModel):

@@ -50,6 +50,7 @@ def create_delay_iosystem(model, *, lam=None, inputs=None, outputs=None,
     >>> delay = nc.create_delay_iosystem(nc.single_link_robot())
     >>> ct.linearize(delay, 0, 0).A
     array([[-1.]])
+
     """
     reject_kwargs(kwargs)
     if not isinstance(model, NCSModel):

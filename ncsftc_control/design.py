@@ -47,6 +47,7 @@ def sine_exosystem(omega=1.0):
         :math:`Y_d = Q w` (the identity).
     w0 : ndarray, shape (2,)
         Initial exosystem state ``[0, 1]``.
+
     """
     omega = as_scalar(omega, 'omega', positive=True)
     S = np.array([[0.0, omega], [-omega, 0.0]])
@@ -81,6 +82,7 @@ class LoopGains:
         How the gains were obtained.
     info : object
         Design information (certificates, eigenvalues), method dependent.
+
     """
 
     L: np.ndarray
@@ -107,6 +109,7 @@ class LoopGains:
         Returns
         -------
         dict
+
         """
         out = {}
         for key in ('L', 'K1', 'K2', 'L2', 'L3', 'D', 'feedforward', 'S', 'Q'):
@@ -156,6 +159,7 @@ def place_joint_observer(model, poles):
     -------
     L : ndarray, shape (n+m, p)
     Gamma : ndarray, shape (l, p)
+
     """
     aug = _check_model(model)
     Aa, Ca = aug.joint_matrices(linearized=True)
@@ -184,6 +188,7 @@ def place_state_feedback(model, poles):
     Returns
     -------
     L2 : ndarray, shape (m, n+m)
+
     """
     aug = _check_model(model)
     poles = _check_poles(poles, 'poles', aug.nbar)
@@ -212,6 +217,7 @@ def fault_matching_gain(model, L2):
     Returns
     -------
     L3 : ndarray, shape (m, l)
+
     """
     aug = _check_model(model)
     L2 = as_matrix(L2, 'L2', (model.m, aug.nbar))
@@ -251,6 +257,7 @@ def regulator_feedforward(model, L2, S, Q, outputs=None):
     -------
     N : ndarray, shape (m, q)
     Pi : ndarray, shape (n+m, q)
+
     """
     aug = _check_model(model)
     nb, m, p = aug.nbar, model.m, model.p
@@ -304,6 +311,7 @@ def fault_dc_gain(model, L, K1, K2, tau1):
     Returns
     -------
     ndarray, shape (l, l)
+
     """
     aug = _check_model(model)
     l, p, nb = model.l, model.p, aug.nbar
@@ -350,6 +358,7 @@ def design_pole_placement(model, *, observer_poles=None, controller_poles=None,
     Returns
     -------
     LoopGains
+
     """
     reject_kwargs(kwargs)
     aug = _check_model(model)
@@ -394,6 +403,7 @@ def default_poles(count, slowest, fastest, nreal=1):
     Returns
     -------
     ndarray of complex, shape (count,)
+
     """
     count = as_scalar(count, 'count', integer=True, positive=True)
     slowest = as_scalar(slowest, 'slowest', positive=True)
@@ -422,6 +432,7 @@ def default_exosystem(model, S=None, Q=None):
     Returns
     -------
     S, Q : ndarray
+
     """
     if S is None:
         S0, Q0, _ = sine_exosystem()

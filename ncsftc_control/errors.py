@@ -20,6 +20,7 @@ class SimulationDivergedError(RuntimeError):
         The divergence bound in force.
     block : str
         Name of the block that detected it.
+
     """
 
     def __init__(self, time, norm, bound, block='plant'):
@@ -44,6 +45,7 @@ class LMIInfeasibleError(RuntimeError):
         Name of the LMI (or certificate check) that failed.
     status : str, optional
         Solver status string.
+
     """
 
     def __init__(self, message, lmi=None, status=None):

@@ -43,6 +43,7 @@ class FaultProfile:
         -------
         float or ndarray
             Same shape as `t`.
+
         """
         raise NotImplementedError
 
@@ -69,12 +70,14 @@ class Constant(FaultProfile):
     Parameters
     ----------
     value : float
+
     """
 
     def __init__(self, value):
         self.value = as_scalar(value, 'value')
 
     def __call__(self, t):
+        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
         return np.zeros_like(np.asarray(t, dtype=float)) + self.value
 
     def __repr__(self):
@@ -90,6 +93,7 @@ class Step(FaultProfile):
         Onset (s).
     value : float
         Height.
+
     """
 
     def __init__(self, time, value):
@@ -98,6 +102,7 @@ class Step(FaultProfile):
         self.change_times = (self.time,)
 
     def __call__(self, t):
+        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
         return np.where(_on(t, self.time), self.value, 0.0)
 
     def __repr__(self):
@@ -115,6 +120,7 @@ class Ramp(FaultProfile):
         Slope (per s).
     stop : float, optional
         Time after which the ramp holds its value (never, if omitted).
+
     """
 
     def __init__(self, start, slope, stop=None):
@@ -127,6 +133,7 @@ class Ramp(FaultProfile):
         self.change_times = (self.start,)
 
     def __call__(self, t):
+        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
         t = np.asarray(t, dtype=float)
         end = np.inf if self.stop is None else self.stop
         return self.slope * np.clip(t - self.start, 0.0, end - self.start)
@@ -146,6 +153,7 @@ class ExponentialApproach(FaultProfile):
         Final value.
     rate : float
         Rate (1/s), > 0.
+
     """
 
     def __init__(self, start, value, rate):
@@ -155,6 +163,7 @@ class ExponentialApproach(FaultProfile):
         self.change_times = (self.start,)
 
     def __call__(self, t):
+        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
         t = np.asarray(t, dtype=float)
         s = np.maximum(t - self.start, 0.0)
         return np.where(t >= self.start,
@@ -176,6 +185,7 @@ class Sinusoid(FaultProfile):
     phase : float, optional
     start : float, optional
         Onset (s); default 0.
+
     """
 
     def __init__(self, amplitude, omega, phase=0.0, start=0.0):
@@ -186,6 +196,7 @@ class Sinusoid(FaultProfile):
         self.change_times = (self.start,)
 
     def __call__(self, t):
+        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
         t = np.asarray(t, dtype=float)
         val = self.amplitude * np.sin(self.omega * (t - self.start) + self.phase)
         return np.where(t >= self.start, val, 0.0)
@@ -209,6 +220,7 @@ class Intermittent(FaultProfile):
         Height.
     stop : float, optional
         No fault after this time.
+
     """
 
     def __init__(self, start, period, duty, value, stop=None):
@@ -222,6 +234,7 @@ class Intermittent(FaultProfile):
         self.change_times = (self.start,)
 
     def __call__(self, t):
+        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
         t = np.asarray(t, dtype=float)
         phase = np.mod(t - self.start, self.period)
         on = (t >= self.start) & (phase < self.duty * self.period)
@@ -240,6 +253,7 @@ class SumProfile(FaultProfile):
     Parameters
     ----------
     *terms : FaultProfile
+
     """
 
     def __init__(self, *terms):
@@ -252,6 +266,7 @@ class SumProfile(FaultProfile):
                                           for c in term.change_times}))
 
     def __call__(self, t):
+        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
         return sum(term(t) for term in self.terms)
 
     def __repr__(self):
@@ -265,6 +280,7 @@ class ScaledProfile(FaultProfile):
     ----------
     profile : FaultProfile
     gain : float
+
     """
 
     def __init__(self, profile, gain):
@@ -272,6 +288,7 @@ class ScaledProfile(FaultProfile):
         self.change_times = profile.change_times
 
     def __call__(self, t):
+        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
         return self.gain * self.profile(t)
 
     def __repr__(self):
@@ -284,6 +301,7 @@ def no_fault():
     Returns
     -------
     Constant
+
     """
     return Constant(0.0)
 
@@ -294,6 +312,7 @@ def case1():
     Returns
     -------
     FaultProfile
+
     """
     return Step(20.0, 0.5) + Step(50.0, 1.0)
 
@@ -304,6 +323,7 @@ def case2():
     Returns
     -------
     FaultProfile
+
     """
     return Step(20.0, 0.5) + ExponentialApproach(50.0, 1.0, 0.15)
 
@@ -324,6 +344,7 @@ class SinusoidalDisturbance:
         Angular frequencies (rad/s).
     seed : int, optional
         Seed of the phases (default 0).
+
     """
 
     def __init__(self, Ed, amplitudes, omegas, seed=0):
@@ -350,6 +371,7 @@ class SinusoidalDisturbance:
         Returns
         -------
         ndarray, shape (n,)
+
         """
         s = np.sin(self.omegas * t + self.phases) @ self.amplitudes
         return self.Ed @ s
@@ -370,6 +392,7 @@ class GaussianNoise:
         Sample period h (s), > 0.
     seed : int, optional
         Seed (default 0).
+
     """
 
     _CHUNK = 4096
@@ -397,6 +420,7 @@ class GaussianNoise:
         Returns
         -------
         ndarray
+
         """
         k = np.asarray(k, dtype=np.int64)
         chunk, off = np.divmod(k, self._CHUNK)
@@ -421,6 +445,7 @@ class GaussianNoise:
         Returns
         -------
         ndarray, shape (p,)
+
         """
         k = int(np.floor(t / self.period + 1e-9))
         return self.samples(np.array([max(k, 0)]))[0]
@@ -436,6 +461,7 @@ def fault_change_times(profiles):
     Returns
     -------
     list of float
+
     """
     return sorted({c for prof in profiles for c in prof.change_times})
 
@@ -498,6 +524,7 @@ def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
     >>> flt = nc.create_fault_iosystem(1, 'case1')
     >>> float(flt.output(30.0, [], [])[0])
     0.5
+
     """
     reject_kwargs(kwargs)
     l = as_scalar(l, 'l', integer=True, positive=True)
@@ -569,6 +596,7 @@ def scenario_exogenous(model, scenario, seed=0):
     dict
         Keys ``fault`` (list of profiles), ``disturbance`` and ``noise``
         (None unless ``case2-disturbed``).
+
     """
     if scenario not in SCENARIOS:
         raise ValueError(f"scenario must be one of {list(SCENARIOS)}; "

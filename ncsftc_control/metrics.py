@@ -1,6 +1,7 @@
 # metrics.py - performance metrics of fault estimation and tracking
 """Metrics of a closed-loop run: fault-estimate settling, final error,
-tracking RMS and peak control.  All take plain arrays (time first)."""
+tracking RMS and peak control.  All take plain arrays (time first).
+"""
 
 import numpy as np
 
@@ -41,6 +42,7 @@ def change_sizes(t, f, change_times):
     Returns
     -------
     list of float
+
     """
     t = _check_t(t)
     f = np.asarray(f, dtype=float)
@@ -75,6 +77,7 @@ def fault_settling_times(t, f, fhat, change_times, tol=0.05):
     Returns
     -------
     list of float or None
+
     """
     t = _check_t(t)
     tol = as_scalar(tol, 'tol', positive=True)
@@ -114,6 +117,7 @@ def final_abs_error(t, f, fhat, window=5.0):
     Returns
     -------
     list of float
+
     """
     t = _check_t(t)
     f = _as_signals(f, t.size, 'f')
@@ -135,6 +139,7 @@ def tracking_rms(t, y, yd, t0, t1):
     Returns
     -------
     list of float or None
+
     """
     t = _check_t(t)
     y = _as_signals(y, t.size, 'y')
@@ -155,6 +160,7 @@ def peak_abs(x):
     Returns
     -------
     float
+
     """
     x = np.asarray(x, dtype=float)
     return float(np.max(np.abs(x))) if x.size else float('nan')

@@ -70,6 +70,7 @@ class NCSModel:
     ...                     C=[[1, 0]], E=[[0], [1]], lam=2.0)
     >>> model.augmented().A.shape
     (3, 3)
+
     """
 
     def __init__(self, A, B, C, E, g=None, gamma=0.0, lam=1.0,
@@ -141,6 +142,7 @@ class NCSModel:
         Returns
         -------
         ndarray, shape (n,)
+
         """
         if self._g is None:
             return np.zeros(self.n)
@@ -159,6 +161,7 @@ class NCSModel:
         Returns
         -------
         ndarray, shape (n, n)
+
         """
         n = self.n
         x = np.zeros(n) if x is None else as_vector(x, 'x', n)
@@ -180,6 +183,7 @@ class NCSModel:
         Returns
         -------
         AugmentedModel
+
         """
         return AugmentedModel(self)
 
@@ -213,6 +217,7 @@ class AugmentedModel:
         The original model.
     nbar : int
         Augmented state dimension ``n + m``.
+
     """
 
     def __init__(self, model):
@@ -242,6 +247,7 @@ class AugmentedModel:
         Returns
         -------
         ndarray, shape (n+m,)
+
         """
         n = self.model.n
         out = np.zeros(self.nbar)
@@ -261,6 +267,7 @@ class AugmentedModel:
         Returns
         -------
         ndarray, shape (n+m, n+m)
+
         """
         n = self.model.n
         x = None if xbar is None else as_vector(xbar, 'xbar', self.nbar)[:n]
@@ -308,6 +315,7 @@ class AugmentedModel:
         -------
         Aa : ndarray, shape (n+m+l, n+m+l)
         Ca : ndarray, shape (p, n+m+l)
+
         """
         l = self.model.l
         A = self.A_lin if linearized else self.A

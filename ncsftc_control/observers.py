@@ -23,8 +23,7 @@ from control import nlsys
 from control.exception import ControlArgument
 
 from ._integrate import rk4_step
-from ._validation import (as_matrix, as_scalar, as_vector, check_dt,
-                          multiple_of, reject_kwargs)
+from ._validation import as_matrix, as_scalar, as_vector, check_dt, multiple_of, reject_kwargs
 from .model import NCSModel
 
 __all__ = ['create_learning_observer_iosystem']
@@ -91,6 +90,7 @@ def create_learning_observer_iosystem(
     ...     robot, gains.L, gains.K1, gains.K2, gains.tau1)
     >>> obs.output_labels[-1]
     'fhat[0]'
+
     """
     reject_kwargs(kwargs)
     if not isinstance(model, NCSModel):

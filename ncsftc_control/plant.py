@@ -58,6 +58,7 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
     >>> plant = nc.create_plant_iosystem(nc.single_link_robot())
     >>> plant.input_labels
     ['z[0]', 'f[0]']
+
     """
     reject_kwargs(kwargs)
     if not isinstance(model, NCSModel):

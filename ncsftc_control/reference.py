@@ -50,6 +50,7 @@ def create_reference_iosystem(S=None, Q=None, w0=None, *, outputs=None,
     >>> ref = nc.create_reference_iosystem()
     >>> np.round(ref.output(np.pi / 2, [], []), 12)[:2]
     array([1., 0.])
+
     """
     reject_kwargs(kwargs)
     dt = check_dt(dt)

@@ -110,6 +110,7 @@ def single_link_robot(lam=1.0):
     >>> robot = nc.single_link_robot()
     >>> robot.n, robot.m, robot.p, robot.l
     (4, 1, 2, 1)
+
     """
     return NCSModel(_A, _B, _C, _E, g=_robot_g, gamma=ROBOT_GAMMA, lam=lam,
                     g_jacobian=_robot_g_jacobian, name='robot')

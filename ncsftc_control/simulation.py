@@ -17,8 +17,7 @@ from ._validation import as_scalar, check_dt, reject_kwargs
 from .closedloop import create_ncs_iosystem
 from .errors import SimulationDivergedError
 from .faults import SCENARIOS, fault_change_times
-from .metrics import (fault_settling_times, final_abs_error, peak_abs,
-                      tracking_rms)
+from .metrics import fault_settling_times, final_abs_error, peak_abs, tracking_rms
 from .robot import single_link_robot
 
 __all__ = ['simulate', 'run_scenario', 'ScenarioResult', 'signal_block',
@@ -38,6 +37,7 @@ def time_vector(duration, step):
     Returns
     -------
     ndarray
+
     """
     duration = as_scalar(duration, 'duration', positive=True)
     step = as_scalar(step, 'step', positive=True)
@@ -76,6 +76,7 @@ def simulate(sys, T, X0=0, U=0, params=None, *, max_step=None, **kwargs):
     SimulationDivergedError
         If the state leaves the plant's divergence bound or a result is not
         finite.
+
     """
     T = np.asarray(T, dtype=float)
     if sys.isctime():
@@ -105,6 +106,7 @@ def signal_block(resp, prefix):
     Returns
     -------
     ndarray, shape (k, N)
+
     """
     labels = resp.output_labels
     rows = [i for i, lab in enumerate(labels) if lab.split('[')[0] == prefix]
@@ -127,6 +129,7 @@ class ScenarioResult:
     metrics : dict
         ``fault_est_settle_s``, ``fault_est_final_abs_err``,
         ``track_rms_60_100``, ``track_rms_5_20``, ``peak_u``, ``diverged``.
+
     """
 
     scenario: str
@@ -155,6 +158,7 @@ def compute_metrics(t, y, yd, f, fhat, u, change_times, diverged):
     Returns
     -------
     dict
+
     """
     inside = [tc for tc in change_times if tc <= t[-1]]
     settle = fault_settling_times(t, f[0], fhat[0], inside) if inside else []
@@ -206,6 +210,7 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
     -------
     ScenarioResult
         A run that diverges is returned truncated with ``diverged=True``.
+
     """
     if scenario not in SCENARIOS:
         raise ValueError(f"scenario must be one of {list(SCENARIOS)}; "

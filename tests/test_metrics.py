@@ -1,8 +1,7 @@
 import numpy as np
 import pytest
 
-from ncsftc_control.metrics import (fault_settling_times, final_abs_error, peak_abs,
-                                    tracking_rms)
+from ncsftc_control.metrics import fault_settling_times, final_abs_error, peak_abs, tracking_rms
 
 
 def test_settling_analytic():
