@@ -66,7 +66,7 @@ def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
                         disturbance=None, noise=None, seed=0, dt=0,
                         tau1=None, compensation=True, plant=None, delay=None,
                         observer=None, controller=None, exogenous=None,
-                        reference=None, name='ncs', **kwargs):
+                        reference=None, outputs=None, name='ncs', **kwargs):
     r"""Assemble the integrated FD/FTC loop with :func:`control.interconnect`.
 
     Parameters
@@ -96,6 +96,9 @@ def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
     plant, delay, observer, controller, exogenous, reference : InputOutputSystem, optional
         Replace the default block.  A replacement must use the default
         signal names it connects to (see the module docstring).
+    outputs : list of str, optional
+        Signals to expose as outputs, in order (any block output, e.g.
+        ``['y[0]', 'yd[0]']``); default the standard list below.
     name : str, optional
         Name of the interconnected system.
 
@@ -103,7 +106,8 @@ def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
     -------
     control.InterconnectedSystem
         No external inputs; outputs ``y[i]``, ``fhat[j]``, ``f[j]``,
-        ``u[k]``, ``xhat[i]``, ``yd[i]`` and ``z[k]``.
+        ``u[k]``, ``xhat[i]``, ``yd[i]`` and ``z[k]`` unless `outputs` is
+        given.
 
     Examples
     --------
@@ -171,7 +175,18 @@ def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
 
     blocks = [exogenous, reference, plant, delay, observer, controller]
     _check_timebases(blocks)
-    outputs = _loop_outputs(model, blocks)
+    if outputs is None:
+        outputs = _loop_outputs(model, blocks)
+    else:
+        have = [lab for blk in blocks for lab in blk.output_labels]
+        if isinstance(outputs, str) or not all(isinstance(o, str) for o in outputs):
+            raise TypeError(f"outputs must be a list of signal names; received "
+                            f"{outputs!r}")
+        unknown = [o for o in outputs if o not in have]
+        if unknown:
+            raise ValueError(f"outputs {unknown} are not signals of the loop; "
+                             f"available: {have}")
+        outputs = list(outputs)
     return interconnect(blocks, inplist=[], outlist=outputs, outputs=outputs,
                         name=name, check_unused=False)
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from control import input_output_response
 
-from ._validation import as_scalar, check_dt, reject_kwargs
+from ._validation import as_scalar, check_dt
 from .closedloop import create_ncs_iosystem
 from .errors import SimulationDivergedError
 from .faults import SCENARIOS, fault_change_times
@@ -179,7 +179,7 @@ __all__.append('compute_metrics')
 
 def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
                  step=0.01, seed=0, gains=None, config='ftc',
-                 compensation=True, **kwargs):
+                 compensation=True, max_step=None, **kwargs):
     """Build the loop for a named scenario, simulate it, compute metrics.
 
     Parameters
@@ -203,6 +203,9 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
         Label stored in the result.
     compensation : bool, optional
         False gives the loop without fault compensation (L3 = 0).
+    max_step : float, optional
+        Largest solver step in continuous time; default 0.05 s, or the
+        noise sample period when the scenario has measurement noise.
     **kwargs
         Passed to :func:`create_ncs_iosystem` (replacement blocks).
 
@@ -223,15 +226,18 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
     T = time_vector(duration, dt if dt else step)
     exo = clsys.syslist[0]
     changes = fault_change_times(getattr(exo, 'fault_profiles', []))
+    if max_step is None:
+        noise = getattr(exo, 'noise', None)
+        max_step = min(0.05, getattr(noise, 'period', 0.05))
     diverged_at = None
     try:
-        resp = simulate(clsys, T)
+        resp = simulate(clsys, T, max_step=max_step)
         t = T
         out = {k: signal_block(resp, k) for k in ('y', 'yd', 'fhat', 'f', 'u')}
     except SimulationDivergedError as exc:
         diverged_at = exc.time
         t = T[T < exc.time] if np.any(T < exc.time) else T[:2]
-        out = _rerun_truncated(clsys, t)
+        out = _rerun_truncated(clsys, t, max_step)
     res = ScenarioResult(scenario=scenario, config=config, t=t,
                          diverged=diverged_at is not None,
                          diverged_at=diverged_at, **out)
@@ -240,14 +246,12 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
     return res
 
 
-def _rerun_truncated(clsys, t):
+def _rerun_truncated(clsys, t, max_step):
     # Re-run up to just before the divergence so the trajectory is returned.
     try:
-        resp = simulate(clsys, t)
+        resp = simulate(clsys, t, max_step=max_step)
         return {k: signal_block(resp, k) for k in ('y', 'yd', 'fhat', 'f', 'u')}
     except SimulationDivergedError:
         nan = np.full((1, t.size), np.nan)
         return {k: nan for k in ('y', 'yd', 'fhat', 'f', 'u')}
 
-
-_ = reject_kwargs
