@@ -12,15 +12,19 @@ an optional reference feedforward on the exosystem state :math:`w`:
 No finite :math:`D` makes :math:`Y` track :math:`\sin t` exactly; the
 feedforward :math:`N` from the regulator equations does
 (:func:`regulator_feedforward`).
+
+:func:`create_pi_ftc_iosystem` is the PI tracking FTC law of the baseline
+the paper compares against ([24]), with the same signal names as
+:func:`create_ftc_iosystem`, so it replaces it in the standard loop.
 """
 
 import numpy as np
 from control import nlsys
 
-from ._validation import as_matrix, check_dt, reject_kwargs
+from ._validation import as_matrix, as_vector, check_dt, reject_kwargs
 from .model import NCSModel
 
-__all__ = ['create_ftc_iosystem']
+__all__ = ['create_ftc_iosystem', 'create_pi_ftc_iosystem']
 
 
 def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
@@ -112,4 +116,119 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
     defaults.update(params or {})
     return nlsys(None, outfcn, inputs=inputs,
                  outputs=outputs or [f'u[{k}]' for k in range(m)],
+                 name=name, dt=dt, params=defaults)
+
+
+def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
+                           tracked=(0,), inputs=None, outputs=None,
+                           states=None, name='ftc', dt=0, params=None,
+                           **kwargs):
+    r"""Create a PI tracking FTC law (the baseline of [24]).
+
+    .. math::
+
+        \dot q = Y_r - Y_{d,r}, \qquad
+        u = -K_p \hat x - K_i q - L_3 \hat f + N w,
+
+    where :math:`Y_r` are the measured outputs listed in `tracked`.  Gains:
+    :func:`ncsftc_control.adaptive_lmi.design_pi_tracking`.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    Kp : array_like, shape (m, n+m)
+        Proportional (state-feedback) gain.
+    Ki : array_like, shape (m, r)
+        Integral gain, r = ``len(tracked)``.
+    L3 : array_like, shape (m, l)
+        Fault compensation gain.
+    feedforward : array_like, shape (m, q), optional
+        Reference feedforward :math:`N`; if given the block has the inputs
+        ``w[i]``.
+    tracked : sequence of int, optional
+        Outputs whose tracking error is integrated (default ``(0,)``).
+    inputs, outputs, states : list of str, optional
+        Defaults as :func:`create_ftc_iosystem` (inputs ``xhat[i]``,
+        ``fhat[j]``, ``ym[i]``, ``yd[i]``, then ``w[i]``; outputs
+        ``u[k]``); states ``q[i]``.
+    name : str, optional
+        System name (default ``'ftc'``).
+    dt : float, optional
+        0 (continuous, default) or a sample time (then
+        :math:`q_{k+1} = q_k + dt\,(Y_r - Y_{d,r})`).
+    params : dict, optional
+        Run-time keys ``pi_Kp``, ``pi_Ki``, ``pi_L3``, ``pi_N``.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+
+    Examples
+    --------
+    >>> import ncsftc_control as nc
+    >>> from ncsftc_control.adaptive_lmi import design_pi_tracking
+    >>> robot = nc.single_link_robot()
+    >>> g = design_pi_tracking(robot)
+    >>> pi = nc.create_pi_ftc_iosystem(robot, g.Kp, g.Ki, g.L3,
+    ...                                feedforward=g.feedforward)
+    >>> pi.ninputs, pi.nstates, pi.noutputs
+    (12, 1, 1)
+    """
+    reject_kwargs(kwargs)
+    if not isinstance(model, NCSModel):
+        raise TypeError(
+            f"model must be an NCSModel; received {type(model).__name__}")
+    dt = check_dt(dt)
+    if dt is True or dt is None:
+        raise ValueError("dt must be 0 or a positive sample time for the PI "
+                         f"law (it has a state); received dt={dt!r}")
+    aug = model.augmented()
+    nb, m, p, l = aug.nbar, model.m, model.p, model.l
+    rows = [int(i) for i in as_vector(tracked, 'tracked')]
+    if not rows or any(i < 0 or i >= p for i in rows):
+        raise ValueError(f"tracked must list output indices in [0, {p}); "
+                         f"received {list(tracked)}")
+    r = len(rows)
+    Kp0 = as_matrix(Kp, 'Kp', (m, nb))
+    Ki0 = as_matrix(Ki, 'Ki', (m, r))
+    L30 = as_matrix(L3, 'L3', (m, l))
+    if feedforward is None:
+        q = 0
+        N0 = np.zeros((m, 0))
+    else:
+        N0 = as_matrix(feedforward, 'feedforward', (m, None))
+        q = N0.shape[1]
+    i_f, i_y, i_yd, i_w = nb, nb + l, nb + l + p, nb + l + 2 * p
+    sel = np.array(rows)
+
+    def err(u):
+        return u[i_y:i_yd][sel] - u[i_yd:i_w][sel]
+
+    if dt == 0:
+        def updfcn(t, x, u, params):
+            return err(u)
+    else:
+        def updfcn(t, x, u, params):
+            return x + dt * err(u)
+
+    def outfcn(t, x, u, params):
+        out = (-params.get('pi_Kp', Kp0) @ u[:nb]
+               - params.get('pi_Ki', Ki0) @ x
+               - params.get('pi_L3', L30) @ u[i_f:i_y])
+        if q:
+            out = out + params.get('pi_N', N0) @ u[i_w:i_w + q]
+        return out
+
+    if inputs is None:
+        inputs = ([f'xhat[{i}]' for i in range(nb)]
+                  + [f'fhat[{j}]' for j in range(l)]
+                  + [f'ym[{i}]' for i in range(p)]
+                  + [f'yd[{i}]' for i in range(p)]
+                  + [f'w[{i}]' for i in range(q)])
+    defaults = {'pi_Kp': Kp0, 'pi_Ki': Ki0, 'pi_L3': L30, 'pi_N': N0}
+    defaults.update(params or {})
+    return nlsys(updfcn, outfcn, inputs=inputs,
+                 outputs=outputs or [f'u[{k}]' for k in range(m)],
+                 states=states or [f'q[{i}]' for i in range(r)],
                  name=name, dt=dt, params=defaults)

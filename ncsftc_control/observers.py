@@ -16,6 +16,11 @@ and the fault estimate is :math:`\hat f = Z`.  The paper's third line
 :math:`\dot{\hat f} = W Z` is not used: :math:`W` is never given and once
 :math:`Z \to f` its integral ramps without bound, so it cannot be a fault
 estimate.
+
+:func:`create_adaptive_observer_iosystem` is the fast adaptive fault
+estimator of the baseline the paper compares against ([24]; Zhang, Jiang
+and Cocquempot, 2008), with the same signal names, so it replaces the
+learning observer in the standard loop.
 """
 
 import numpy as np
@@ -26,7 +31,8 @@ from ._integrate import rk4_step
 from ._validation import as_matrix, as_scalar, as_vector, check_dt, multiple_of, reject_kwargs
 from .model import NCSModel
 
-__all__ = ['create_learning_observer_iosystem']
+__all__ = ['create_learning_observer_iosystem',
+           'create_adaptive_observer_iosystem']
 
 
 def create_learning_observer_iosystem(
@@ -168,3 +174,122 @@ def create_learning_observer_iosystem(
     return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
                  states=states or state_labels, name=name, dt=dt,
                  params=defaults)
+
+
+def create_adaptive_observer_iosystem(
+        model, L, Gamma, F, sigma, *, inputs=None, outputs=None, states=None,
+        name='observer', dt=0, params=None, **kwargs):
+    r"""Create the fast adaptive fault-estimation observer of [24].
+
+    .. math::
+
+        \dot{\hat x} &= \bar A \hat x + \bar g(t, \hat x) + \bar B u
+                       + \bar E \hat f + \bar L e_y, \qquad
+                       e_y = Y - \bar C \hat x, \\
+        \dot{\hat f} &= \Gamma F (\dot e_y + \sigma e_y).
+
+    The derivative :math:`\dot e_y` is never formed: with
+    :math:`\eta = \hat f - \Gamma F e_y` the law is
+    :math:`\dot \eta = \sigma \Gamma F e_y`, :math:`\hat f = \eta +
+    \Gamma F e_y` (a proportional-integral fault estimator, so ``fhat``
+    has a direct feedthrough from ``ym``; the plant has none, so the loop
+    has no algebraic loop).  Gains: :func:`ncsftc_control.adaptive_lmi.
+    design_adaptive_observer`.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant (the observer runs on its augmented model (9)).
+    L : array_like, shape (n+m, p)
+        Observer gain :math:`\bar L`.
+    Gamma : array_like, shape (l, l)
+        Learning rate, symmetric positive definite.
+    F : array_like, shape (l, p)
+        Residual direction.
+    sigma : float
+        Weight of :math:`e_y` (> 0).
+    inputs, outputs, states : list of str, optional
+        Defaults: inputs ``ym[i]``, ``u[k]``; outputs ``xhat[i]`` (n+m) and
+        ``fhat[j]``; states ``xhat[i]``, ``eta[j]``.
+    name : str, optional
+        System name (default ``'observer'``).
+    dt : float, optional
+        0 (continuous, default) or a sample time: the state equation is
+        then integrated over each `dt` by RK4 with ``ym`` and ``u`` held.
+    params : dict, optional
+        Run-time keys ``aobs_L``, ``aobs_Gamma``, ``aobs_F``, ``aobs_sigma``.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import ncsftc_control as nc
+    >>> robot = nc.single_link_robot()
+    >>> obs = nc.create_adaptive_observer_iosystem(
+    ...     robot, np.zeros((5, 2)), [[1.0]], [[0.0, 1.0]], 2.0)
+    >>> obs.state_labels[-1], obs.output_labels[-1]
+    ('eta[0]', 'fhat[0]')
+    """
+    reject_kwargs(kwargs)
+    if not isinstance(model, NCSModel):
+        raise TypeError(
+            f"model must be an NCSModel; received {type(model).__name__}")
+    dt = check_dt(dt)
+    if dt is True:
+        raise ValueError("dt must be a number (0 or > 0) for the adaptive "
+                         "observer; received dt=True")
+    aug = model.augmented()
+    nb, m, p, l = aug.nbar, model.m, model.p, model.l
+    L0 = as_matrix(L, 'L', (nb, p))
+    G0 = as_matrix(Gamma, 'Gamma', (l, l))
+    if not np.allclose(G0, G0.T) or np.linalg.eigvalsh((G0 + G0.T) / 2).min() <= 0:
+        raise ValueError("Gamma must be symmetric positive definite; received "
+                         f"Gamma={G0.tolist()}")
+    F0 = as_matrix(F, 'F', (l, p))
+    s0 = as_scalar(sigma, 'sigma', positive=True)
+    Ab, Bb, Eb, Cb, gb = aug.A, aug.B, aug.E, aug.C, aug.g
+
+    def rhs(t, x, ym, uu, params):
+        Lg = params.get('aobs_L', L0)
+        GF = params.get('aobs_Gamma', G0) @ params.get('aobs_F', F0)
+        sg = params.get('aobs_sigma', s0)
+        xh, eta = x[:nb], x[nb:]
+        ey = ym - Cb @ xh
+        fh = eta + GF @ ey
+        return np.concatenate([Ab @ xh + gb(t, xh) + Bb @ uu + Eb @ fh
+                               + Lg @ ey, sg * (GF @ ey)])
+
+    if dt == 0:
+        def updfcn(t, x, u, params):
+            return rhs(t, x, u[:p], u[p:], params)
+    else:
+        def updfcn(t, x, u, params):
+            ym, uu = u[:p], u[p:]
+            return rk4_step(lambda s, xs: rhs(s, xs, ym, uu, params), t,
+                            np.asarray(x, dtype=float), dt)
+
+    def outfcn(t, x, u, params):
+        GF = params.get('aobs_Gamma', G0) @ params.get('aobs_F', F0)
+        xh = x[:nb]
+        fh = x[nb:] + GF @ (u[:p] - Cb @ xh)
+        return np.concatenate([xh, fh])
+
+    if inputs is None:
+        inputs = [f'ym[{i}]' for i in range(p)] + [f'u[{k}]' for k in range(m)]
+    if outputs is None:
+        outputs = ([f'xhat[{i}]' for i in range(nb)]
+                   + [f'fhat[{j}]' for j in range(l)])
+    if len(outputs) != nb + l:
+        raise ControlArgument(
+            f"outputs must list {nb + l} labels (xhat then fhat); received "
+            f"{len(outputs)}")
+    if states is None:
+        states = ([f'xhat[{i}]' for i in range(nb)]
+                  + [f'eta[{j}]' for j in range(l)])
+    defaults = {'aobs_L': L0, 'aobs_Gamma': G0, 'aobs_F': F0, 'aobs_sigma': s0}
+    defaults.update(params or {})
+    return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
+                 states=states, name=name, dt=dt, params=defaults)
