@@ -37,7 +37,7 @@ from .design import LoopGains, default_exosystem
 from .errors import SimulationDivergedError
 from .faults import SCENARIOS, fault_change_times, scenario_exogenous
 from .model import NCSModel
-from .network import NetworkSpec
+from .network import FilterSpec, NetworkSpec
 from .reference import create_reference_iosystem
 from .robot import single_link_robot
 from .simulation import compute_metrics, signal_block, simulate, time_vector
@@ -80,14 +80,16 @@ def _check_common(model, gains, scenario, network, dt):
     if not isinstance(gains, LoopGains):
         raise TypeError(f"gains must be a LoopGains; received "
                         f"{type(gains).__name__}")
-    if network == 'mean':
+    if isinstance(network, str) and network == 'mean':
         network = None
-    if network is not None and not isinstance(network, NetworkSpec):
+    if network is None:
+        network = FilterSpec()
+    if not isinstance(network, (NetworkSpec, FilterSpec)):
         raise TypeError("network must be None or 'mean' (the mean-value "
-                        "filter) or a NetworkSpec; received "
+                        "filter), a FilterSpec or a NetworkSpec; received "
                         f"{type(network).__name__}")
     dt = as_scalar(dt, 'dt', positive=True)
-    if network is not None:
+    if isinstance(network, NetworkSpec):
         multiple_of(network.h, dt, 'h', 'dt')
     return model, gains, network, dt
 
@@ -109,8 +111,9 @@ def simulate_interconnect(model=None, *, gains=None, scenario='case2-disturbed',
     scenario : str, optional
     seed, run : int, optional
         Base seed and run index.
-    network : None, 'mean' or NetworkSpec, optional
-        The mean-value filter (default) or a packet channel.
+    network : None, 'mean', FilterSpec or NetworkSpec, optional
+        The mean-value filter (default: rate ``model.lam``) or a packet
+        channel.
     duration, dt : float, optional
     compensation : bool, optional
         False sets ``L3 = 0``.
@@ -126,7 +129,7 @@ def simulate_interconnect(model=None, *, gains=None, scenario='case2-disturbed',
     model, gains, network, dt = _check_common(model, gains, scenario,
                                               network, dt)
     sseed, (cseed, crun) = run_seeds(seed, run)
-    delay = None if network is None else network.iosystem(model, cseed, crun, dt)
+    delay = network.iosystem(model, cseed, crun, dt)
     clsys = create_ncs_iosystem(model, gains=gains, scenario=scenario,
                                 seed=sseed, dt=dt, compensation=compensation,
                                 delay=delay)
@@ -196,18 +199,16 @@ class BatchResult:
 
 
 def _batched_g(model):
-    """Vectorised ``g(t, X)`` for X of shape (R, n), or None if g is absent."""
+    """Vectorised ``g``: ``(cols, fn)`` with ``fn(t, X)`` the g-columns `cols`.
+
+    ``X`` has shape (R, n); None if the model has no ``g``.
+    """
     if model._g is None:
         return None
     from . import robot
     if model._g is robot._robot_g:
         gam = robot.ROBOT_GAMMA
-
-        def g_robot(t, X):
-            out = np.zeros_like(X)
-            out[:, 3] = -gam * np.sin(X[:, 2])
-            return out
-        return g_robot
+        return [3], lambda t, X: -gam * np.sin(X[:, 2:3])
     n = model.n
     rng = np.random.default_rng(0)
     Xt = rng.standard_normal((3, n))
@@ -218,9 +219,10 @@ def _batched_g(model):
                                                            rtol=0, atol=0)
     except Exception:  # noqa: BLE001 - any failure means "not vectorised"
         vectorised = False
+    cols = list(range(n))
     if vectorised:
-        return lambda t, X: np.asarray(model._g(t, X.T), dtype=float).T
-    return lambda t, X: np.stack([model.g(t, x) for x in X])
+        return cols, lambda t, X: np.asarray(model._g(t, X.T), dtype=float).T
+    return cols, lambda t, X: np.stack([model.g(t, x) for x in X])
 
 
 def simulate_batch(model=None, *, runs=1, seed=0, scenario='case2-disturbed',
@@ -243,8 +245,9 @@ def simulate_batch(model=None, *, runs=1, seed=0, scenario='case2-disturbed',
         ``'case2-disturbed'``).
     gains : LoopGains, optional
         Default :func:`default_gains`.
-    network : None, 'mean' or NetworkSpec, optional
-        The mean-value filter (default) or a packet channel.
+    network : None, 'mean', FilterSpec or NetworkSpec, optional
+        The mean-value filter (default: rate ``model.lam``) or a packet
+        channel.
     duration : float, optional
         Length of each run (s).
     dt : float, optional
@@ -311,7 +314,7 @@ def simulate_batch(model=None, *, runs=1, seed=0, scenario='case2-disturbed',
         res.signals[name] = np.full((R, sizes[name], T.size), np.nan)
     for start in range(0, R, chunk_size):
         sel = slice(start, min(R, start + chunk_size))
-        out, kdiv = loop.run(runs[sel], seed)
+        out, kdiv = loop.run(runs[sel], seed, store)
         res.diverged[sel] = kdiv >= 0
         res.diverged_at[sel] = np.where(kdiv >= 0, T[np.maximum(kdiv, 0)],
                                         np.nan)
@@ -381,7 +384,8 @@ class _Loop:
         self.f = np.array([[float(prof(t)) for prof in profiles] for t in T])
         self.has_d = exo['disturbance'] is not None
         self.has_v = exo['noise'] is not None
-        self.a, self.b = exp_filter_coefficients(model.lam, dt)
+        if isinstance(network, FilterSpec):
+            self.a, self.b = exp_filter_coefficients(network.rate(model), dt)
 
     def _exogenous(self, runs, seed):
         T = self.T
@@ -402,92 +406,102 @@ class _Loop:
                 noise[j] = nz.samples(k)
         return dist, noise
 
-    def run(self, runs, seed):
+    def run(self, runs, seed, store=SIGNALS):
         n, m, p, l, nb = self.sizes
         T, dt, bound = self.T, self.dt, self.bound
         Nt, R = T.size, runs.size
         dist, noise = self._exogenous(runs, seed)
-        A_T, B_T, C_T, E_T = self.A.T, self.B.T, self.C.T, self.E.T
-        Ab_T, Bb_T, Cb_T, Eb_T = self.Ab.T, self.Bb.T, self.Cb.T, self.Eb.T
-        L_T, K1_T, K2_T = self.L.T, self.K1.T, self.K2.T
+        ns = n + nb
+        # Plant and observer integrated together: s = [x, xhat],
+        # s' = M s + c(held inputs) + [g(x); g(xhat); 0].
+        M = np.zeros((ns, ns))
+        M[:n, :n] = self.A
+        M[n:, n:] = self.Ab - self.L @ self.Cb
+        M_T = M.T
+        C_T, Cb_T = self.C.T, self.Cb.T
+        B_T, E_T, Bb_T, Eb_T, L_T = (self.B.T, self.E.T, self.Bb.T,
+                                     self.Eb.T, self.L.T)
+        K1_T, K2_T = self.K1.T, self.K2.T
         L2_T, L3_T, D_T, N_T = self.L2.T, self.L3.T, self.D.T, self.Nff.T
         Bs_T = self.Bstar.T
-        g, use_g = self.g, self.use_g
-        # Network.
-        chan = None
-        if self.network is not None:
+        use_g = self.g is not None
+        if use_g:
+            gcols, gfun = self.g
+            gcols = np.asarray(gcols)
+            cols_s = np.concatenate([gcols, n + gcols])
+        chan = isinstance(self.network, NetworkSpec)
+        if chan:
             chans = [self.network.channel(self.model, seed, int(r), dt)
                      for r in runs]
             K, Np = chans[0].K, chans[0].N
             sched = np.stack([c.schedule(Nt + 1) for c in chans])
             buf = np.zeros((R, K, m))
-            chan = True
-        x = np.zeros((R, n))
+        S = np.zeros((R, ns))
         zst = np.zeros((R, m))
-        xh = np.zeros((R, nb))
         Zs = np.zeros((R, l))
         Zn = np.zeros((R, l))
-        out = {s: np.full((Nt, R, k), np.nan) for s, k in
-               (('y', p), ('yd', p), ('f', l), ('fhat', l), ('u', m),
-                ('z', m))}
+        keep_sig = {'y': p, 'fhat': l, 'u': m, 'z': m}
+        out = {s: np.full((Nt, R, k), np.nan) for s, k in keep_sig.items()
+               if s in store or s in ('y', 'fhat', 'u')}
         kdiv = np.full(R, -1, dtype=np.int64)
         act = np.arange(R)
         full = True
         h2, h6 = dt / 2, dt / 6
 
-        def gbar(t, X):
-            G = np.zeros((X.shape[0], nb))
-            G[:, :n] = g(t, X[:, :n])
-            return G
+        def rhs(t, X, c):
+            r = X @ M_T + c
+            if use_g:
+                r[:, cols_s] += np.concatenate(
+                    [gfun(t, X[:, :n]), gfun(t, X[:, n:n + n])], axis=1)
+            return r
 
         for k in range(Nt):
             t = T[k]
             ix = slice(None) if full else act
-            f_k = self.f[k]
+            x, xh = S[:, :n], S[:, n:]
             y = x @ C_T
             ym = y + noise[ix, k] if self.has_v else y
-            # Controller.
             u = -(xh @ L2_T) - Zs @ L3_T + (ym - self.yd[k]) @ D_T \
                 + self.w[k] @ N_T
             if use_g:
-                u = u - gbar(t, xh) @ Bs_T
-            for name, val in (('y', y), ('yd', np.broadcast_to(self.yd[k],
-                                                               y.shape)),
-                              ('f', np.broadcast_to(f_k, (y.shape[0], l))),
-                              ('fhat', Zs), ('u', u), ('z', zst)):
-                out[name][k, ix] = val
+                gx = np.zeros((xh.shape[0], nb))
+                gx[:, gcols] = gfun(t, xh[:, :n])
+                u = u - gx @ Bs_T
+            out['y'][k, ix] = y
+            out['fhat'][k, ix] = Zs
+            out['u'][k, ix] = u
+            if 'z' in out:
+                out['z'][k, ix] = zst
             # Divergence check of the plant, before its update.
-            nrm = np.sqrt(np.sum(x * x, axis=1))
+            nrm = np.sqrt(np.einsum('ij,ij->i', x, x))
             bad = ~(nrm <= bound)
             if bad.any():
-                idx = act[bad] if not full else np.nonzero(bad)[0]
-                kdiv[idx] = k
+                kdiv[act[bad]] = k
                 keep = ~bad
-                act = (np.arange(R) if full else act)[keep]
+                act = act[keep]
                 full = False
-                x, zst, xh, Zs, Zn = x[keep], zst[keep], xh[keep], Zs[keep], \
-                    Zn[keep]
+                S, zst, Zs, Zn = S[keep], zst[keep], Zs[keep], Zn[keep]
                 u, ym = u[keep], ym[keep]
                 if chan:
                     buf = buf[keep]
                 if act.size == 0:
                     break
                 ix = act
-            # Plant: RK4 with z, f, d held.
-            c = zst @ B_T + f_k @ E_T
+                xh = S[:, n:]
+            # Learning law (uses the pre-update xhat).
+            if k % self.Nl == 0:
+                Zn = Zs @ K1_T + (ym - xh @ Cb_T) @ K2_T
+            # Held inputs of the plant (z, f, d) and observer (u, Z, ym).
+            c = np.empty((S.shape[0], ns))
+            c[:, :n] = zst @ B_T + self.f[k] @ E_T
             if self.has_d:
-                c = c + dist[ix, k]
-            if use_g:
-                def fx(s, X, c=c):
-                    return X @ A_T + g(s, X) + c
-            else:
-                def fx(s, X, c=c):
-                    return X @ A_T + c
-            k1 = fx(t, x)
-            k2 = fx(t + h2, x + h2 * k1)
-            k3 = fx(t + h2, x + h2 * k2)
-            k4 = fx(t + dt, x + dt * k3)
-            x_next = x + h6 * (k1 + 2 * k2 + 2 * k3 + k4)
+                c[:, :n] += dist[ix, k]
+            c[:, n:] = u @ Bb_T + Zs @ Eb_T + ym @ L_T
+            k1 = rhs(t, S, c)
+            k2 = rhs(t + h2, S + h2 * k1, c)
+            k3 = rhs(t + h2, S + h2 * k2, c)
+            k4 = rhs(t + dt, S + dt * k3, c)
+            S = S + h6 * (k1 + 2 * k2 + 2 * k3 + k4)
             # Network / delay filter.
             if chan:
                 if k % Np == 0:
@@ -498,25 +512,11 @@ class _Loop:
                     rows = np.nonzero(new)[0]
                     zst = zst.copy()
                     zst[rows] = buf[rows, pk[rows] % K]
-                z_next = zst
             else:
-                z_next = self.a * zst + self.b * u
-            # Observer: learning law and RK4 with u, ym, Z held.
-            if k % self.Nl == 0:
-                Zn = Zs @ K1_T + (ym - xh @ Cb_T) @ K2_T
-            co = u @ Bb_T + Zs @ Eb_T
-
-            def fo(s, X, co=co, ym=ym):
-                r = X @ Ab_T + co + (ym - X @ Cb_T) @ L_T
-                if use_g:
-                    r = r + gbar(s, X)
-                return r
-            q1 = fo(t, xh)
-            q2 = fo(t + h2, xh + h2 * q1)
-            q3 = fo(t + h2, xh + h2 * q2)
-            q4 = fo(t + dt, xh + dt * q3)
-            xh = xh + h6 * (q1 + 2 * q2 + 2 * q3 + q4)
+                zst = self.a * zst + self.b * u
             if (k + 1) % self.Nl == 0:
                 Zs = Zn
-            x, zst = x_next, z_next
-        return ({s: np.transpose(v, (1, 2, 0)) for s, v in out.items()}, kdiv)
+        res = {s: np.transpose(v, (1, 2, 0)) for s, v in out.items()}
+        res['yd'] = np.broadcast_to(self.yd.T, (R,) + self.yd.T.shape)
+        res['f'] = np.broadcast_to(self.f.T, (R,) + self.f.T.shape)
+        return res, kdiv

@@ -906,7 +906,7 @@ __all__.append('NetworkSpec')
 
 def network_spec(name, mean_delay=None, *, protocol='newest', loss=None,
                  h=0.01):
-    """A named network: ``'mean'`` (the filter, returns None) or a :class:`NetworkSpec`.
+    """A named network: ``'mean'`` (a :class:`FilterSpec`) or a :class:`NetworkSpec`.
 
     Parameters
     ----------
@@ -922,7 +922,8 @@ def network_spec(name, mean_delay=None, *, protocol='newest', loss=None,
 
     Returns
     -------
-    NetworkSpec or None
+    FilterSpec or NetworkSpec
+        For ``'mean'`` the filter's rate is ``1 / mean_delay``.
     """
     if name not in NETWORKS and not (isinstance(name, str)
                                      and name.startswith('erlang')):
@@ -931,9 +932,63 @@ def network_spec(name, mean_delay=None, *, protocol='newest', loss=None,
     mean_delay = 1.0 if mean_delay is None else as_scalar(
         mean_delay, 'mean_delay', positive=True)
     if name == 'mean':
-        return None
+        return FilterSpec(1.0 / mean_delay)
     return NetworkSpec(delay_distribution(name, mean_delay), loss=loss,
                        protocol=protocol, h=h)
 
 
 __all__.append('network_spec')
+
+
+class FilterSpec:
+    r"""The mean-value filter :math:`\lambda/(s+\lambda)` as a network spec.
+
+    Lets the engines run the paper's filter with a rate other than the
+    model's (the design's) :math:`\lambda`.
+
+    Parameters
+    ----------
+    lam : float, optional
+        Filter rate (1/s); default ``model.lam``.
+    """
+
+    def __init__(self, lam=None):
+        self.lam = as_scalar(lam, 'lam', positive=True, allow_none=True)
+
+    def rate(self, model):
+        """The filter rate for `model`.
+
+        Parameters
+        ----------
+        model : NCSModel
+
+        Returns
+        -------
+        float
+        """
+        return model.lam if self.lam is None else self.lam
+
+    def iosystem(self, model, seed, run, dt, **kwargs):
+        """The filter block (seed and run are unused).
+
+        Parameters
+        ----------
+        model : NCSModel
+        seed, run : int
+        dt : float
+        **kwargs
+            Passed to :func:`~ncsftc_control.create_delay_iosystem`.
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+        """
+        from .delay import create_delay_iosystem
+        return create_delay_iosystem(model, lam=self.rate(model), dt=dt,
+                                     **kwargs)
+
+    def __repr__(self):
+        return f"FilterSpec(lam={self.lam})"
+
+
+__all__.append('FilterSpec')
