@@ -78,6 +78,22 @@ def _cmd_design(args):
     return 0
 
 
+def _cmd_reproduce(args):
+    from .faults import SCENARIOS
+    from .reproduce import CONFIGS, reproduce
+    out = reproduce(args.out, args.json, duration=args.duration,
+                    scenarios=args.scenarios or SCENARIOS,
+                    configs=args.configs or CONFIGS, seed=args.seed,
+                    design=args.design.replace('-', ' '), jobs=args.jobs,
+                    progress=not args.no_progress)
+    print(out['table'])
+    print(out['targets_table'])
+    print(f"{len(out['figures'])} figures in {args.out}; "
+          f"{len(out['runs'])} runs in {out['elapsed_s']:.1f} s")
+    return 1 if any(run['diverged'] for run in out['runs']
+                    if run['config'] != 'paper-gains') else 0
+
+
 def build_parser():
     """Build the ``ncsftc`` argument parser.
 
@@ -112,6 +128,31 @@ def build_parser():
     des = sub.add_parser('design', help='design the gains for the robot by LMIs')
     des.add_argument('--json', metavar='F', help='write the design to F')
     des.set_defaults(func=_cmd_design)
+
+    from .reproduce import CONFIGS
+    rep = sub.add_parser(
+        'reproduce', help="run the paper's Section 5: figures 1-11, table, JSON")
+    rep.add_argument('--out', metavar='DIR', default='reproduction',
+                     help='directory for fig01.png ... and results.md '
+                          '(default ./reproduction)')
+    rep.add_argument('--json', metavar='F',
+                     help='write {"runs": [...]} to F (default DIR/results.json)')
+    rep.add_argument('--duration', type=_positive_float, default=100.0,
+                     help='length of each run in seconds (default 100)')
+    rep.add_argument('--seed', type=_nonneg_int, default=0,
+                     help='seed of the disturbance and noise (default 0)')
+    rep.add_argument('--scenarios', nargs='+', choices=SCENARIOS,
+                     help='subset of scenarios (default all)')
+    rep.add_argument('--configs', nargs='+', choices=CONFIGS,
+                     help='subset of configurations (default all)')
+    rep.add_argument('--design', choices=('lmi', 'pole-placement'),
+                     default='lmi',
+                     help='designed gains of ftc/noftc (default lmi)')
+    rep.add_argument('--jobs', type=_nonneg_int, default=None,
+                     help='worker processes (default min(2, CPUs))')
+    rep.add_argument('--no-progress', action='store_true',
+                     help='hide the progress bar')
+    rep.set_defaults(func=_cmd_reproduce)
     return parser
 
 

@@ -170,8 +170,9 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
     >>> from ncsftc_control.adaptive_lmi import design_pi_tracking
     >>> robot = nc.single_link_robot()
     >>> g = design_pi_tracking(robot)
-    >>> pi = nc.create_pi_ftc_iosystem(robot, g.Kp, g.Ki, g.L3,
-    ...                                feedforward=g.feedforward)
+    >>> from ncsftc_control.controllers import create_pi_ftc_iosystem
+    >>> pi = create_pi_ftc_iosystem(robot, g.Kp, g.Ki, g.L3,
+    ...                             feedforward=g.feedforward)
     >>> pi.ninputs, pi.nstates, pi.noutputs
     (12, 1, 1)
     """

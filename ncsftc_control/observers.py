@@ -228,7 +228,8 @@ def create_adaptive_observer_iosystem(
     >>> import numpy as np
     >>> import ncsftc_control as nc
     >>> robot = nc.single_link_robot()
-    >>> obs = nc.create_adaptive_observer_iosystem(
+    >>> from ncsftc_control.observers import create_adaptive_observer_iosystem
+    >>> obs = create_adaptive_observer_iosystem(
     ...     robot, np.zeros((5, 2)), [[1.0]], [[0.0, 1.0]], 2.0)
     >>> obs.state_labels[-1], obs.output_labels[-1]
     ('eta[0]', 'fhat[0]')
