@@ -51,7 +51,22 @@ def _nonneg_int(text):
     return val
 
 
+def _positive_int(text):
+    try:
+        val = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a positive integer; received {text!r}") from None
+    if val <= 0:
+        raise argparse.ArgumentTypeError(
+            f"expected a positive integer; received {text!r}")
+    return val
+
+
 def _cmd_simulate(args):
+    if (getattr(args, 'engine', 'interconnect') != 'interconnect'
+            or getattr(args, 'network', 'mean') != 'mean'):
+        return _cmd_simulate_engine(args)
     from .faults import SCENARIOS  # noqa: F401 - validated by argparse
     from .simulation import run_scenario
     res = run_scenario(args.scenario, duration=args.duration, dt=args.dt,
@@ -67,6 +82,121 @@ def _cmd_simulate(args):
                  f=res.f, yd=res.yd)
     print(json.dumps(metrics, indent=2, default=_json_default))
     return 1 if res.diverged else 0
+
+
+def _cmd_simulate_engine(args):
+    # simulate --engine batch and/or --network NAME: one run of the sampled
+    # loop, by the batched engine or through interconnect.
+    from .batch import simulate_batch, simulate_interconnect
+    from .closedloop import default_gains
+    from .network import network_spec
+    from .robot import single_link_robot
+    from .simulation import compute_metrics
+    model = single_link_robot()
+    gains = default_gains(model)
+    dt, note = args.dt, None
+    if dt == 0:
+        dt = 0.01
+        note = (f"--engine {args.engine} --network {args.network} runs the "
+                "sampled loop: dt=0 was replaced by dt=0.01")
+    net = network_spec(args.network)
+    if args.engine == 'batch':
+        res = simulate_batch(model, runs=[0], seed=args.seed,
+                             scenario=args.scenario, gains=gains, network=net,
+                             duration=args.duration, dt=dt,
+                             store=('y', 'yd', 'f', 'fhat', 'u'))
+        diverged = bool(res.diverged[0])
+        nk = res.t.size if not diverged else int(
+            np.sum(res.t < res.diverged_at[0]))
+        out = {k: res.signals[k][0][:, :nk] for k in ('y', 'yd', 'f', 'fhat',
+                                                    'u')}
+        out['t'] = res.t[:nk]
+        metrics = dict(res.metrics[0])
+        diverged_at = float(res.diverged_at[0]) if diverged else None
+    else:
+        out = simulate_interconnect(model, gains=gains, scenario=args.scenario,
+                                    seed=args.seed, network=net,
+                                    duration=args.duration, dt=dt)
+        diverged, diverged_at = out['diverged'], out['diverged_at']
+        from .faults import fault_change_times, scenario_exogenous
+        changes = fault_change_times(
+            scenario_exogenous(model, args.scenario, args.seed)['fault'])
+        metrics = compute_metrics(out['t'], out['y'], out['yd'], out['f'],
+                                  out['fhat'], out['u'], changes, diverged)
+    metrics.update({'scenario': args.scenario, 'duration_s': args.duration,
+                    'seed': args.seed, 'dt': dt, 'engine': args.engine,
+                    'network': args.network, 'diverged_at': diverged_at})
+    if note:
+        metrics['note'] = note
+    if args.json:
+        _write_json(args.json, metrics)
+    if args.npz:
+        np.savez(args.npz, t=out['t'], y=out['y'], fhat=out['fhat'],
+                 u=out['u'], f=out['f'], yd=out['yd'])
+    print(json.dumps(metrics, indent=2, default=_json_default))
+    return 1 if diverged else 0
+
+
+def _finite_or_none(obj):
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_none(v) for v in obj]
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
+def _cmd_montecarlo(args):
+    from .montecarlo import Case, plot_bands, run_monte_carlo
+    from .network import network_spec
+    net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
+    case = Case(name=f"{args.scenario}/{args.network}", scenario=args.scenario,
+                network=net)
+    try:
+        res = run_monte_carlo([case], runs=args.runs, seed=args.seed,
+                              duration=args.duration, dt=args.dt,
+                              scheduler=args.scheduler,
+                              progress=not args.no_progress)
+    except ConnectionError as exc:
+        print(f"ncsftc montecarlo: error: {exc}", file=sys.stderr)
+        return 2
+    summary = res.summary(case.name)
+    metrics = {name: {k: s[k] for k in ('mean', 'p05', 'p50', 'p95')}
+               for name, s in summary['metrics'].items()}
+    per_run = [{k: v for k, v in row.items()
+                if k not in ('case', 'scenario', 'network', 'gains')}
+               for row in res.per_run]
+    report = {'runs': args.runs, 'seed': args.seed, 'scenario': args.scenario,
+              'network': args.network, 'mean_delay_s': args.mean_delay,
+              'protocol': args.protocol if args.network != 'mean' else None,
+              'duration_s': args.duration, 'dt': args.dt,
+              'engine': res.engine, 'wall_s': res.wall_s,
+              'simulated_s': res.simulated_s,
+              'stable_fraction': summary['stable_fraction'],
+              'metrics': metrics, 'failed': res.failed, 'per_run': per_run}
+    report = _finite_or_none(report)
+    _write_json(args.json, report)
+    if args.out:
+        import os
+
+        import matplotlib
+        matplotlib.use('Agg')
+        import matplotlib.pyplot as plt
+        os.makedirs(args.out, exist_ok=True)
+        for signal in ('track_err', 'fhat'):
+            ax = plot_bands(res, signal)
+            ax.set_title(f"{case.name}: {args.runs} runs")
+            ax.figure.savefig(os.path.join(args.out, f'{signal}_bands.png'),
+                              dpi=120, bbox_inches='tight')
+            plt.close(ax.figure)
+        b = res.bands[case.name]
+        np.savez(os.path.join(args.out, 'bands.npz'), t=b['t'],
+                 track_err=b['track_err'], fhat=b['fhat'])
+    print(json.dumps({k: report[k] for k in ('runs', 'seed', 'scenario',
+                                             'network', 'wall_s',
+                                             'stable_fraction')}, indent=2))
+    return 0 if not res.failed else 1
 
 
 def _cmd_design(args):
@@ -104,6 +234,7 @@ def build_parser():
     """
     from . import __version__
     from .faults import SCENARIOS
+    from .network import NETWORKS, PROTOCOLS
     parser = argparse.ArgumentParser(
         prog='ncsftc',
         description='Integrated fault diagnosis and fault-tolerant control '
@@ -123,6 +254,13 @@ def build_parser():
     sim.add_argument('--json', metavar='F', help='write the metrics to F')
     sim.add_argument('--npz', metavar='F',
                      help='write t, y, fhat, u (shape (signals, samples)) to F')
+    sim.add_argument('--engine', choices=('interconnect', 'batch'),
+                     default='interconnect',
+                     help='interconnect (default) or the batched engine '
+                          '(sampled: dt 0 becomes 0.01)')
+    sim.add_argument('--network', choices=NETWORKS, default='mean',
+                     help="mean: the mean-value filter (default); else a "
+                          "packet channel with that delay (mean 1 s)")
     sim.set_defaults(func=_cmd_simulate)
 
     des = sub.add_parser('design', help='design the gains for the robot by LMIs')
@@ -153,6 +291,25 @@ def build_parser():
     rep.add_argument('--no-progress', action='store_true',
                      help='hide the progress bar')
     rep.set_defaults(func=_cmd_reproduce)
+    mc = sub.add_parser('montecarlo',
+                        help='Monte Carlo runs of the loop over seeds')
+    mc.add_argument('--scenario', choices=SCENARIOS, default='case2-disturbed')
+    mc.add_argument('--runs', type=_positive_int, default=100)
+    mc.add_argument('--seed', type=_nonneg_int, default=0,
+                    help='base seed: run r uses seed + r (default 0)')
+    mc.add_argument('--network', choices=NETWORKS, default='exp')
+    mc.add_argument('--mean-delay', type=_positive_float, default=1.0,
+                    metavar='SECONDS',
+                    help='mean packet delay (for mean: 1/lambda of the filter)')
+    mc.add_argument('--protocol', choices=PROTOCOLS, default='newest')
+    mc.add_argument('--scheduler', metavar='ADDRESS',
+                    help='dask.distributed scheduler (default: in-process)')
+    mc.add_argument('--duration', type=_positive_float, default=100.0)
+    mc.add_argument('--dt', type=_positive_float, default=0.01)
+    mc.add_argument('--json', metavar='F', required=True)
+    mc.add_argument('--out', metavar='DIR', help='write band plots to DIR')
+    mc.add_argument('--no-progress', action='store_true')
+    mc.set_defaults(func=_cmd_montecarlo)
     return parser
 
 
