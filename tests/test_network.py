@@ -3,12 +3,22 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.network import (BernoulliLoss, ConstantDelay, Empirical,
-                                    Erlang, Exponential, Gamma,
-                                    GilbertElliottLoss, LogNormal,
-                                    NetworkChannel, NetworkSpec, Uniform,
-                                    create_network_iosystem, delay_distribution,
-                                    network_spec)
+from ncsftc_control.network import (
+    BernoulliLoss,
+    ConstantDelay,
+    Empirical,
+    Erlang,
+    Exponential,
+    Gamma,
+    GilbertElliottLoss,
+    LogNormal,
+    NetworkChannel,
+    NetworkSpec,
+    Uniform,
+    create_network_iosystem,
+    delay_distribution,
+    network_spec,
+)
 from ncsftc_control.simulation import time_vector
 
 
