@@ -167,3 +167,14 @@ def test_divergence_is_reported(robot, pp_gains):
     clsys = nc.create_ncs_iosystem(robot, gains=bad, dt=0.01)
     with pytest.raises(nc.SimulationDivergedError, match=r'at t = \d'):
         ct.input_output_response(clsys, np.arange(0, 3001) * 0.01, 0, 0)
+
+
+def test_choose_outputs(robot, pp_gains):
+    cl = nc.create_ncs_iosystem(robot, gains=pp_gains, outputs=['y[0]', 'z[0]', 'w[1]'])
+    assert cl.output_labels == ['y[0]', 'z[0]', 'w[1]']
+    resp = ct.input_output_response(cl, np.linspace(0, 3, 31), 0, 0)
+    np.testing.assert_allclose(resp.outputs[2], np.cos(np.linspace(0, 3, 31)), atol=1e-12)
+    with pytest.raises(ValueError, match=r"outputs \['q\[0\]'\] are not signals of the loop"):
+        nc.create_ncs_iosystem(robot, gains=pp_gains, outputs=['q[0]'])
+    with pytest.raises(TypeError, match='outputs must be a list of signal names'):
+        nc.create_ncs_iosystem(robot, gains=pp_gains, outputs='y[0]')
