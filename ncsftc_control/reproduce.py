@@ -40,6 +40,7 @@ draws ``fig01.png`` ... ``fig11.png`` after the paper's Figures 1-11 plus
 import json
 import os
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
@@ -189,17 +190,18 @@ def run_config(scenario, config, *, duration=100.0, seed=0, design='lmi',
                          f"{design!r}")
     duration = as_scalar(duration, 'duration', positive=True)
     model = single_link_robot()
-    gains = (default_gains(model) if design == 'lmi'
-             else design_pole_placement(model))
     common = dict(model=model, duration=duration, seed=seed, config=config)
-    if config == 'ftc':
-        res = run_scenario(scenario, gains=gains, **common)
-    elif config == 'noftc':
-        res = run_scenario(scenario, gains=gains, compensation=False, **common)
+    if config in ('ftc', 'noftc'):
+        gains = (default_gains(model) if design == 'lmi'
+                 else design_pole_placement(model))
+        res = run_scenario(scenario, gains=gains,
+                           compensation=config == 'ftc', **common)
     elif config == 'adaptive-pi':
         obs, ctl = baseline_blocks(model)
-        res = run_scenario(scenario, gains=gains, observer=obs,
-                           controller=ctl, **common)
+        # the loop gains only set the reference exosystem here (the
+        # observer and controller are replaced)
+        res = run_scenario(scenario, gains=design_pole_placement(model),
+                           observer=obs, controller=ctl, **common)
     else:
         res = run_scenario(scenario, gains=paper_loop_gains(model),
                            dt=PAPER_DT, **common)
@@ -430,8 +432,11 @@ def draw_figures(results, out):
 def _task(args):
     scenario, config, duration, seed, design = args
     t0 = time.perf_counter()
-    res = run_config(scenario, config, duration=duration, seed=seed,
-                     design=design)
+    with warnings.catch_warnings():
+        # documented in docs/reproduction.md; once per worker is noise
+        warnings.filterwarnings('ignore', message='Assumption 4.1')
+        res = run_config(scenario, config, duration=duration, seed=seed,
+                         design=design)
     return res, time.perf_counter() - t0
 
 
