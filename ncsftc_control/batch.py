@@ -341,6 +341,10 @@ def simulate_batch(model=None, *, runs=1, seed=0, scenario='case2-disturbed',
     return res
 
 
+def _fresh(a):
+    return np.array(a, dtype=float, order='C', copy=True)
+
+
 class _Loop:
     """The standard loop's matrices and exogenous signals, ready to batch."""
 
@@ -351,19 +355,24 @@ class _Loop:
         aug = model.augmented()
         n, m, p, l = model.n, model.m, model.p, model.l
         self.sizes = (n, m, p, l, aug.nbar)
-        self.A, self.B, self.C, self.E = model.A, model.B, model.C, model.E
-        self.Ab, self.Bb, self.Cb, self.Eb = aug.A, aug.B, aug.C, aug.E
-        tau1 = gains.tau1
-        self.K1 = gains.K1
-        self.K2 = gains.K2 * (tau1 / gains.tau1) if np.allclose(
-            gains.K1, np.eye(l)) else gains.K2
+        # Fresh, aligned copies: matrices unpickled on a cluster worker may
+        # be unaligned views, and numpy/BLAS kernels then round differently.
+        self.A, self.B, self.C, self.E = (_fresh(model.A), _fresh(model.B),
+                                          _fresh(model.C), _fresh(model.E))
+        self.Ab, self.Bb, self.Cb, self.Eb = (_fresh(aug.A), _fresh(aug.B),
+                                              _fresh(aug.C), _fresh(aug.E))
+        tau1 = float(gains.tau1)
+        self.K1 = _fresh(gains.K1)
+        self.K2 = _fresh(gains.K2 * (tau1 / gains.tau1) if np.allclose(
+            gains.K1, np.eye(l)) else gains.K2)
         self.Nl = multiple_of(tau1, dt, 'tau1', 'dt')
-        self.L = gains.L
-        self.L2 = gains.L2
-        self.L3 = gains.L3 if compensation else np.zeros_like(gains.L3)
-        self.D = gains.D
-        self.Nff = gains.feedforward
-        self.Bstar = aug.B_pinv
+        self.L = _fresh(gains.L)
+        self.L2 = _fresh(gains.L2)
+        self.L3 = _fresh(gains.L3) if compensation else np.zeros(
+            np.shape(gains.L3))
+        self.D = _fresh(gains.D)
+        self.Nff = _fresh(gains.feedforward)
+        self.Bstar = _fresh(aug.B_pinv)
         self.g = _batched_g(model)
         self.use_g = self.g is not None
         # Reference: the same block the loop uses, evaluated on the grid.
