@@ -83,13 +83,13 @@ _SDP_SOLVERS = ('CLARABEL', 'SCS', 'MOSEK', 'CVXOPT', 'COPT', 'SDPA')
 #: gives no ``solver_options``) and the feasibility tolerance it implies.
 _SOLVER_DEFAULTS = {
     'CLARABEL': ({}, 1e-8),
-    'SCS': ({'eps_abs': 1e-7, 'eps_rel': 1e-7, 'max_iters': 50000}, 1e-7),
+    'SCS': ({'eps_abs': 1e-7, 'eps_rel': 1e-7, 'max_iters': 10000}, 1e-7),
 }
 _TOL_KEYS = ('tol_feas', 'eps_abs', 'eps', 'feastol')
 #: Weight 1/_PA_REG of trace(Pa) added to the joint observer's objective:
 #: the H-infinity infimum is approached only as Pa becomes singular, so a
 #: small trace penalty keeps the optimum interior and well conditioned.
-_PA_REG = 1e5
+_PA_REG = 1e3
 #: Strictness margin of every LMI, as a multiple of the solver tolerance:
 #: each LMI is imposed as  F << -margin I  and re-checked at margin / 2.
 _MARGIN_FACTOR = 1e4
@@ -649,7 +649,7 @@ def _check_blocks(blocks, margin):
 
 def design_joint_observer(model, *, tau1=0.01, alpha=2.0,
                           region=('disk', -20.0, 18.0), hinf_bound=None,
-                          gain_bound=100.0, solver=None, solver_options=None, **kwargs):
+                          gain_bound=300.0, solver=None, solver_options=None, **kwargs):
     r"""Joint state/fault observer: the unbiased learning law.
 
     The fault is appended to the state, :math:`\xi = [\bar x; f]`, with
