@@ -467,7 +467,16 @@ def design_pi_tracking(model, *, poles=None, tracked=(0,), S=None, Q=None,
     if poles is None:
         poles = default_poles(nb + r, 2.0, 5.0, nreal=m)
     poles = _as_poles(poles, 'poles', nb + r)
-    K = place(Ai, Bi, poles)
+    with warnings.catch_warnings():
+        # place()'s "convergence" refers to its robustness iteration, not to
+        # where the poles land; that is checked just below
+        warnings.simplefilter('ignore', UserWarning)
+        K = place(Ai, Bi, poles)
+    got = np.sort_complex(np.linalg.eigvals(Ai - Bi @ K))
+    if not np.allclose(got, np.sort_complex(poles), atol=1e-6 * max(
+            1.0, np.abs(poles).max())):
+        raise ValueError(f"poles could not be placed accurately; requested "
+                         f"{np.sort_complex(poles)}, got {got}")
     Kp, Ki = K[:, :nb], K[:, nb:]
     S, Q = default_exosystem(model, S, Q)
     N, _ = regulator_feedforward(model, Kp, S, Q)

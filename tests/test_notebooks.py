@@ -1,0 +1,40 @@
+"""Every notebook in notebooks/ executes in a fresh kernel without error."""
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / 'notebooks')
+                   .glob('*.ipynb'))
+
+#: Per-notebook limit (s); each is written to run in well under 90 s.
+TIMEOUT = 300
+
+
+def test_notebooks_exist():
+    names = {nb.name for nb in NOTEBOOKS}
+    assert {'01_paper_reproduction.ipynb', '02_swapping_blocks.ipynb',
+            '03_lmi_design.ipynb'} <= names
+
+
+@pytest.mark.parametrize('path', NOTEBOOKS, ids=lambda p: p.name)
+def test_notebook_committed_without_outputs(path):
+    nb = nbformat.read(path, as_version=4)
+    for cell in nb.cells:
+        if cell.cell_type == 'code':
+            assert cell.outputs == [] and cell.execution_count is None, \
+                f"{path.name}: commit notebooks without outputs"
+    last = nb.cells[-1]
+    assert last.cell_type == 'markdown' and 'Things to try' in last.source
+
+
+@pytest.mark.parametrize('path', NOTEBOOKS, ids=lambda p: p.name)
+def test_notebook_executes(path, tmp_path):
+    nb = nbformat.read(path, as_version=4)
+    client = NotebookClient(nb, timeout=TIMEOUT, kernel_name='python3',
+                            resources={'metadata': {'path': str(tmp_path)}})
+    client.execute()  # raises CellExecutionError on the first failing cell
+    errors = [out for cell in nb.cells if cell.cell_type == 'code'
+              for out in cell.outputs if out.output_type == 'error']
+    assert not errors
