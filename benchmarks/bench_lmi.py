@@ -13,9 +13,12 @@ import warnings
 import numpy as np
 
 from ncsftc_control.errors import LMIInfeasibleError
-from ncsftc_control.lmi import (design_ftc_controller, design_joint_observer,
-                                design_lipschitz_observer,
-                                learning_loop_decay_rate)
+from ncsftc_control.lmi import (
+    design_ftc_controller,
+    design_joint_observer,
+    design_lipschitz_observer,
+    learning_loop_decay_rate,
+)
 from ncsftc_control.model import NCSModel
 from ncsftc_control.robot import single_link_robot
 

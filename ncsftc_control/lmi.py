@@ -351,7 +351,7 @@ def _solve_certified(design, build, certify, knobs, solver, solver_options):
     elif culprit is not None:
         which = culprit
     else:
-        which = 'lmi'
+        which = knobs.get('_main', 'lmi')
     hint = knobs.get(which, knobs.get('lmi'))
     raise LMIInfeasibleError(
         f"{design}: LMI '{which}' is infeasible or could not be certified "
@@ -557,7 +557,8 @@ def design_lipschitz_observer(model, *, alpha=0.5, region=None, K1=None,
         margins, failed = _check_blocks(blocks, margin)
         return margins, failed, (L, v)
 
-    knobs = {'lmi': "lower alpha, raise gain_bound or check that (Abar, "
+    knobs = {'_main': 'observer_lmi',
+             'lmi': "lower alpha, raise gain_bound or check that (Abar, "
                     "Cbar) is observable and gamma small enough",
              'observer_lmi': "lower alpha or raise gain_bound",
              'disk': "enlarge the disk or move its center left",
@@ -798,8 +799,10 @@ def design_joint_observer(model, *, tau1=0.01, alpha=2.0,
         margins, failed = _check_blocks(blk, margin)
         return margins, failed, (La_s, v)
 
-    knobs = {'lmi': "lower alpha, raise hinf_bound or enlarge the disk",
-             'observer_brl': "lower alpha or raise hinf_bound",
+    knobs = {'_main': 'observer_brl',
+             'lmi': "lower alpha, raise hinf_bound or enlarge the disk",
+             'observer_brl': "lower alpha, raise hinf_bound or raise "
+                             "gain_bound",
              'disk': "enlarge the disk or move its center left",
              'sector': "widen the sector angle",
              'hinf_bound': "raise hinf_bound",
@@ -981,8 +984,10 @@ def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
             failed.append('X>0')
         return margins, failed, (L2, v)
 
-    knobs = {'lmi': "lower alpha, enlarge the disk or raise gain_bound",
-             'controller_brl': "lower alpha or raise gain_bound",
+    knobs = {'_main': 'controller_brl',
+             'lmi': "lower alpha, enlarge the disk or raise gain_bound",
+             'controller_brl': "lower alpha, enlarge the disk or raise "
+                               "gain_bound",
              'disk': "enlarge the disk or move its center left",
              'sector': "widen the sector angle",
              'gain_bound': "raise gain_bound",
