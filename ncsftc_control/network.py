@@ -143,16 +143,20 @@ class Gamma(DelayDistribution):
         self.rate = as_scalar(rate, 'rate', positive=True)
 
     def sample(self, rng, size):
+        """See :meth:`DelayDistribution.sample`."""
         return rng.gamma(self.shape, 1.0 / self.rate, size)
 
     def moment(self, k):
+        """See :meth:`DelayDistribution.moment`."""
         return float(np.exp(special.gammaln(self.shape + k)
                             - special.gammaln(self.shape)) / self.rate ** k)
 
     def laplace(self, s):
+        """See :meth:`DelayDistribution.laplace`."""
         return (self.rate / (np.asarray(s) + self.rate)) ** self.shape
 
     def quantile(self, q):
+        """See :meth:`DelayDistribution.quantile`."""
         return float(stats.gamma.ppf(q, self.shape, scale=1.0 / self.rate))
 
     def __repr__(self):
@@ -179,6 +183,7 @@ class Erlang(Gamma):
         self.shape = int(shape)
 
     def sample(self, rng, size):
+        """See :meth:`DelayDistribution.sample`."""
         return rng.gamma(self.shape, 1.0 / self.rate, size)
 
     def __repr__(self):
@@ -203,6 +208,7 @@ class Exponential(Erlang):
         super().__init__(1, rate, mean=mean)
 
     def sample(self, rng, size):
+        """See :meth:`DelayDistribution.sample`."""
         return rng.exponential(1.0 / self.rate, size)
 
     def __repr__(self):
@@ -229,13 +235,16 @@ class Uniform(DelayDistribution):
                              f"{self.high}")
 
     def sample(self, rng, size):
+        """See :meth:`DelayDistribution.sample`."""
         return rng.uniform(self.low, self.high, size)
 
     def moment(self, k):
+        """See :meth:`DelayDistribution.moment`."""
         a, b = self.low, self.high
         return (b ** (k + 1) - a ** (k + 1)) / ((k + 1) * (b - a))
 
     def laplace(self, s):
+        """See :meth:`DelayDistribution.laplace`."""
         s = np.asarray(s, dtype=complex)
         a, b = self.low, self.high
         with np.errstate(invalid='ignore', divide='ignore'):
@@ -243,6 +252,7 @@ class Uniform(DelayDistribution):
         return np.where(s == 0, 1.0, val)
 
     def quantile(self, q):
+        """See :meth:`DelayDistribution.quantile`."""
         return self.low + q * (self.high - self.low)
 
     def __repr__(self):
@@ -263,15 +273,19 @@ class ConstantDelay(DelayDistribution):
         self.value = as_scalar(value, 'value', nonnegative=True)
 
     def sample(self, rng, size):
+        """See :meth:`DelayDistribution.sample`."""
         return np.full(size, self.value)
 
     def moment(self, k):
+        """See :meth:`DelayDistribution.moment`."""
         return self.value ** k
 
     def laplace(self, s):
+        """See :meth:`DelayDistribution.laplace`."""
         return np.exp(-np.asarray(s) * self.value)
 
     def quantile(self, q):
+        """See :meth:`DelayDistribution.quantile`."""
         return self.value
 
     def __repr__(self):
@@ -309,18 +323,22 @@ class LogNormal(DelayDistribution):
         self.sigma = as_scalar(sigma, 'sigma', positive=True)
 
     def sample(self, rng, size):
+        """See :meth:`DelayDistribution.sample`."""
         return rng.lognormal(self.mu, self.sigma, size)
 
     def moment(self, k):
+        """See :meth:`DelayDistribution.moment`."""
         return math.exp(k * self.mu + (k * self.sigma) ** 2 / 2)
 
     def laplace(self, s):
+        """See :meth:`DelayDistribution.laplace`."""
         x, w = np.polynomial.hermite.hermgauss(80)
         T = np.exp(self.mu + math.sqrt(2) * self.sigma * x)
         s = np.asarray(s, dtype=complex)
         return (np.exp(-s[..., None] * T) @ w) / math.sqrt(math.pi)
 
     def quantile(self, q):
+        """See :meth:`DelayDistribution.quantile`."""
         return float(stats.lognorm.ppf(q, self.sigma, scale=math.exp(self.mu)))
 
     def __repr__(self):
@@ -341,16 +359,20 @@ class Empirical(DelayDistribution):
         self.samples = check_delays(samples, 'samples')
 
     def sample(self, rng, size):
+        """See :meth:`DelayDistribution.sample`."""
         return rng.choice(self.samples, size)
 
     def moment(self, k):
+        """See :meth:`DelayDistribution.moment`."""
         return float(np.mean(self.samples ** k))
 
     def laplace(self, s):
+        """See :meth:`DelayDistribution.laplace`."""
         s = np.asarray(s, dtype=complex)
         return np.mean(np.exp(-s[..., None] * self.samples), axis=-1)
 
     def quantile(self, q):
+        """See :meth:`DelayDistribution.quantile`."""
         return float(np.quantile(self.samples, q))
 
     def __repr__(self):
@@ -429,6 +451,7 @@ class BernoulliLoss(NoLoss):
         self.p = _probability(p, 'p')
 
     def lost(self, seed, run, count):
+        """See :meth:`NoLoss.lost`."""
         out = np.empty(count, dtype=bool)
         for c in range(-(-count // _CHUNK)):
             u = np.random.default_rng([seed, run, 1, c]).random(_CHUNK)
@@ -510,6 +533,7 @@ class GilbertElliottLoss(NoLoss):
         return bad
 
     def lost(self, seed, run, count):
+        """See :meth:`NoLoss.lost`."""
         bad = self.bad_states(seed, run, count)
         out = np.empty(count)
         for c in range(-(-count // _CHUNK)):
