@@ -338,7 +338,7 @@ def connect_scheduler(scheduler, timeout=10.0):
 
 def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0, dt=0.01,
                     scheduler=None, progress=True, chunk_size=100,
-                    keep_every=10, retries=2, timeout=10.0, **kwargs):
+                    keep_every=10, retries=2, timeout=5.0, **kwargs):
     """Run every case for `runs` seeds; locally or on a dask cluster.
 
     Parameters

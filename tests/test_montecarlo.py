@@ -114,6 +114,29 @@ def test_dask_cluster_gives_identical_per_run_results(local, cases):
         assert [f['case'] for f in res.failed] == ['bad']
         assert 'gains must be a LoopGains' in res.failed[0]['error']
         assert len(res.per_run) == 2
+        if cluster.processes:
+            check_lost_worker(cluster, cases[0])
+
+
+def check_lost_worker(cluster, case):
+    # Kill one worker process (started by this test) while its tasks run:
+    # the tasks are re-run elsewhere and no run's result is lost.
+    import os
+    import signal
+    import threading
+
+    import distributed
+    ref = run_monte_carlo([case], runs=8, duration=60.0, chunk_size=2,
+                          progress=False)
+    with distributed.Client(cluster.scheduler_address) as client:
+        pid = sorted(client.run(os.getpid).values())[0]
+        killer = threading.Timer(0.7, os.kill, (pid, signal.SIGKILL))
+        killer.start()
+        res = run_monte_carlo([case], runs=8, duration=60.0, chunk_size=2,
+                              progress=False, scheduler=client)
+        killer.join()
+    assert not res.failed
+    assert canonical(res) == canonical(ref)
 
 
 def test_unreachable_scheduler():
