@@ -320,7 +320,7 @@ def check_targets(runs):
 
     add('case1: fault estimate settles within 3 s after each change', c1,
         settle)
-    add('case1: final |fhat - f| < 1e-3', c1, lambda: (
+    add('case1: final abs error of fhat < 1e-3', c1, lambda: (
         _fmt(c1['fault_est_final_abs_err'], '.2e'),
         c1['fault_est_final_abs_err'] is not None
         and c1['fault_est_final_abs_err'] < 1e-3))
@@ -339,7 +339,7 @@ def check_targets(runs):
     add('nofault: RMS of Y1 - Yd1 over 5-20 s < 0.05', nf, lambda: (
         _fmt(nf['track_rms_5_20'][0]),
         nf['track_rms_5_20'][0] is not None and nf['track_rms_5_20'][0] < 0.05))
-    add('case2: final |fhat - f| < 1e-2', c2, lambda: (
+    add('case2: final abs error of fhat < 1e-2', c2, lambda: (
         _fmt(c2['fault_est_final_abs_err'], '.2e'),
         c2['fault_est_final_abs_err'] is not None
         and c2['fault_est_final_abs_err'] < 1e-2))

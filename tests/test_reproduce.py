@@ -115,10 +115,10 @@ def test_check_targets_reports_failures():
     tg = {t['target']: t for t in check_targets([run, noftc])}
     assert tg['case1: fault estimate settles within 3 s after each change'][
         'met'] is False
-    assert tg['case1: final |fhat - f| < 1e-3']['met'] is False
+    assert tg['case1: final abs error of fhat < 1e-3']['met'] is False
     assert tg['case1: RMS of Y1 - Yd1 over 60-100 s < 0.05']['met'] is True
     assert tg['case1: RMS of Y1 at least 10x smaller than noftc']['met'] is False
-    assert tg['case2: final |fhat - f| < 1e-2']['met'] is None
+    assert tg['case2: final abs error of fhat < 1e-2']['met'] is None
 
 
 @pytest.mark.parametrize('kw, match', [
