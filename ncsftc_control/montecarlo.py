@@ -11,8 +11,9 @@ the runs are split into the same chunks locally and on a cluster.
 For each case :func:`run_monte_carlo` reports the stable fraction
 (:math:`1 -` fraction diverged), the statistics ``mean``, ``p05``,
 ``p50``, ``p95`` of every metric over the runs where it is defined, and
-bands over time (mean and 5-95 % percentiles) of the tracking error
-:math:`\theta_m - y_{d,0}` and the fault estimate.
+bands over time (mean and 5-95 % percentiles) of the tracking error of the
+first output, :math:`y_0 - y_{d,0}` (:math:`\theta_m - \sin t` for the
+robot), and of the fault estimate.
 """
 
 import itertools
@@ -150,7 +151,7 @@ def _run_chunk(case, runs, seed, duration, dt, keep_every):
                          scenario=case.scenario, gains=gains,
                          network=case.network, duration=duration, dt=dt,
                          compensation=case.compensation,
-                         store=('y', 'fhat'), metrics=True,
+                         store=('y', 'yd', 'fhat'), metrics=True,
                          chunk_size=max(1, len(runs)))
     per_run = []
     for j, r in enumerate(res.runs):
@@ -164,8 +165,7 @@ def _run_chunk(case, runs, seed, duration, dt, keep_every):
         row.update(flatten_metrics(res.metrics[j]))
         per_run.append(row)
     sl = slice(None, None, keep_every)
-    err = res.y[:, 0, sl] - np.sin(res.t[sl])[None] \
-        if model.p == 2 else res.y[:, 0, sl]
+    err = res.y[:, 0, sl] - res.yd[:, 0, sl]
     bands = {'t': res.t[sl], 'track_err': err, 'fhat': res.fhat[:, 0, sl]}
     return {'per_run': per_run, 'bands': bands, 'wall_s': res.wall_s,
             'simulated_s': float(np.sum(res.simulated_s))}
