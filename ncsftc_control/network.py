@@ -514,16 +514,15 @@ class GilbertElliottLoss(NoLoss):
         """
         rng = np.random.default_rng([seed, run, 2])
         bad = np.zeros(count, dtype=bool)
-        pos, k = 0, 0
+        pos = 0
         while pos < count:
             good_len = (rng.geometric(self.p_gb, 1024) if self.p_gb > 0
                         else np.full(1024, count + 1))
             bad_len = rng.geometric(self.p_bg, 1024)
             for gl, bl in zip(good_len, bad_len, strict=True):
-                # The first sojourn starts in the good state at packet 0;
-                # geometric(p) counts the packets up to the switch.
-                pos += int(gl) - (1 if k == 0 else 0)
-                k += 1
+                # Sojourns alternate good, bad, ... from packet 0 (good);
+                # a geometric(p) sojourn ends with probability p per packet.
+                pos += int(gl)
                 if pos >= count:
                     break
                 bad[pos:pos + int(bl)] = True
