@@ -18,12 +18,13 @@ from ncsftc_control.lmi import (
     design_joint_observer,
     design_lipschitz_observer,
     learning_loop_decay_rate,
+    pbh_observable,
 )
 from ncsftc_control.model import NCSModel
 from ncsftc_control.robot import single_link_robot
 
 REPEATS = 3
-PLANTS_PER_SIZE = 3
+PLANTS_PER_SIZE = 2
 
 
 def random_plant(nbar, seed, gamma=0.2):
@@ -41,7 +42,8 @@ def random_plant(nbar, seed, gamma=0.2):
     while True:
         model = _robot_chain(rng, max(1, nbar // 5), gamma)
         aug = model.augmented()
-        if aug.is_controllable() and aug.joint_observable():
+        if (pbh_observable(aug.A.T, aug.B.T)
+                and pbh_observable(*aug.joint_matrices())):
             return model
 
 
@@ -97,7 +99,7 @@ def bench_model(label, model):
         with warnings.catch_warnings():
             warnings.simplefilter('ignore', UserWarning)
             t_ctl, (L2, _, _, cinfo) = _time(
-                lambda: design_ftc_controller(model))
+                lambda: design_ftc_controller(model, outputs=[0]))
         row += [f"{1e3 * t_ctl:.0f}", cinfo.solver,
                 f"{-cinfo.eigenvalues.real.max():.2f}"]
     except LMIInfeasibleError as exc:
@@ -112,14 +114,15 @@ def main():
     header = ["plant", "nbar", "joint observer (ms)", "solver",
               "learning decay (1/s)", "Thm 3.1 observer (ms)",
               "controller (ms)", "solver", "controller decay (1/s)"]
-    rows = [bench_model("robot", single_link_robot())]
-    for nbar in (5, 10, 20):
-        for k in range(PLANTS_PER_SIZE):
-            rows.append(bench_model(f"random #{k}", random_plant(nbar, k)))
     print("| " + " | ".join(header) + " |")
-    print("|" + "---|" * len(header))
-    for row in rows:
-        print("| " + " | ".join(row) + " |")
+    print("|" + "---|" * len(header), flush=True)
+    models = [("robot", single_link_robot())]
+    for nbar in (5, 10, 20):
+        models += [(f"random #{k}", random_plant(nbar, k))
+                   for k in range(PLANTS_PER_SIZE)]
+    for label, model in models:
+        row = bench_model(label, model)
+        print("| " + " | ".join(row) + " |", flush=True)
 
 
 if __name__ == '__main__':

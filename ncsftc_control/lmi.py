@@ -74,7 +74,7 @@ __all__ = ['LMIInfo', 'LMIDesignInfo', 'design_lipschitz_observer',
            'design_joint_observer', 'design_ftc_controller', 'design_lmi',
            'fault_estimate_dc_gain', 'learning_loop_decay_rate',
            'observer_error_eigenvalues', 'controller_eigenvalues',
-           'paper_gains_diagnostics', 'design_report']
+           'paper_gains_diagnostics', 'design_report', 'pbh_observable']
 
 #: Solvers able to handle the semidefinite constraints used here.
 _SDP_SOLVERS = ('CLARABEL', 'SCS', 'MOSEK', 'CVXOPT', 'COPT', 'SDPA')
@@ -367,8 +367,6 @@ def _region_blocks(P, M, region, bmat, dual=False):
     Returns ``{name: block matrix}`` (each must be negative definite).
     """
     out = {}
-    n = P.shape[0]
-    eye = np.eye(n)
     if region['disk'] is not None:
         c, r = region['disk']
         if dual:
@@ -384,7 +382,6 @@ def _region_blocks(P, M, region, bmat, dual=False):
         s, co = np.sin(th), np.cos(th)
         out['sector'] = bmat([[s * (M + M.T), co * (M - M.T)],
                               [co * (M.T - M), s * (M + M.T)]])
-    del eye
     return out
 
 
@@ -412,6 +409,38 @@ def _lipschitz_structure(aug, n_samples=8, seed=0):
         cols = np.arange(model.n)
     eye = np.eye(nb)
     return eye[:, rows], eye[cols, :]
+
+
+def pbh_observable(A, C, tol=1e-9):
+    r"""PBH test: True if :math:`\mathrm{rank}[\lambda I - A; C] = n` for
+    every eigenvalue :math:`\lambda` of `A`.
+
+    Numerically robust where the rank of the observability matrix is not
+    (its entries grow like :math:`\|A\|^{n-1}`).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    C : array_like, shape (p, n)
+        Output matrix.
+    tol : float, optional
+        Relative tolerance on the smallest singular value.
+
+    Returns
+    -------
+    bool
+    """
+    A = np.asarray(A, dtype=float)
+    C = np.asarray(C, dtype=float)
+    n = A.shape[0]
+    scale = max(1.0, np.linalg.norm(A, 2), np.linalg.norm(C, 2))
+    for lam in np.linalg.eigvals(A):
+        sv = np.linalg.svd(np.vstack([lam * np.eye(n) - A, C]),
+                           compute_uv=False)
+        if sv[-1] < tol * scale:
+            return False
+    return True
 
 
 def _time_scale(aug):
@@ -738,7 +767,7 @@ def design_joint_observer(model, *, tau1=0.01, alpha=2.0,
                            allow_none=True)
     gain_bound = as_scalar(gain_bound, 'gain_bound', positive=True)
     reg = _check_region(region, alpha, 'region')
-    if not aug.joint_observable():
+    if not pbh_observable(*aug.joint_matrices()):
         raise ValueError(
             "model: the joint pair ([[Abar, Ebar], [0, 0]], [Cbar, 0]) is "
             "not observable, so the fault cannot be estimated")
@@ -921,9 +950,9 @@ def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
                            allow_none=True)
     reg = _check_region(region, alpha, 'region')
     S, Q = default_exosystem(model, S, Q)
-    if not aug.is_controllable():
+    if not pbh_observable(aug.A.T, aug.B.T):
         raise ValueError("model: (Abar, Bbar) is not controllable")
-    nb, n, m, l = aug.nbar, model.n, model.m, model.l
+    nb, m, l = aug.nbar, model.m, model.l
     s = _time_scale(aug)
     As, Bs = aug.A / s, aug.B / s
     Bw = np.hstack([aug.B, aug.E]) / s
