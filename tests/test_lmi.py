@@ -429,3 +429,16 @@ def test_design_lmi_certified_or_raises(model):
     np.testing.assert_allclose(
         lmi.fault_estimate_dc_gain(model, gains.L, gains.K1, gains.K2,
                                    gains.tau1), np.eye(model.l), atol=1e-6)
+
+
+def test_scs_fallback_when_clarabel_fails():
+    # options without `solver=` go to Clarabel; one iteration cannot
+    # converge, so the SCS fallback (its own defaults) must certify.
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', UserWarning)
+        L, K1, K2, info = lmi.design_joint_observer(
+            _small_model(), alpha=0.5, region=('disk', -3.0, 2.5),
+            solver_options={'max_iter': 1})
+    assert info.solver == 'SCS'
+    assert any('CLARABEL' in a for a in info.extra['attempts'])
+    assert np.all(info.eigenvalues.real < -0.5)
