@@ -59,8 +59,9 @@ def fused_sampled(robot, g, dt, T):
                   + B @ z + E[:, 0] * f, x)
         eps = y - Cb @ xh
         Zn = Z + g.K2 @ eps
-        xh = rk4(lambda xx: Ab @ xx + np.array([0, 0, 0, -0.333 * np.sin(xx[2]), 0])
-                 + Bb @ u + Eb @ Z + g.L @ (y - Cb @ xx), xh)
+        held = Bb @ u + Eb @ Z + g.L @ eps + np.concatenate([B @ xh[4:], [0.0]])
+        xh = rk4(lambda xx: np.concatenate([A @ xx[:4], -robot.lam * xx[4:]])
+                 + np.array([0, 0, 0, -0.333 * np.sin(xx[2]), 0]) + held, xh)
         x, z, Z = x_n, a * z + (1 - a) * u, Zn
     return Y
 

@@ -425,7 +425,12 @@ class _Loop:
         # s' = M s + c(held inputs) + [g(x); g(xhat); 0].
         M = np.zeros((ns, ns))
         M[:n, :n] = self.A
-        M[n:, n:] = self.Ab - self.L @ self.Cb
+        # observer: the B zhat coupling and the innovation L eps_k are held
+        # over the step (the sampled learning observer, innovation='held')
+        A_z = np.zeros_like(self.Ab)
+        A_z[:n, n:] = self.Ab[:n, n:]
+        M[n:, n:] = self.Ab - A_z
+        Az_T = A_z.T
         M_T = M.T
         C_T, Cb_T = self.C.T, self.Cb.T
         B_T, E_T, Bb_T, Eb_T, L_T = (self.B.T, self.E.T, self.Bb.T,
@@ -498,14 +503,15 @@ class _Loop:
                 ix = act
                 xh = S[:, n:]
             # Learning law (uses the pre-update xhat).
+            eps = ym - xh @ Cb_T
             if k % self.Nl == 0:
-                Zn = Zs @ K1_T + (ym - xh @ Cb_T) @ K2_T
+                Zn = Zs @ K1_T + eps @ K2_T
             # Held inputs of the plant (z, f, d) and observer (u, Z, ym).
             c = np.empty((S.shape[0], ns))
             c[:, :n] = zst @ B_T + self.f[k] @ E_T
             if self.has_d:
                 c[:, :n] += dist[ix, k]
-            c[:, n:] = u @ Bb_T + Zs @ Eb_T + ym @ L_T
+            c[:, n:] = u @ Bb_T + Zs @ Eb_T + eps @ L_T + xh @ Az_T
             k1 = rhs(t, S, c)
             k2 = rhs(t + h2, S + h2 * k1, c)
             k3 = rhs(t + h2, S + h2 * k2, c)

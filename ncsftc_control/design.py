@@ -20,7 +20,7 @@ r"""Gain design helpers that need no LMI solver.
 from dataclasses import dataclass, field
 
 import numpy as np
-from control import place
+from control import margin, place, series, ss
 
 from ._validation import as_matrix, as_scalar, reject_kwargs
 from .model import NCSModel
@@ -28,7 +28,8 @@ from .model import NCSModel
 __all__ = ['LoopGains', 'place_joint_observer', 'place_state_feedback',
            'fault_matching_gain', 'regulator_feedforward',
            'design_pole_placement', 'sine_exosystem',
-           'fault_dc_gain', 'default_poles', 'default_exosystem']
+           'fault_dc_gain', 'default_poles', 'default_exosystem',
+           'loop_margins']
 
 
 def sine_exosystem(omega=1.0):
@@ -447,3 +448,45 @@ def default_exosystem(model, S=None, Q=None):
         raise ValueError("Q must be given together with S (Yd = Q w)")
     return S, as_matrix(Q, 'Q', (model.p, S.shape[0]))
 
+
+
+def loop_margins(model, gains):
+    r"""Stability margins of the observer-based loop, broken at the plant input.
+
+    The loop is the linearized augmented plant :math:`u \mapsto Y` in
+    series with the compensator :math:`Y \mapsto u` formed by the joint
+    state/fault observer (:math:`K_1 = I`, :math:`\Gamma = K_2/\tau_1`) and
+    :math:`u = -L_2 \hat x - L_3 \hat f` (the compensator's own copy of
+    :math:`u` is not broken).  The delay margin is the extra input delay the
+    continuous loop tolerates, :math:`\phi_m / \omega_{c}`.
+
+    Parameters
+    ----------
+    model : NCSModel
+    gains : LoopGains
+        Gains with :math:`K_1 = I`.
+
+    Returns
+    -------
+    dict
+        ``gain_margin``, ``phase_margin_deg``, ``crossover_rad_s`` (phase
+        crossover frequency of the margin) and ``delay_margin_s``.
+    """
+    aug = _check_model(model)
+    if not isinstance(gains, LoopGains):
+        raise TypeError(f"gains must be a LoopGains; received "
+                        f"{type(gains).__name__}")
+    l = model.l
+    if not np.allclose(gains.K1, np.eye(l)):
+        raise ValueError("gains.K1 must be the identity (the continuous "
+                         f"learning law); received {gains.K1.tolist()}")
+    Aa, Ca = aug.joint_matrices(linearized=True)
+    Lj = np.vstack([gains.L, gains.Gamma])
+    Ba = np.vstack([aug.B, np.zeros((l, model.m))])
+    F = np.hstack([gains.L2, gains.L3])
+    plant = ss(aug.A_lin, aug.B, aug.C, 0)
+    comp = ss(Aa - Ba @ F - Lj @ Ca, Lj, -F, 0)
+    gm, pm, _, wp = margin(-series(plant, comp))
+    delay = float(np.deg2rad(pm) / wp) if wp > 0 and np.isfinite(pm) else float('inf')
+    return {'gain_margin': float(gm), 'phase_margin_deg': float(pm),
+            'crossover_rad_s': float(wp), 'delay_margin_s': delay}

@@ -1052,8 +1052,8 @@ def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
 # everything at once
 
 
-def design_lmi(model, *, tau1=0.01, observer='joint', observer_alpha=2.0,
-               observer_region=('disk', -20.0, 18.0), hinf_bound=None,
+def design_lmi(model, *, tau1=0.01, observer='joint', observer_alpha=1.5,
+               observer_region=('disk', -6.0, 4.5), hinf_bound=10.0,
                observer_gain_bound=300.0, controller_alpha=1.5,
                controller_region=('disk', -6.0, 5.0), gain_bound=1e6,
                S=None, Q=None, D=None, outputs=None,
@@ -1075,12 +1075,18 @@ def design_lmi(model, *, tau1=0.01, observer='joint', observer_alpha=2.0,
     observer : {'joint', 'lipschitz'}, optional
         Which observer design to use; ``'joint'`` (unbiased) by default.
     observer_alpha : float, optional
-        Observer decay rate (1/s).
+        Observer decay rate (1/s); default 1.5.
     observer_region : tuple or dict or None, optional
-        Observer pole region.
+        Observer pole region; default the disk of center -6 and radius 4.5
+        (eigenvalues between -10.5 and -1.5).
     hinf_bound : float, optional
         H-infinity bound from :math:`\dot f` to the fault-estimation error
-        (joint observer); minimised when omitted.
+        (joint observer); default 10, and the gain norm is minimised under
+        it.  ``None`` minimises the H-infinity level instead, which gives a
+        faster but fragile observer: for the robot an input delay margin of
+        about 20 ms, against 0.22 s with the defaults
+        (:func:`~ncsftc_control.design.loop_margins`), which matters for a
+        loop closed over a network.
     observer_gain_bound : float, optional
         Bound on :math:`\|[\bar L; \Gamma]\|` (joint observer).
     controller_alpha : float, optional

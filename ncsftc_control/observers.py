@@ -36,8 +36,9 @@ __all__ = ['create_learning_observer_iosystem',
 
 
 def create_learning_observer_iosystem(
-        model, L, K1, K2, tau1, *, xhat0=None, inputs=None, outputs=None,
-        states=None, name='observer', dt=0, params=None, **kwargs):
+        model, L, K1, K2, tau1, *, innovation='held', xhat0=None,
+        inputs=None, outputs=None, states=None, name='observer', dt=0,
+        params=None, **kwargs):
     r"""Create the learning observer of eq. (10).
 
     Parameters
@@ -53,6 +54,19 @@ def create_learning_observer_iosystem(
     tau1 : float
         Learning period (s).  In sampled time it must be an integer multiple
         of `dt`.
+    innovation : {'held', 'continuous'}, optional
+        Sampled time only.  ``'held'`` (default): the residual
+        :math:`\varepsilon_k = Y_k - \bar C \hat x_k` is sampled at
+        :math:`t_k` and held over the step, like the actuator signal
+        :math:`\hat z_k` in the plant part of the model.  The observer's
+        prediction is then the sampled plant's own update, so with an exact
+        estimate the residual stays exactly zero and a constant fault is
+        estimated without bias.  ``'continuous'``: the measurement is held
+        and :math:`\bar L \bar C \hat x` evolves inside the RK4 step;
+        biased by :math:`O(dt)`, but RK4-stable for very fast (stiff) observer
+        gains such as the paper's printed :math:`L_1` (a pole pair at
+        784 rad/s), for which the held residual would need
+        :math:`dt < 10^{-4}` s.
     xhat0 : array_like, shape (n+m,), optional
         Unused offset kept at zero; present for symmetry with
         python-control estimators (initial states are passed to the
@@ -70,7 +84,8 @@ def create_learning_observer_iosystem(
         ``dt > 0``: the recursion is implemented exactly as a sampled
         update of period `tau1` (learning instants :math:`t = j\tau_1`),
         and the observer's state equation is integrated over each `dt` by
-        RK4 with `u`, `ym` and `Z` held.
+        RK4 with `u`, `Z`, :math:`\hat z` (in the plant rows) and the
+        residual held (see `innovation`).
     params : dict, optional
         Default parameters; run-time keys ``obs_L``, ``obs_K1``, ``obs_K2``.
 
@@ -103,6 +118,10 @@ def create_learning_observer_iosystem(
         raise TypeError(
             f"model must be an NCSModel; received {type(model).__name__}")
     dt = check_dt(dt)
+    if innovation not in ('held', 'continuous'):
+        raise ValueError("innovation must be 'held' or 'continuous'; "
+                         f"received {innovation!r}")
+    held_innovation = innovation == 'held'
     aug = model.augmented()
     nb, m, p, l = aug.nbar, model.m, model.p, model.l
     L0 = as_matrix(L, 'L', (nb, p))
@@ -142,6 +161,10 @@ def create_learning_observer_iosystem(
             raise ValueError("dt must be a number (0 or > 0) for the learning "
                              "observer; received dt=True")
         N = multiple_of(tau1, dt, 'tau1', 'dt')
+        n = model.n
+        A_z = np.zeros_like(Ab)       # the B z coupling, applied held
+        A_z[:n, n:] = Ab[:n, n:]
+        A_0 = Ab - A_z
 
         def updfcn(t, x, u, params):
             Lg = params.get('obs_L', L0)
@@ -149,10 +172,23 @@ def create_learning_observer_iosystem(
             xh, Z, Zn = x[:nb], x[nb:nb + l], x[nb + l:]
             ym, uu = u[:p], u[p:]
             k = int(round(t / dt))
+            eps = ym - Cb @ xh          # residual sampled at t_k, held
             if k % N == 0:              # learning instant t_j = k dt
-                Zn = K1g @ Z + K2g @ (ym - Cb @ xh)
-            xh_next = rk4_step(lambda s, xs: xhat_dot(s, xs, Z, ym, uu, Lg),
-                               t, xh, dt)
+                Zn = K1g @ Z + K2g @ eps
+            # the actuator signal zhat is held over the step, as the sampled
+            # plant applies it; so is the innovation (innovation='held')
+            if held_innovation:
+                held = A_z @ xh + Bb @ uu + Eb @ Z + Lg @ eps
+
+                def rhs(s, xs):
+                    return A_0 @ xs + gb(s, xs) + held
+            else:
+                held = A_z @ xh + Bb @ uu + Eb @ Z + Lg @ ym
+                LC = Lg @ Cb
+
+                def rhs(s, xs):
+                    return A_0 @ xs - LC @ xs + gb(s, xs) + held
+            xh_next = rk4_step(rhs, t, xh, dt)
             Z_next = Zn if (k + 1) % N == 0 else Z
             return np.concatenate([xh_next, Z_next, Zn])
         state_labels = ([f'xhat[{i}]' for i in range(nb)]

@@ -24,6 +24,9 @@ Scenarios (:data:`~ncsftc_control.faults.SCENARIOS`): ``case1``, ``case2``,
       :math:`-33.3 \pm 784.2j` of :math:`\bar A - L_1 \bar C` needs
       ``dt < 3.5 ms`` with RK4) and the learning period is
       :data:`PAPER_TAU1` = 10 ms (5 samples; :math:`\tau_1` is not given);
+      the observer integrates its (stiff) output injection inside each RK4
+      step (``innovation='continuous'`` of
+      :func:`~ncsftc_control.observers.create_learning_observer_iosystem`);
     * :math:`D = 0` (not given) and the reference feedforward :math:`N`
       from the regulator equations for the printed :math:`L_2` (no finite
       :math:`D` tracks :math:`\sin t`; without any feedforward the output
@@ -177,6 +180,7 @@ def run_config(scenario, config, *, duration=100.0, seed=0, design='lmi',
     """
     from .closedloop import default_gains
     from .design import design_pole_placement
+    from .observers import create_learning_observer_iosystem
     from .simulation import run_scenario
     reject_kwargs(kwargs)
     if scenario not in SCENARIOS:
@@ -203,8 +207,14 @@ def run_config(scenario, config, *, duration=100.0, seed=0, design='lmi',
         res = run_scenario(scenario, gains=design_pole_placement(model),
                            observer=obs, controller=ctl, **common)
     else:
-        res = run_scenario(scenario, gains=paper_loop_gains(model),
-                           dt=PAPER_DT, **common)
+        pg = paper_loop_gains(model)
+        # the printed L1 is stiff (784 rad/s): integrate its injection inside
+        # the RK4 step (innovation='continuous'), stable for dt < 3.5 ms
+        obs = create_learning_observer_iosystem(
+            model, pg.L, pg.K1, pg.K2, pg.tau1, dt=PAPER_DT,
+            innovation='continuous')
+        res = run_scenario(scenario, gains=pg, dt=PAPER_DT, observer=obs,
+                           **common)
     every = max(1, int(round(STEP / (res.t[1] - res.t[0])))) \
         if res.t.size > 1 else 1
     for key in ('y', 'yd', 'fhat', 'f', 'u'):

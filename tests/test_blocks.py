@@ -85,6 +85,8 @@ def _rk4_matrices(M, h):
 
 @pytest.mark.parametrize('N', [1, 3])
 def test_learning_observer_sampled_recursion(robot, N):
+    # x_hat(k+1) = Phi x_hat(k) + Psi (A_z x_hat(k) + E Z + L eps_k + B u), i.e. RK4 of the
+    # observer with zhat (plant rows) and the residual held
     """Sampled observer equals the exact recursion Z_j = K1 Z_{j-1} + K2 eps_{j-1}."""
     h = 0.01
     aug = robot.augmented()
@@ -93,8 +95,11 @@ def test_learning_observer_sampled_recursion(robot, N):
     K1 = np.array([[-0.48]])
     K2 = np.array([[0.032, 0.035]])
     obs = nc.create_learning_observer_iosystem(robot, L, K1, K2, N * h, dt=h)
-    # independent linear reference (gbar linearized: small states keep sin exact to 1e-9)
-    Phi, Psi = _rk4_matrices(aug.A_lin - L @ aug.C, h)
+    # independent linear reference (gbar linearized: small states keep sin exact to 1e-9):
+    # zhat enters the plant rows held, the residual eps_k is held over the step
+    Az = np.zeros((5, 5))
+    Az[:4, 4:] = aug.A[:4, 4:]
+    Phi, Psi = _rk4_matrices(aug.A_lin - Az, h)
     xh, Z, Zn = np.zeros(5), np.zeros(1), np.zeros(1)
     x = np.zeros(7)
     for k in range(12):
@@ -102,7 +107,8 @@ def test_learning_observer_sampled_recursion(robot, N):
         u = 1e-4 * rng.standard_normal(1)
         if k % N == 0:
             Zn = K1 @ Z + K2 @ (ym - aug.C @ xh)
-        xh_next = Phi @ xh + Psi @ (aug.E @ Z + L @ ym + aug.B @ u)
+        eps = ym - aug.C @ xh
+        xh_next = Phi @ xh + Psi @ (Az @ xh + aug.E @ Z + L @ eps + aug.B @ u)
         Z = Zn if (k + 1) % N == 0 else Z
         xh = xh_next
         x = obs._rhs(k * h, x, np.concatenate([ym, u]))
@@ -124,6 +130,9 @@ def test_learning_observer_errors(robot, pp_gains):
         nc.create_learning_observer_iosystem(robot, g.L, g.K1, g.K2, 0.0)
     with pytest.raises(ValueError, match='K1 must have finite entries'):
         nc.create_learning_observer_iosystem(robot, g.L, [[np.inf]], g.K2, 0.01)
+    with pytest.raises(ValueError, match="innovation must be 'held' or 'continuous'; received 'mid'"):
+        nc.create_learning_observer_iosystem(robot, g.L, g.K1, g.K2, 0.01, dt=0.01,
+                                             innovation='mid')
     with pytest.raises(TypeError, match='unrecognized keywords: W'):
         nc.create_learning_observer_iosystem(robot, g.L, g.K1, g.K2, 0.01, W=1)
     with pytest.raises(TypeError, match='model must be an NCSModel'):
@@ -186,3 +195,48 @@ def test_blocks_reject_bad_dt(robot):
         nc.create_plant_iosystem(robot, dt='fast')
     with pytest.raises(ValueError, match='divergence_bound must be > 0'):
         nc.create_plant_iosystem(robot, divergence_bound=0)
+
+
+def test_learning_observer_continuous_innovation(robot):
+    """innovation='continuous': ym held, L C xhat inside the RK4 step."""
+    h = 0.002
+    aug = robot.augmented()
+    rng = np.random.default_rng(2)
+    L = rng.standard_normal((5, 2))
+    obs = nc.create_learning_observer_iosystem(robot, L, np.eye(1), [[0.01, 0.02]], h, dt=h,
+                                               innovation='continuous')
+    Az = np.zeros((5, 5))
+    Az[:4, 4:] = aug.A[:4, 4:]
+    Phi, Psi = _rk4_matrices(aug.A_lin - Az - L @ aug.C, h)
+    x = 1e-4 * rng.standard_normal(7)
+    ym, u = 1e-4 * rng.standard_normal(2), 1e-4 * rng.standard_normal(1)
+    xh = x[:5]
+    want = Phi @ xh + Psi @ (Az @ xh + aug.E @ x[5:6] + L @ ym + aug.B @ u)
+    got = obs._rhs(0.0, x, np.concatenate([ym, u]))
+    np.testing.assert_allclose(got[:5], want, rtol=0, atol=1e-12)
+
+
+def test_sampled_observer_is_exact_for_the_sampled_plant(robot, pp_gains):
+    """With the residual held, a correct estimate stays correct: zero bias for a constant fault."""
+    dt = 0.01
+    g = pp_gains
+    plant = nc.create_plant_iosystem(robot, dt=dt)
+    delay = nc.create_delay_iosystem(robot, dt=dt)
+    obs = nc.create_learning_observer_iosystem(robot, g.L, g.K1, g.K2, g.tau1, dt=dt)
+    sys = ct.interconnect([plant, delay, obs], inplist=['u[0]', 'f[0]'],
+                          outlist=['y[0]', 'fhat[0]', 'xhat[0]'], check_unused=False)
+    T = np.arange(0, 301) * dt
+    U = np.vstack([np.sin(3 * T), np.full(T.size, 0.7)])
+    # start the observer at the true state and the true fault
+    resp = ct.input_output_response(sys, T, U, np.concatenate([np.zeros(10), [0.7, 0.7]]))
+    # the only difference left: the delay block discretises z exactly, the observer's
+    # zhat row by RK4, a relative error (lam dt)^5 / 120 ~ 1e-12 per step
+    np.testing.assert_allclose(resp.outputs[1], 0.7, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(resp.outputs[2], resp.outputs[0], rtol=0, atol=1e-9)
+    # the measurement-hold variant is biased by O(dt): the check above can fail
+    obs_c = nc.create_learning_observer_iosystem(robot, g.L, g.K1, g.K2, g.tau1, dt=dt,
+                                                 innovation='continuous')
+    sys_c = ct.interconnect([plant, delay, obs_c], inplist=['u[0]', 'f[0]'],
+                            outlist=['y[0]', 'fhat[0]', 'xhat[0]'], check_unused=False)
+    resp_c = ct.input_output_response(sys_c, T, U, np.concatenate([np.zeros(10), [0.7, 0.7]]))
+    assert np.max(np.abs(resp_c.outputs[1] - 0.7)) > 1e-4

@@ -20,7 +20,8 @@ def _rk4(f, x, h):
 
 
 def reference_sampled_loop(robot, g, dt, tau1, T):
-    """Hand-written sampled loop: plant RK4 with z held, exact filter, observer RK4."""
+    """Hand-written sampled loop: plant RK4 with z held, exact filter, observer RK4
+    with zhat (in the plant rows) and the residual held."""
     A, B, C, E = robot.A, robot.B, robot.C, robot.E
     Ab = np.block([[A, B], [np.zeros((1, 4)), -np.eye(1)]])
     Bb = np.vstack([np.zeros((4, 1)), np.eye(1)])
@@ -44,9 +45,12 @@ def reference_sampled_loop(robot, g, dt, tau1, T):
         if k % N == 0:
             Zn = g.K1 @ Z + K2 @ (y - Cb @ xh)
 
-        def obs_rhs(xx, Z=Z, y=y, u=u):
-            return (Ab @ xx + np.concatenate([gx(xx[:4]), [0]]) + Bb @ u + Eb @ Z
-                    + g.L @ (y - Cb @ xx))
+        eps = y - Cb @ xh       # residual sampled at t_k and held
+        zh = xh[4:]             # zhat held in the plant rows, like the plant's z
+
+        def obs_rhs(xx, Z=Z, u=u, eps=eps, zh=zh):
+            xdot = np.concatenate([A @ xx[:4] + gx(xx[:4]) + B @ zh, -xx[4:]])
+            return xdot + Bb @ u + Eb @ Z + g.L @ eps
         xh_next = _rk4(obs_rhs, xh, dt)
         Z = Zn if (k + 1) % N == 0 else Z
         x, z, xh = x_next, z_next, xh_next

@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -86,3 +88,24 @@ def test_design_errors(robot):
         nc.design_pole_placement(robot, speed=3)
     with pytest.raises(ValueError, match='tau1 must be > 0'):
         nc.design_pole_placement(robot, tau1=-1)
+
+
+def test_loop_margins_against_frequency_response(robot, pp_gains):
+    """Delay margin from python-control's margin; check the loop gain at crossover is 1."""
+    m = nc.design.loop_margins(robot, pp_gains)
+    assert m['delay_margin_s'] > 0.1
+    aug = robot.augmented()
+    Aa, Ca = aug.joint_matrices(linearized=True)
+    Lj = np.vstack([pp_gains.L, pp_gains.Gamma])
+    Ba = np.vstack([aug.B, [[0.0]]])
+    F = np.hstack([pp_gains.L2, pp_gains.L3])
+    w = m['crossover_rad_s']
+    s = 1j * w
+    P = aug.C @ np.linalg.solve(s * np.eye(5) - aug.A_lin, aug.B)
+    K = -F @ np.linalg.solve(s * np.eye(6) - (Aa - Ba @ F - Lj @ Ca), Lj)
+    loop = -(K @ P)[0, 0]
+    assert abs(loop) == pytest.approx(1.0, abs=1e-6)
+    pm = (180 + np.degrees(np.angle(loop))) % 360
+    assert pm == pytest.approx(m['phase_margin_deg'], abs=1e-4)
+    with pytest.raises(ValueError, match='gains.K1 must be the identity'):
+        nc.design.loop_margins(robot, dataclasses.replace(pp_gains, K1=np.array([[0.5]])))
