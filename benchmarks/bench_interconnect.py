@@ -37,7 +37,7 @@ def fused_rhs(robot, g):
 def fused_sampled(robot, g, dt, T):
     A, B, C, E = robot.A, robot.B, robot.C, robot.E
     aug = robot.augmented()
-    Ab, Bb, Eb, Cb = aug.A, aug.B, aug.E, aug.C
+    Bb, Eb, Cb = aug.B, aug.E, aug.C
     a = np.exp(-robot.lam * dt)
 
     def rk4(f, x):

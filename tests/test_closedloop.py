@@ -23,7 +23,6 @@ def reference_sampled_loop(robot, g, dt, tau1, T):
     """Hand-written sampled loop: plant RK4 with z held, exact filter, observer RK4
     with zhat (in the plant rows) and the residual held."""
     A, B, C, E = robot.A, robot.B, robot.C, robot.E
-    Ab = np.block([[A, B], [np.zeros((1, 4)), -np.eye(1)]])
     Bb = np.vstack([np.zeros((4, 1)), np.eye(1)])
     Eb = np.vstack([E, np.zeros((1, 1))])
     Cb = np.hstack([C, np.zeros((2, 1))])
