@@ -10,18 +10,27 @@ The loop's data flow, one module per block family:
 * :mod:`~ncsftc_control.reference`: the reference generator;
 * :mod:`~ncsftc_control.plant`: the nonlinear plant block;
 * :mod:`~ncsftc_control.delay`: the mean-value network filter;
-* :mod:`~ncsftc_control.observers`: the learning observer (10);
-* :mod:`~ncsftc_control.controllers`: the FTC law (28);
+* :mod:`~ncsftc_control.network` and :mod:`~ncsftc_control.delaymodels`: a
+  random-delay packet channel and general delay models;
+* :mod:`~ncsftc_control.observers`: the learning observer (10) and the
+  adaptive baseline observer;
+* :mod:`~ncsftc_control.controllers`: the FTC law (28) and the PI baseline;
 * :mod:`~ncsftc_control.closedloop`: the loop, via ``control.interconnect``;
-* :mod:`~ncsftc_control.design` and :mod:`~ncsftc_control.lmi`: the gains;
-* :mod:`~ncsftc_control.simulation`: running scenarios and their metrics.
+* :mod:`~ncsftc_control.design`, :mod:`~ncsftc_control.lmi` and
+  :mod:`~ncsftc_control.baseline_design`: the gains;
+* :mod:`~ncsftc_control.simulation`, :mod:`~ncsftc_control.metrics`,
+  :mod:`~ncsftc_control.batch`, :mod:`~ncsftc_control.montecarlo`: running
+  scenarios, one at a time, batched, or as Monte Carlo studies;
+* :mod:`~ncsftc_control.reproduce`, :mod:`~ncsftc_control.plotting`,
+  :mod:`~ncsftc_control.cli`: the paper's figures and the command line.
 """
 
 from importlib.metadata import PackageNotFoundError, version
 
 from .closedloop import create_ncs_iosystem, default_gains
-from .controllers import create_ftc_iosystem
+from .controllers import create_ftc_iosystem, create_pi_ftc_iosystem
 from .delay import create_delay_iosystem
+from .delaymodels import create_delay_model_iosystem
 from .design import (
     LoopGains,
     design_pole_placement,
@@ -49,10 +58,12 @@ from .faults import (
     no_fault,
 )
 from .model import AugmentedModel, NCSModel
-from .observers import create_learning_observer_iosystem
+from .network import create_network_iosystem
+from .observers import create_adaptive_observer_iosystem, create_learning_observer_iosystem
 from .plant import create_plant_iosystem
 from .reference import create_reference_iosystem
 from .robot import PAPER_GAINS, single_link_robot
+from .simulation import run_scenario, simulate
 
 try:
     __version__ = version('ncsftc_control')
@@ -64,6 +75,9 @@ __all__ = [
     'create_plant_iosystem', 'create_delay_iosystem',
     'create_learning_observer_iosystem', 'create_ftc_iosystem',
     'create_fault_iosystem', 'create_reference_iosystem',
+    'create_adaptive_observer_iosystem', 'create_pi_ftc_iosystem',
+    'create_network_iosystem', 'create_delay_model_iosystem',
+    'simulate', 'run_scenario',
     'create_ncs_iosystem', 'default_gains', 'LoopGains',
     'design_pole_placement', 'place_joint_observer', 'place_state_feedback',
     'fault_matching_gain', 'regulator_feedforward', 'fault_dc_gain',

@@ -131,7 +131,7 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
         u = -K_p \hat x - K_i q - L_3 \hat f + N w,
 
     where :math:`Y_r` are the measured outputs listed in `tracked`.  Gains:
-    :func:`ncsftc_control.adaptive_lmi.design_pi_tracking`.
+    :func:`ncsftc_control.baseline_design.design_pi_tracking`.
 
     Parameters
     ----------
@@ -167,7 +167,7 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
     Examples
     --------
     >>> import ncsftc_control as nc
-    >>> from ncsftc_control.adaptive_lmi import design_pi_tracking
+    >>> from ncsftc_control.baseline_design import design_pi_tracking
     >>> robot = nc.single_link_robot()
     >>> g = design_pi_tracking(robot)
     >>> from ncsftc_control.controllers import create_pi_ftc_iosystem

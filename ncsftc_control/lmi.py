@@ -74,7 +74,8 @@ __all__ = ['LMIInfo', 'LMIDesignInfo', 'design_lipschitz_observer',
            'design_joint_observer', 'design_ftc_controller', 'design_lmi',
            'fault_estimate_dc_gain', 'learning_loop_decay_rate',
            'observer_error_eigenvalues', 'controller_eigenvalues',
-           'paper_gains_diagnostics', 'design_report', 'pbh_observable']
+           'paper_gains_diagnostics', 'design_report', 'certify_decay_rate',
+           'pbh_observable']
 
 #: Solvers able to handle the semidefinite constraints used here.
 _SDP_SOLVERS = ('CLARABEL', 'SCS', 'MOSEK', 'CVXOPT', 'COPT', 'SDPA')
@@ -1431,3 +1432,88 @@ def design_report(model=None, **kw):
             'assumption_41': info.assumption_41},
         'paper_gains': paper,
     }
+
+
+def certify_decay_rate(J, alpha, *, Bphi=None, H=None, gamma=0.0, solver=None,
+                       solver_options=None):
+    r"""Certify the decay rate of :math:`\dot e = J e + B_\phi \phi` by an LMI.
+
+    With :math:`|\phi| \le \gamma |H e|` (a Lipschitz nonlinearity), find
+    :math:`P \succeq I`, :math:`\nu \ge 0` with
+
+    .. math::
+
+        \begin{bmatrix} P J + J^T P + 2\alpha P + \nu\gamma^2 H^T H &
+        P B_\phi \\ B_\phi^T P & -\nu I \end{bmatrix} \prec 0
+
+    (the plain Lyapunov LMI :math:`P J + J^T P + 2\alpha P \prec 0` when
+    `Bphi` is None).  Used by the baseline observer design
+    (:mod:`~ncsftc_control.baseline_design`).
+
+    Parameters
+    ----------
+    J : array_like, shape (N, N)
+        Error dynamics matrix.
+    alpha : float
+        Decay rate to certify (>= 0).
+    Bphi : array_like, shape (N, q), optional
+        Input matrix of the nonlinearity.
+    H : array_like, shape (r, N), optional
+        Output matrix of the nonlinearity's argument (required with `Bphi`).
+    gamma : float, optional
+        Lipschitz constant.
+    solver : str, optional
+        cvxpy solver (default Clarabel).
+    solver_options : dict, optional
+        Passed to ``Problem.solve``.
+
+    Returns
+    -------
+    dict or None
+        ``{'P', 'nu', 'max_eig', 'status'}`` when the certificate re-checks
+        in numpy (largest eigenvalue of the LMI below ``-1e-7``, ``P``
+        positive definite), otherwise None: an uncertified answer is never
+        returned.
+    """
+    J = as_matrix(J, 'J')
+    nj = J.shape[0]
+    if J.shape != (nj, nj):
+        raise ValueError(f"J must be square; received shape {J.shape}")
+    alpha = as_scalar(alpha, 'alpha', nonnegative=True)
+    gamma = as_scalar(gamma, 'gamma', nonnegative=True)
+    if Bphi is not None:
+        Bphi = as_matrix(Bphi, 'Bphi', (nj, None))
+        if H is None:
+            raise ValueError("H must be given together with Bphi")
+        H = as_matrix(H, 'H', (None, nj))
+        ng = Bphi.shape[1]
+
+    def lmi(P, nu, bmat):
+        top = P @ J + J.T @ P + 2 * alpha * P
+        if Bphi is None:
+            return top
+        return bmat([[top + nu * gamma ** 2 * H.T @ H, P @ Bphi],
+                     [Bphi.T @ P, -nu * np.eye(ng)]])
+
+    P = cp.Variable((nj, nj), symmetric=True, name='P')
+    nu = cp.Variable(nonneg=True, name='nu')
+    M = lmi(P, nu, cp.bmat)
+    size = M.shape[0]
+    cons = [(M + M.T) / 2 << -1e-6 * np.eye(size), P >> np.eye(nj)]
+    prob = cp.Problem(cp.Minimize(cp.trace(P) / nj), cons)
+    try:
+        with warnings.catch_warnings():
+            # an inaccurate solution is re-checked in numpy below
+            warnings.simplefilter('ignore', UserWarning)
+            prob.solve(solver=solver or 'CLARABEL', **(solver_options or {}))
+    except cp.error.SolverError:
+        return None
+    if P.value is None:
+        return None
+    Pv = P.value
+    nuv = float(nu.value) if nu.value is not None else 0.0
+    Mv = lmi(Pv, nuv, np.block)
+    max_eig = float(np.linalg.eigvalsh((Mv + Mv.T) / 2).max())
+    if not (max_eig < -1e-7 and np.linalg.eigvalsh((Pv + Pv.T) / 2).min() > 0):
+        return None
+    return {'P': Pv, 'nu': nuv, 'max_eig': max_eig, 'status': prob.status}

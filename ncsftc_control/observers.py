@@ -61,8 +61,9 @@ def create_learning_observer_iosystem(
         :math:`\hat z_k` in the plant part of the model.  The observer's
         prediction is then the sampled plant's own update, so with an exact
         estimate the residual stays exactly zero and a constant fault is
-        estimated without bias.  ``'continuous'``: the measurement is held
-        and :math:`\bar L \bar C \hat x` evolves inside the RK4 step;
+        estimated without bias.  ``'continuous'``: only the measurement is
+        held; :math:`\hat z` and :math:`\bar L \bar C \hat x` evolve
+        inside the RK4 step;
         biased by :math:`O(dt)`, but RK4-stable for very fast (stiff) observer
         gains such as the paper's printed :math:`L_1` (a pole pair at
         784 rad/s), for which the held residual would need
@@ -175,19 +176,19 @@ def create_learning_observer_iosystem(
             eps = ym - Cb @ xh          # residual sampled at t_k, held
             if k % N == 0:              # learning instant t_j = k dt
                 Zn = K1g @ Z + K2g @ eps
-            # the actuator signal zhat is held over the step, as the sampled
-            # plant applies it; so is the innovation (innovation='held')
+            # innovation='held': the actuator signal zhat (plant rows) and the
+            # residual are held over the step, as the sampled plant holds z
             if held_innovation:
                 held = A_z @ xh + Bb @ uu + Eb @ Z + Lg @ eps
 
                 def rhs(s, xs):
                     return A_0 @ xs + gb(s, xs) + held
             else:
-                held = A_z @ xh + Bb @ uu + Eb @ Z + Lg @ ym
-                LC = Lg @ Cb
+                held = Bb @ uu + Eb @ Z + Lg @ ym
+                A_L = Ab - Lg @ Cb
 
                 def rhs(s, xs):
-                    return A_0 @ xs - LC @ xs + gb(s, xs) + held
+                    return A_L @ xs + gb(s, xs) + held
             xh_next = rk4_step(rhs, t, xh, dt)
             Z_next = Zn if (k + 1) % N == 0 else Z
             return np.concatenate([xh_next, Z_next, Zn])
@@ -229,7 +230,7 @@ def create_adaptive_observer_iosystem(
     :math:`\dot \eta = \sigma \Gamma F e_y`, :math:`\hat f = \eta +
     \Gamma F e_y` (a proportional-integral fault estimator, so ``fhat``
     has a direct feedthrough from ``ym``; the plant has none, so the loop
-    has no algebraic loop).  Gains: :func:`ncsftc_control.adaptive_lmi.
+    has no algebraic loop).  Gains: :func:`ncsftc_control.baseline_design.
     design_adaptive_observer`.
 
     Parameters

@@ -13,7 +13,7 @@ Scenarios (:data:`~ncsftc_control.faults.SCENARIOS`): ``case1``, ``case2``,
     paper's "without fault-tolerant control" figures.
 ``adaptive-pi``
     The baseline of [24]: the fast adaptive fault estimator and the PI
-    tracking law (:mod:`~ncsftc_control.adaptive_lmi`), continuous time.
+    tracking law (:mod:`~ncsftc_control.baseline_design`), continuous time.
 ``paper-gains``
     The printed :math:`\bar L = L_1`, :math:`K_1 = -0.48`,
     :math:`K_2 = [0.032, 0.035]`, :math:`L_2`, :math:`L_3 = 1.8`, with this
@@ -139,7 +139,7 @@ def baseline_blocks(model=None, dt=0):
     observer, controller : control.NonlinearIOSystem
         Drop-in replacements for the learning observer and the FTC law.
     """
-    from .adaptive_lmi import design_adaptive_observer, design_pi_tracking
+    from .baseline_design import design_adaptive_observer, design_pi_tracking
     from .controllers import create_pi_ftc_iosystem
     from .observers import create_adaptive_observer_iosystem
     model = single_link_robot() if model is None else model

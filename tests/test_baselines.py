@@ -6,7 +6,7 @@ from control.exception import ControlArgument
 from scipy.integrate import solve_ivp
 
 import ncsftc_control as nc
-from ncsftc_control.adaptive_lmi import (
+from ncsftc_control.baseline_design import (
     adaptive_joint_matrix,
     certify_adaptive_observer,
     design_adaptive_observer,

@@ -198,20 +198,18 @@ def test_blocks_reject_bad_dt(robot):
 
 
 def test_learning_observer_continuous_innovation(robot):
-    """innovation='continuous': ym held, L C xhat inside the RK4 step."""
+    """innovation='continuous': ym held, zhat and L C xhat inside the RK4 step."""
     h = 0.002
     aug = robot.augmented()
     rng = np.random.default_rng(2)
     L = rng.standard_normal((5, 2))
     obs = nc.create_learning_observer_iosystem(robot, L, np.eye(1), [[0.01, 0.02]], h, dt=h,
                                                innovation='continuous')
-    Az = np.zeros((5, 5))
-    Az[:4, 4:] = aug.A[:4, 4:]
-    Phi, Psi = _rk4_matrices(aug.A_lin - Az - L @ aug.C, h)
+    Phi, Psi = _rk4_matrices(aug.A_lin - L @ aug.C, h)
     x = 1e-4 * rng.standard_normal(7)
     ym, u = 1e-4 * rng.standard_normal(2), 1e-4 * rng.standard_normal(1)
     xh = x[:5]
-    want = Phi @ xh + Psi @ (Az @ xh + aug.E @ x[5:6] + L @ ym + aug.B @ u)
+    want = Phi @ xh + Psi @ (aug.E @ x[5:6] + L @ ym + aug.B @ u)
     got = obs._rhs(0.0, x, np.concatenate([ym, u]))
     np.testing.assert_allclose(got[:5], want, rtol=0, atol=1e-12)
 

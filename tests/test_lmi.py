@@ -442,3 +442,17 @@ def test_scs_fallback_when_clarabel_fails():
     assert info.solver == 'SCS'
     assert any('CLARABEL' in a for a in info.extra['attempts'])
     assert np.all(info.eigenvalues.real < -0.5)
+
+
+def test_certify_decay_rate_known_answer():
+    """x' = -x: every alpha < 1 is certified, alpha > 1 is not (analytic)."""
+    from ncsftc_control.lmi import certify_decay_rate
+    J = -np.eye(2)
+    assert certify_decay_rate(J, 0.9) is not None
+    assert certify_decay_rate(J, 1.1) is None
+    # with a Lipschitz term: x' = -x + phi, |phi| <= g|x|, decay 1 - g is certified
+    B, H = np.eye(2), np.eye(2)
+    assert certify_decay_rate(J, 0.45, Bphi=B, H=H, gamma=0.5) is not None
+    assert certify_decay_rate(J, 0.55, Bphi=B, H=H, gamma=0.5) is None
+    with pytest.raises(ValueError, match='H must be given together with Bphi'):
+        certify_decay_rate(J, 0.5, Bphi=B)

@@ -92,9 +92,12 @@ def test_paper_gains_interpretation():
 
 
 def test_paper_gains_estimate_stays_near_zero(robot):
-    """The audit's claim: with the printed gains Z_ss/f ~ -1e-4."""
-    clsys = nc.create_ncs_iosystem(robot, gains=paper_loop_gains(robot),
-                                   fault=nc.Step(0.2, 0.5), dt=PAPER_DT)
+    """The audit's claim: with the printed gains Z_ss/f ~ -1e-4 (observer as in reproduce)."""
+    pg = paper_loop_gains(robot)
+    obs = nc.create_learning_observer_iosystem(robot, pg.L, pg.K1, pg.K2, pg.tau1,
+                                               dt=PAPER_DT, innovation='continuous')
+    clsys = nc.create_ncs_iosystem(robot, gains=pg, fault=nc.Step(0.2, 0.5), dt=PAPER_DT,
+                                   observer=obs)
     T = time_vector(1.2, PAPER_DT)
     resp = simulate(clsys, T)
     fhat = resp.outputs[resp.output_labels.index('fhat[0]')]

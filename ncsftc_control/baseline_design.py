@@ -63,7 +63,8 @@ with a free :math:`\Gamma^{-1}` and no equality: a block-diagonal
    error (the same LMI on :math:`\bar A_{lin}` without the S-procedure
    block).
 
-This module imports cvxpy (as :mod:`ncsftc_control.lmi` does); the
+Its LMI certificate is solved by :func:`ncsftc_control.lmi.certify_decay_rate`
+(cvxpy is imported only there); the
 certificate is re-checked in numpy.
 
 :func:`design_pi_tracking` places the poles of the state feedback with
@@ -233,50 +234,23 @@ def certify_adaptive_observer(model, L, Kp, sigma, alpha, *, lipschitz=True,
     dict or None
         ``{'P', 'nu', 'max_eig', 'status'}`` if the certificate re-checks in
         numpy (largest eigenvalue of the LMI below ``-1e-7``, ``P`` positive
-        definite), else None.
+        definite), else None (see :func:`ncsftc_control.lmi.certify_decay_rate`).
     """
-    import cvxpy as cp
+    from .lmi import certify_decay_rate
     alpha = as_scalar(alpha, 'alpha', nonnegative=True)
     aug = _check_model(model)
-    nb, l = aug.nbar, model.l
+    l = model.l
     Kp = as_matrix(Kp, 'Kp', (l, model.p))
     use_g = bool(lipschitz) and model._g is not None and model.gamma > 0
     J0 = adaptive_joint_matrix(model, L, Kp, sigma, linearized=not use_g)
+    if not use_g:
+        return certify_decay_rate(J0, alpha, solver=solver,
+                                  solver_options=solver_options)
     H, Bg = _lipschitz_structure(model)
     Hj = np.hstack([H, np.zeros((H.shape[0], l))])
     Bphi = np.vstack([Bg, -Kp @ aug.C @ Bg])
-    nj, ng = nb + l, Bg.shape[1]
-    gam2 = model.gamma ** 2
-
-    def lmi(P, nu, bmat):
-        top = P @ J0 + J0.T @ P + 2 * alpha * P
-        if not use_g:
-            return top
-        return bmat([[top + nu * gam2 * Hj.T @ Hj, P @ Bphi],
-                     [Bphi.T @ P, -nu * np.eye(ng)]])
-
-    P = cp.Variable((nj, nj), symmetric=True, name='P')
-    nu = cp.Variable(nonneg=True, name='nu')
-    M = lmi(P, nu, cp.bmat)
-    size = M.shape[0]
-    cons = [(M + M.T) / 2 << -1e-6 * np.eye(size), P >> np.eye(nj)]
-    prob = cp.Problem(cp.Minimize(cp.trace(P) / nj), cons)
-    try:
-        with warnings.catch_warnings():
-            # an inaccurate solution is re-checked in numpy below
-            warnings.simplefilter('ignore', UserWarning)
-            prob.solve(solver=solver or 'CLARABEL', **(solver_options or {}))
-    except cp.error.SolverError:
-        return None
-    if P.value is None:
-        return None
-    Pv = P.value
-    nuv = float(nu.value) if nu.value is not None else 0.0
-    Mv = lmi(Pv, nuv, np.block)
-    max_eig = float(np.linalg.eigvalsh((Mv + Mv.T) / 2).max())
-    if not (max_eig < -1e-7 and np.linalg.eigvalsh(Pv).min() > 0):
-        return None
-    return {'P': Pv, 'nu': nuv, 'max_eig': max_eig, 'status': prob.status}
+    return certify_decay_rate(J0, alpha, Bphi=Bphi, H=Hj, gamma=model.gamma,
+                              solver=solver, solver_options=solver_options)
 
 
 def _bisect_alpha(model, L, Kp, s, hi, lipschitz, solver, solver_options):
