@@ -286,7 +286,7 @@ def build_parser():
     rep.add_argument('--design', choices=('lmi', 'pole-placement'),
                      default='lmi',
                      help='designed gains of ftc/noftc (default lmi)')
-    rep.add_argument('--jobs', type=_nonneg_int, default=None,
+    rep.add_argument('--jobs', type=_positive_int, default=None,
                      help='worker processes (default min(2, CPUs))')
     rep.add_argument('--no-progress', action='store_true',
                      help='hide the progress bar')

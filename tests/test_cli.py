@@ -42,3 +42,9 @@ def test_simulate_bad_arguments(capsys):
     with pytest.raises(SystemExit):
         main(['simulate', '--seed', 'x'])
     assert 'expected a non-negative integer' in capsys.readouterr().err
+
+
+def test_reproduce_rejects_zero_jobs(capsys):
+    with pytest.raises(SystemExit):
+        main(['reproduce', '--out', 'x', '--json', 'x/r.json', '--jobs', '0'])
+    assert 'argument --jobs' in capsys.readouterr().err
