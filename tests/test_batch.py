@@ -22,7 +22,7 @@ def robot():
 
 @pytest.fixture(scope='module')
 def gains(robot):
-    return nc.design_pole_placement(robot)
+    return nc.default_gains(robot)
 
 
 def rel_diff(a, b):
@@ -53,9 +53,17 @@ def test_mean_filter_matches_interconnect(robot, gains):
     assert not b.diverged.any()
 
 
+def test_pole_placement_gains_match_interconnect(robot):
+    g = nc.design_pole_placement(robot)
+    b = compare(robot, g, None, [0], 12.0)
+    assert not b.diverged.any()
+    b = compare(robot, g, NetworkSpec(protocol='newest'), [0, 1], 3.0)
+    assert b.diverged.all()
+
+
 def test_random_channel_matches_interconnect_and_divergence(robot, gains):
-    # The paper's design on the exponential channel: each run diverges, at
-    # its own time; the others go on.
+    # The default design on the paper's mean-value model, run over the
+    # exponential channel: each run diverges, at its own time; the others go on.
     for protocol, runs, duration in (('newest', [0, 1, 2], 3.0),
                                      ('last', [0, 1], 9.0)):
         b = compare(robot, gains, NetworkSpec(protocol=protocol), runs,

@@ -101,7 +101,7 @@ def test_filter_block_exponential_matches_delay_block():
 
 def test_filter_block_plugs_into_the_loop():
     robot = nc.single_link_robot()
-    gains = nc.design_pole_placement(robot)
+    gains = nc.default_gains(robot)
     blk = create_delay_model_iosystem(robot, Erlang(2, mean=1.0), dt=0.01)
     clsys = nc.create_ncs_iosystem(robot, gains=gains, delay=blk, dt=0.01,
                                    scenario='nofault')

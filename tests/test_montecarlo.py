@@ -20,13 +20,13 @@ from ncsftc_control.network import NetworkSpec
 
 @pytest.fixture(scope='module')
 def gains():
-    return nc.design_pole_placement(nc.single_link_robot())
+    return nc.default_gains(nc.single_link_robot())
 
 
 @pytest.fixture(scope='module')
 def cases(gains):
     return grid(networks={'mean': None, 'exp': NetworkSpec()},
-                gains={'pp': gains})
+                gains={'lmi': gains})
 
 
 @pytest.fixture(scope='module')
