@@ -23,11 +23,10 @@ with :math:`\bar A = [[A, B], [0, -\lambda I_m]]`,
 """
 
 import numpy as np
-from control import ctrb, obsv
 
 from ._validation import as_matrix, as_scalar, as_vector, reject_kwargs
 
-__all__ = ['NCSModel', 'AugmentedModel']
+__all__ = ['NCSModel', 'AugmentedModel', 'pbh_observable']
 
 
 class NCSModel:
@@ -188,12 +187,12 @@ class NCSModel:
         return AugmentedModel(self)
 
     def is_observable(self):
-        """True if (A, C) is observable (rank test on the observability matrix)."""
-        return _full_rank(obsv(self.A, self.C))
+        """True if (A, C) is observable (PBH test, :func:`pbh_observable`)."""
+        return pbh_observable(self.A, self.C)
 
     def is_controllable(self):
-        """True if (A, B) is controllable (rank test on the controllability matrix)."""
-        return _full_rank(ctrb(self.A, self.B))
+        """True if (A, B) is controllable (PBH test on the dual pair)."""
+        return pbh_observable(self.A.T, self.B.T)
 
     def __repr__(self):
         return (f"NCSModel(n={self.n}, m={self.m}, p={self.p}, l={self.l}, "
@@ -286,12 +285,12 @@ class AugmentedModel:
         return np.linalg.pinv(self.B)
 
     def is_observable(self):
-        r"""True if :math:`(\bar A, \bar C)` is observable."""
-        return _full_rank(obsv(self.A, self.C))
+        r"""True if :math:`(\bar A, \bar C)` is observable (PBH test)."""
+        return pbh_observable(self.A, self.C)
 
     def is_controllable(self):
-        r"""True if :math:`(\bar A, \bar B)` is controllable."""
-        return _full_rank(ctrb(self.A, self.B))
+        r"""True if :math:`(\bar A, \bar B)` is controllable (PBH test)."""
+        return pbh_observable(self.A.T, self.B.T)
 
     def joint_observable(self):
         r"""True if the joint state/fault pair is observable.
@@ -299,8 +298,7 @@ class AugmentedModel:
         The pair is :math:`([[\bar A, \bar E], [0, 0]], [\bar C, 0])`, the
         model a fault estimator with integral action (constant faults) uses.
         """
-        Aa, Ca = self.joint_matrices()
-        return _full_rank(obsv(Aa, Ca))
+        return pbh_observable(*self.joint_matrices())
 
     def joint_matrices(self, linearized=False):
         r"""Return :math:`([[\bar A, \bar E], [0, 0]], [\bar C, 0])`.
@@ -334,6 +332,34 @@ class AugmentedModel:
         return f"AugmentedModel(nbar={self.nbar}, m={m.m}, p={m.p}, l={m.l})"
 
 
-def _full_rank(mat):
-    sv = np.linalg.svd(mat, compute_uv=False)
-    return bool(sv.size and sv.min() > 1e-10 * max(1.0, sv.max()))
+def pbh_observable(A, C, tol=1e-9):
+    r"""PBH test: True if :math:`\mathrm{rank}[\lambda I - A; C] = n` for every eigenvalue of `A`.
+
+    Numerically robust where the rank of the observability matrix is not
+    (its entries grow like :math:`\|A\|^{n-1}`).  Controllability of
+    ``(A, B)`` is ``pbh_observable(A.T, B.T)``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    C : array_like, shape (p, n)
+        Output matrix.
+    tol : float, optional
+        Relative tolerance on the smallest singular value.
+
+    Returns
+    -------
+    bool
+    """
+    A = as_matrix(A, 'A')
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise ValueError(f"A must be square; received shape {A.shape}")
+    C = as_matrix(C, 'C', (None, n))
+    scale = max(1.0, np.linalg.norm(A, 2), np.linalg.norm(C, 2))
+    for lam in np.linalg.eigvals(A):
+        sv = np.linalg.svd(np.vstack([lam * np.eye(n) - A, C]), compute_uv=False)
+        if sv[-1] < tol * scale:
+            return False
+    return True

@@ -113,3 +113,24 @@ def test_model_bad_input(kw, exc, match):
 def test_augmented_requires_model():
     with pytest.raises(TypeError, match='model must be an NCSModel; received int'):
         nc.AugmentedModel(3)
+
+
+def test_pbh_agrees_with_python_control_rank_on_small_systems(rng):
+    """PBH test against python-control's observability matrix rank (small, well scaled)."""
+    import control as ct
+
+    from ncsftc_control.model import pbh_observable
+    for _ in range(20):
+        n, p = 3, 1
+        A = rng.standard_normal((n, n))
+        C = rng.standard_normal((p, n))
+        want = np.linalg.matrix_rank(ct.obsv(A, C)) == n
+        assert pbh_observable(A, C) == want
+    # an unobservable mode: decoupled state not seen by C
+    A = np.diag([-1.0, -2.0, -3.0])
+    assert not pbh_observable(A, [[1.0, 1.0, 0.0]])
+    # 20 states in a chain: observable, although obsv() is badly scaled
+    A = np.diag(np.ones(19), 1) * 10.0 - np.eye(20)
+    C = np.zeros((1, 20))
+    C[0, 0] = 1.0
+    assert pbh_observable(A, C)
