@@ -10,9 +10,12 @@ Run:  python benchmarks/bench_batch.py [--runs 1000] [--json results.json]
    noise seeded per run) through :func:`run_monte_carlo`, in-process, over
    the mean-value filter, over the exponential channel (the loop designed on
    the filter: runs diverge and stop early) and over the exponential channel
-   with the loop designed for the channel's effective delay (full length).
+   with the loop designed for the channel's effective delay.
 
-Gains: pole placement (:func:`design_pole_placement`).
+Gains: the toolbox's default design (:func:`default_gains`, the LMI design;
+for the effective-delay model :func:`design_lmi`, with pole placement only as
+a fallback if the LMI design fails).  One comparison study repeats the
+effective-delay case with pole-placement gains.
 """
 
 import argparse
@@ -25,15 +28,17 @@ import warnings
 import ncsftc_control as nc
 from ncsftc_control.batch import simulate_batch, simulate_interconnect
 from ncsftc_control.delaymodels import fit_effective_delay
+from ncsftc_control.lmi import design_lmi
 from ncsftc_control.montecarlo import Case, run_monte_carlo
 from ncsftc_control.network import Exponential, NetworkSpec
 
 
 def per_run_speed(model, gains, network, label, t_inter=10.0, batch_runs=256):
     t0 = time.perf_counter()
-    simulate_interconnect(model, gains=gains, network=network,
-                          duration=t_inter)
-    inter = (time.perf_counter() - t0) / t_inter        # s per simulated s
+    ref = simulate_interconnect(model, gains=gains, network=network,
+                                duration=t_inter)
+    simulated = t_inter if ref['diverged_at'] is None else ref['diverged_at']
+    inter = (time.perf_counter() - t0) / simulated      # s per simulated s
     t0 = time.perf_counter()
     res = simulate_batch(model, runs=batch_runs, gains=gains, network=network,
                          duration=100.0, store=(), metrics=True,
@@ -53,14 +58,21 @@ def main(argv=None):
     args = parser.parse_args(argv)
     warnings.simplefilter('ignore')
     robot = nc.single_link_robot()
-    gains = nc.design_pole_placement(robot)
+    gains = nc.default_gains(robot)
     eff = fit_effective_delay(NetworkSpec(Exponential(1.0)), duration=100.0,
                               runs=4)
     robot_eff = nc.single_link_robot(lam=eff.rate)
-    gains_eff = nc.design_pole_placement(robot_eff)
+    try:
+        gains_eff, eff_method = design_lmi(robot_eff), 'lmi'
+    except Exception as exc:  # infeasible or solver failure
+        print(f'LMI design failed for the effective-delay model ({exc}); '
+              'pole placement used')
+        gains_eff, eff_method = nc.design_pole_placement(robot_eff), 'pole placement'
+    gains_eff_pp = nc.design_pole_placement(robot_eff)
     exp1 = NetworkSpec(Exponential(1.0), protocol='newest')
     out = {'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
                        'processor': platform.processor() or platform.machine()},
+           'gains': gains.method, 'effective_design': eff_method,
            'effective_rate': eff.rate, 'speed': [], 'monte_carlo': []}
     out['speed'].append(per_run_speed(robot, gains, None, 'mean filter'))
     out['speed'].append(per_run_speed(robot_eff, gains_eff, exp1,
@@ -75,6 +87,8 @@ def main(argv=None):
          Case('exp', network=exp1, gains=gains, model=robot)),
         ('exp channel (newest), effective-delay design',
          Case('exp-eff', network=exp1, gains=gains_eff, model=robot_eff)),
+        ('exp channel (newest), effective-delay design, pole placement',
+         Case('exp-eff-pp', network=exp1, gains=gains_eff_pp, model=robot_eff)),
     ]
     for label, case in studies:
         t0 = time.perf_counter()
