@@ -30,8 +30,13 @@ paper's invalid :math:`2 \gamma P` term.
 
 Problems are solved in a time-scaled form (the plant matrices divided by a
 norm ``s``, rates and regions by the same ``s``), which leaves gains and
-H-infinity levels unchanged and keeps the numbers of order one, so plants
-with 20 augmented states solve in well under a second.
+H-infinity levels unchanged and keeps the numbers of order one.  The joint
+observer and the controller are moreover solved in balanced state
+coordinates :math:`x = D x'` (:math:`D` diagonal, from
+:func:`scipy.linalg.matrix_balance`): every LMI is replaced by its
+congruence with :math:`D`, the strictness margin included, so the problem
+and its optimum are unchanged, and the certificate is transformed back and
+re-checked on the original matrices.
 
 Public functions
 ----------------
@@ -56,7 +61,7 @@ from dataclasses import dataclass, field
 
 import cvxpy as cp
 import numpy as np
-from scipy.linalg import expm
+from scipy.linalg import expm, matrix_balance
 
 from ._validation import as_matrix, as_scalar, reject_kwargs
 from .design import (
@@ -448,6 +453,20 @@ def _time_scale(aug):
     return float(max(1.0, np.linalg.norm(aug.A, 2)))
 
 
+def _balancing(A):
+    r"""Diagonal scaling ``d`` (powers of 2) that balances `A`.
+
+    :math:`D^{-1} A D`, :math:`D = \mathrm{diag}(d)`, has rows and columns
+    of comparable norms (:func:`scipy.linalg.matrix_balance` without
+    permutation); ``d`` is clipped to :math:`[2^{-12}, 2^{12}]`.  The LMIs
+    are solved in the coordinates :math:`x = D x'` (each LMI congruent to
+    the original one, so the optimum is unchanged): badly scaled plant
+    coordinates otherwise cost the interior-point solver many iterations.
+    """
+    d = matrix_balance(A, permute=False, separate=True)[1][0]
+    return np.clip(np.asarray(d, dtype=float), 2.0 ** -12, 2.0 ** 12)
+
+
 def _eigs(mat):
     eig = np.linalg.eigvals(mat)
     return eig[np.lexsort((eig.imag, eig.real))]
@@ -564,9 +583,9 @@ def design_lipschitz_observer(model, *, alpha=0.5, region=None, K1=None,
                                    alpha, K2 if K2_given else None, c418,
                                    t, gain_bound, reg, cp.bmat,
                                    drop=drop)
-        cons = [_sym(b) << -margin * np.eye(b.shape[0])
+        cons = [b << -margin * np.eye(b.shape[0])
                 for key, b in blocks['neg'].items()]
-        cons += [_sym(b) >> margin * np.eye(b.shape[0]) * (key == 'P>I')
+        cons += [b >> margin * np.eye(b.shape[0]) * (key == 'P>I')
                  for key, b in blocks['pos'].items()]
         obj = cp.Maximize(t) if not K2_given else cp.Minimize(
             cp.trace(P) / nb)
@@ -786,48 +805,63 @@ def design_joint_observer(model, *, tau1=0.01, alpha=2.0,
     Cf = np.hstack([np.zeros((l, nb)), np.eye(l)])
     gbs = gain_bound / s
 
-    def blocks_of(Pa, Ya, nu, h, bmat, drop=()):
-        PM = Pa @ As - Ya @ Ca
-        PMt = As.T @ Pa - Ca.T @ Ya.T
+    def blocks_of(Pa, Ya, nu, h, bmat, drop=(), data=None):
+        As_, Ca_, Bg_, H_, Bf_, Cf_, I_ = data or (As, Ca, Bg, H, Bf, Cf,
+                                                   np.eye(na))
+        PM = Pa @ As_ - Ya @ Ca_
+        PMt = As_.T @ Pa - Ca_.T @ Ya.T
         neg = {'observer_brl': bmat([
-            [PM + PMt + 2 * als * Pa + nu * gs ** 2 * (H.T @ H),
-             Pa @ Bg, Pa @ Bf, Cf.T],
-            [Bg.T @ Pa, -nu * np.eye(n), np.zeros((n, l)), np.zeros((n, l))],
-            [Bf.T @ Pa, np.zeros((l, n)), -h * np.eye(l), np.zeros((l, l))],
-            [Cf, np.zeros((l, n)), np.zeros((l, l)), -h * np.eye(l)]])}
+            [PM + PMt + 2 * als * Pa + nu * gs ** 2 * (H_.T @ H_),
+             Pa @ Bg_, Pa @ Bf_, Cf_.T],
+            [Bg_.T @ Pa, -nu * np.eye(n), np.zeros((n, l)), np.zeros((n, l))],
+            [Bf_.T @ Pa, np.zeros((l, n)), -h * np.eye(l), np.zeros((l, l))],
+            [Cf_, np.zeros((l, n)), np.zeros((l, l)), -h * np.eye(l)]])}
         for key, blk in _region_blocks(Pa, PM, regs, bmat).items():
             if key not in drop:
                 neg[key] = blk
-        pos = {'Pa>I': Pa - np.eye(na)}
+        pos = {'Pa>I': Pa - I_}
         if 'gain_bound' not in drop:
             pos['gain_bound'] = bmat([[Pa, Ya],
                                       [Ya.T, gbs ** 2 * np.eye(p)]])
         return {'neg': neg, 'pos': pos}
 
+    # Exact diagonal change of coordinates xi = D xi' (D balances As):
+    # P' = D Pa D, Y' = D Ya, every LMI congruent to the original, so the
+    # optimum is unchanged; the data are better scaled for the solver.
+    d = _balancing(As)
+    Di = 1.0 / d
+    bal = (Di[:, None] * As * d, Ca * d, Di[:, None] * Bg, H * d,
+           Di[:, None] * Bf, Cf * d, np.diag(d ** 2))
+    dd = {'observer_brl': np.concatenate([d ** 2, np.ones(n + 2 * l)]),
+          'disk': np.concatenate([d ** 2, d ** 2]),
+          'sector': np.concatenate([d ** 2, d ** 2])}
+
     def build(margin, drop):
-        Pa = cp.Variable((na, na), symmetric=True, name='Pa')
-        Ya = cp.Variable((na, p), name='Ya')
+        Pb = cp.Variable((na, na), symmetric=True, name='Pa')
+        Yb = cp.Variable((na, p), name='Ya')
         nu = cp.Variable(nonneg=True, name='nu')
         h = cp.Variable(nonneg=True, name='h')
-        blk = blocks_of(Pa, Ya, nu, h, cp.bmat, drop)
-        cons = [_sym(b) << -margin * np.eye(b.shape[0])
-                for b in blk['neg'].values()]
-        cons += [_sym(b) >> 0 for b in blk['pos'].values()]
+        blk = blocks_of(Pb, Yb, nu, h, cp.bmat, drop, data=bal)
+        cons = [b << -margin * np.diag(dd[key])
+                for key, b in blk['neg'].items()]
+        cons += [b >> 0 for b in blk['pos'].values()]
         if hinf_bound is not None and 'hinf_bound' not in drop:
             cons.append(h <= hinf_bound)
-            obj = cp.Minimize(cp.norm(Ya, 'fro'))
+            obj = cp.Minimize(cp.norm(cp.multiply(Di[:, None], Yb), 'fro'))
         else:
-            obj = cp.Minimize(h + cp.trace(Pa) / (na * _PA_REG))
+            obj = cp.Minimize(h + (Di ** 2) @ cp.diag(Pb) / (na * _PA_REG))
+        Pa = cp.multiply(np.outer(Di, Di), Pb)
+        Ya = cp.multiply(Di[:, None], Yb)
         return cp.Problem(obj, cons), {'Pa': Pa, 'Ya': Ya, 'nu': nu,
                                        'h': h}
 
     def certify(v, margin):
-        Pa = v['Pa']
+        Pa = (v['Pa'] + v['Pa'].T) / 2
         La_s = np.linalg.solve(Pa, v['Ya'])
         blk = blocks_of(Pa, Pa @ La_s, float(v['nu']), float(v['h']),
                         np.block)
         margins, failed = _check_blocks(blk, margin)
-        return margins, failed, (La_s, v)
+        return margins, failed, (La_s, dict(v, Pa=Pa))
 
     knobs = {'_main': 'observer_brl',
              'lmi': "lower alpha, raise hinf_bound or enlarge the disk",
@@ -965,45 +999,60 @@ def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
     Cz = aug.C
     nz = Cz.shape[0]
 
-    def blocks_of(X, M, mu, h, kappa, bmat, drop=()):
-        AX = As @ X - Bs @ M
-        XAt = X @ As.T - M.T @ Bs.T
+    def blocks_of(X, M, mu, h, kappa, bmat, drop=(), data=None):
+        As_, Bs_, Bw_, Bg_, H_, Cz_, Di2 = data or (As, Bs, Bw, Bg, H, Cz,
+                                                    np.ones(nb))
+        AX = As_ @ X - Bs_ @ M
+        XAt = X @ As_.T - M.T @ Bs_.T
         neg = {'controller_brl': bmat([
-            [AX + XAt + 2 * als * X + mu * (Bg @ Bg.T), Bw, gs * X @ H.T,
-             X @ Cz.T],
-            [Bw.T, -h * np.eye(nw), np.zeros((nw, n)), np.zeros((nw, nz))],
-            [gs * H @ X, np.zeros((n, nw)), -mu * np.eye(n),
+            [AX + XAt + 2 * als * X + mu * (Bg_ @ Bg_.T), Bw_,
+             gs * X @ H_.T, X @ Cz_.T],
+            [Bw_.T, -h * np.eye(nw), np.zeros((nw, n)), np.zeros((nw, nz))],
+            [gs * H_ @ X, np.zeros((n, nw)), -mu * np.eye(n),
              np.zeros((n, nz))],
-            [Cz @ X, np.zeros((nz, nw)), np.zeros((nz, n)),
+            [Cz_ @ X, np.zeros((nz, nw)), np.zeros((nz, n)),
              -h * np.eye(nz)]])}
         for key, blk in _region_blocks(X, AX, regs, bmat,
                                        dual=True).items():
             if key not in drop:
                 neg[key] = blk
-        pos = {'X>I': X - np.eye(nb),
+        pos = {'X>I': X - np.diag(Di2),
                'M_norm': bmat([[kappa * np.eye(m), M],
-                               [M.T, kappa * np.eye(nb)]])}
+                               [M.T, kappa * np.diag(Di2)]])}
         return {'neg': neg, 'pos': pos}
 
+    # Exact diagonal change of coordinates x = D x' (D balances As):
+    # X' = D^-1 X D^-1, M' = M D^-1, every LMI congruent to the original,
+    # so the optimum is unchanged; the data are better scaled.
+    d = _balancing(As)
+    Di = 1.0 / d
+    bal = (Di[:, None] * As * d, Di[:, None] * Bs, Di[:, None] * Bw,
+           Di[:, None] * Bg, H * d, Cz * d, Di ** 2)
+    dd = {'controller_brl': np.concatenate([Di ** 2, np.ones(nw + n + nz)]),
+          'disk': np.concatenate([Di ** 2, Di ** 2]),
+          'sector': np.concatenate([Di ** 2, Di ** 2])}
+
     def build(margin, drop):
-        X = cp.Variable((nb, nb), symmetric=True, name='X')
-        M = cp.Variable((m, nb), name='M')
+        Xb = cp.Variable((nb, nb), symmetric=True, name='X')
+        Mb = cp.Variable((m, nb), name='M')
         mu = cp.Variable(nonneg=True, name='mu')
         h = cp.Variable(nonneg=True, name='h')
         kappa = cp.Variable(nonneg=True, name='kappa')
-        blk = blocks_of(X, M, mu, h, kappa, cp.bmat, drop)
-        cons = [_sym(b) << -margin * np.eye(b.shape[0])
-                for b in blk['neg'].values()]
-        cons += [_sym(b) >> 0 for b in blk['pos'].values()]
+        blk = blocks_of(Xb, Mb, mu, h, kappa, cp.bmat, drop, data=bal)
+        cons = [b << -margin * np.diag(dd[key])
+                for key, b in blk['neg'].items()]
+        cons += [b >> 0 for b in blk['pos'].values()]
         if 'gain_bound' not in drop:
             cons.append(kappa <= gain_bound)
         if hinf_bound is not None and 'hinf_bound' not in drop:
             cons.append(h <= hinf_bound)
         prob = cp.Problem(cp.Minimize(kappa + _H_WEIGHT * h), cons)
+        X = cp.multiply(np.outer(d, d), Xb)
+        M = cp.multiply(d[None, :], Mb)
         return prob, {'X': X, 'M': M, 'mu': mu, 'h': h, 'kappa': kappa}
 
     def certify(v, margin):
-        X = v['X']
+        X = (v['X'] + v['X'].T) / 2
         L2 = np.linalg.solve(X.T, v['M'].T).T
         blk = blocks_of(X, L2 @ X, float(v['mu']), float(v['h']),
                         float(v['kappa']), np.block)
@@ -1012,7 +1061,7 @@ def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
         margins['X>0'] = xmin
         if not xmin > 0:
             failed.append('X>0')
-        return margins, failed, (L2, v)
+        return margins, failed, (L2, dict(v, X=X))
 
     knobs = {'_main': 'controller_brl',
              'lmi': "lower alpha, enlarge the disk or raise gain_bound",
