@@ -277,11 +277,6 @@ def _check_options(solver_options):
 # solving and certifying
 
 
-def _sym(expr):
-    """Symmetric part (exact for the block matrices built here)."""
-    return (expr + expr.T) / 2
-
-
 def _max_eig(mat):
     mat = np.asarray(mat, dtype=float)
     return float(np.max(np.linalg.eigvalsh((mat + mat.T) / 2)))
