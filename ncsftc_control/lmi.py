@@ -72,7 +72,7 @@ from .design import (
     regulator_feedforward,
 )
 from .errors import LMIInfeasibleError
-from .model import NCSModel
+from .model import NCSModel, pbh_observable
 from .robot import PAPER_GAINS, single_link_robot
 
 __all__ = ['LMIInfo', 'LMIDesignInfo', 'design_lipschitz_observer',
@@ -410,38 +410,6 @@ def _lipschitz_structure(aug, n_samples=8, seed=0):
         cols = np.arange(model.n)
     eye = np.eye(nb)
     return eye[:, rows], eye[cols, :]
-
-
-def pbh_observable(A, C, tol=1e-9):
-    r"""PBH test: True if :math:`\mathrm{rank}[\lambda I - A; C] = n` for
-    every eigenvalue :math:`\lambda` of `A`.
-
-    Numerically robust where the rank of the observability matrix is not
-    (its entries grow like :math:`\|A\|^{n-1}`).
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-        State matrix.
-    C : array_like, shape (p, n)
-        Output matrix.
-    tol : float, optional
-        Relative tolerance on the smallest singular value.
-
-    Returns
-    -------
-    bool
-    """
-    A = np.asarray(A, dtype=float)
-    C = np.asarray(C, dtype=float)
-    n = A.shape[0]
-    scale = max(1.0, np.linalg.norm(A, 2), np.linalg.norm(C, 2))
-    for lam in np.linalg.eigvals(A):
-        sv = np.linalg.svd(np.vstack([lam * np.eye(n) - A, C]),
-                           compute_uv=False)
-        if sv[-1] < tol * scale:
-            return False
-    return True
 
 
 def _time_scale(aug):
