@@ -107,11 +107,7 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
         return out
 
     if inputs is None:
-        inputs = ([f'xhat[{i}]' for i in range(nb)]
-                  + [f'fhat[{j}]' for j in range(l)]
-                  + [f'ym[{i}]' for i in range(p)]
-                  + [f'yd[{i}]' for i in range(p)]
-                  + [f'w[{i}]' for i in range(q)])
+        inputs = _controller_inputs(nb, l, p, q)
     defaults = {'ftc_L2': L20, 'ftc_L3': L30, 'ftc_D': D0, 'ftc_N': N0}
     defaults.update(params or {})
     return nlsys(None, outfcn, inputs=inputs,
@@ -222,14 +218,17 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
         return out
 
     if inputs is None:
-        inputs = ([f'xhat[{i}]' for i in range(nb)]
-                  + [f'fhat[{j}]' for j in range(l)]
-                  + [f'ym[{i}]' for i in range(p)]
-                  + [f'yd[{i}]' for i in range(p)]
-                  + [f'w[{i}]' for i in range(q)])
+        inputs = _controller_inputs(nb, l, p, q)
     defaults = {'pi_Kp': Kp0, 'pi_Ki': Ki0, 'pi_L3': L30, 'pi_N': N0}
     defaults.update(params or {})
     return nlsys(updfcn, outfcn, inputs=inputs,
                  outputs=outputs or [f'u[{k}]' for k in range(m)],
                  states=states or [f'q[{i}]' for i in range(r)],
                  name=name, dt=dt, params=defaults)
+
+
+def _controller_inputs(nb, l, p, q):
+    """Default input labels of a controller block: xhat, fhat, ym, yd, w."""
+    return ([f'xhat[{i}]' for i in range(nb)] + [f'fhat[{j}]' for j in range(l)]
+            + [f'ym[{i}]' for i in range(p)] + [f'yd[{i}]' for i in range(p)]
+            + [f'w[{i}]' for i in range(q)])

@@ -199,15 +199,7 @@ def create_learning_observer_iosystem(
     def outfcn(t, x, u, params):
         return np.array(x[:nb + l], dtype=float)
 
-    if inputs is None:
-        inputs = [f'ym[{i}]' for i in range(p)] + [f'u[{k}]' for k in range(m)]
-    if outputs is None:
-        outputs = ([f'xhat[{i}]' for i in range(nb)]
-                   + [f'fhat[{j}]' for j in range(l)])
-    if len(outputs) != nb + l:
-        raise ControlArgument(
-            f"outputs must list {nb + l} labels (xhat then fhat); received "
-            f"{len(outputs)}")
+    inputs, outputs = _observer_labels(inputs, outputs, nb, m, p, l)
     return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
                  states=states or state_labels, name=name, dt=dt,
                  params=defaults)
@@ -315,6 +307,18 @@ def create_adaptive_observer_iosystem(
         fh = x[nb:] + GF @ (u[:p] - Cb @ xh)
         return np.concatenate([xh, fh])
 
+    inputs, outputs = _observer_labels(inputs, outputs, nb, m, p, l)
+    if states is None:
+        states = ([f'xhat[{i}]' for i in range(nb)]
+                  + [f'eta[{j}]' for j in range(l)])
+    defaults = {'aobs_L': L0, 'aobs_Gamma': G0, 'aobs_F': F0, 'aobs_sigma': s0}
+    defaults.update(params or {})
+    return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
+                 states=states, name=name, dt=dt, params=defaults)
+
+
+def _observer_labels(inputs, outputs, nb, m, p, l):
+    """Default signal labels of an observer block (ym, u -> xhat, fhat)."""
     if inputs is None:
         inputs = [f'ym[{i}]' for i in range(p)] + [f'u[{k}]' for k in range(m)]
     if outputs is None:
@@ -324,10 +328,4 @@ def create_adaptive_observer_iosystem(
         raise ControlArgument(
             f"outputs must list {nb + l} labels (xhat then fhat); received "
             f"{len(outputs)}")
-    if states is None:
-        states = ([f'xhat[{i}]' for i in range(nb)]
-                  + [f'eta[{j}]' for j in range(l)])
-    defaults = {'aobs_L': L0, 'aobs_Gamma': G0, 'aobs_F': F0, 'aobs_sigma': s0}
-    defaults.update(params or {})
-    return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
-                 states=states, name=name, dt=dt, params=defaults)
+    return inputs, outputs
