@@ -1066,7 +1066,7 @@ def design_ftc_controller(model, *, alpha=1.5, region=('disk', -6.0, 5.0),
 
 
 def design_lmi(model, *, tau1=0.01, observer='joint', observer_alpha=1.5,
-               observer_region=('disk', -6.0, 4.5), hinf_bound=10.0,
+               observer_region='auto', hinf_bound=10.0,
                observer_gain_bound=300.0, controller_alpha=1.5,
                controller_region=('disk', -6.0, 5.0), gain_bound=1e6,
                S=None, Q=None, D=None, outputs=None,
@@ -1089,9 +1089,12 @@ def design_lmi(model, *, tau1=0.01, observer='joint', observer_alpha=1.5,
         Which observer design to use; ``'joint'`` (unbiased) by default.
     observer_alpha : float, optional
         Observer decay rate (1/s); default 1.5.
-    observer_region : tuple or dict or None, optional
-        Observer pole region; default the disk of center -6 and radius 4.5
-        (eigenvalues between -10.5 and -1.5).
+    observer_region : tuple, dict, None or 'auto', optional
+        Observer pole region.  ``'auto'`` (default): the disk with
+        eigenvalues between :math:`-\max(10.5, 1.2\lambda)` and -1.5, i.e.
+        center -6 and radius 4.5 for the robot; the observer's error
+        dynamics contain the network filter's pole :math:`-\lambda`, so a
+        fixed disk would make the design infeasible for fast networks.
     hinf_bound : float, optional
         H-infinity bound from :math:`\dot f` to the fault-estimation error
         (joint observer); default 10, and the gain norm is minimised under
@@ -1141,6 +1144,12 @@ def design_lmi(model, *, tau1=0.01, observer='joint', observer_alpha=1.5,
     aug = _check_model(model)
     tau1 = as_scalar(tau1, 'tau1', positive=True)
     m, p = model.m, model.p
+    if isinstance(observer_region, str):
+        if observer_region != 'auto':
+            raise ValueError("observer_region must be a region, None or "
+                             f"'auto'; received {observer_region!r}")
+        fastest = max(10.5, 1.2 * model.lam)
+        observer_region = ('disk', -(fastest + 1.5) / 2, (fastest - 1.5) / 2)
     if observer == 'joint':
         L, K1, K2, oinfo = design_joint_observer(
             model, tau1=tau1, alpha=observer_alpha, region=observer_region,

@@ -456,3 +456,17 @@ def test_certify_decay_rate_known_answer():
     assert certify_decay_rate(J, 0.55, Bphi=B, H=H, gamma=0.5) is None
     with pytest.raises(ValueError, match='H must be given together with Bphi'):
         certify_decay_rate(J, 0.5, Bphi=B)
+
+
+def test_design_lmi_auto_region_handles_fast_networks():
+    """The default observer disk widens with the network rate (the filter pole is in the error)."""
+    import ncsftc_control as nc
+    fast = nc.single_link_robot(lam=50.0)
+    g = lmi.design_lmi(fast)
+    aug = fast.augmented()
+    Aa, Ca = aug.joint_matrices(linearized=True)
+    ev = np.linalg.eigvals(Aa - np.vstack([g.L, g.Gamma]) @ Ca)
+    assert np.all(ev.real < 0) and np.all(ev.real >= -60.0 - 1e-6)
+    np.testing.assert_allclose(nc.fault_dc_gain(fast, g.L, g.K1, g.K2, g.tau1), 1, atol=1e-6)
+    with pytest.raises(ValueError, match="observer_region must be a region, None or 'auto'"):
+        lmi.design_lmi(fast, observer_region='wide')
