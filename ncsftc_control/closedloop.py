@@ -90,7 +90,9 @@ def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
         ``dt > 0`` (sampled).
     tau1 : float, optional
         Learning period; default ``gains.tau1`` (in sampled time it must be a
-        multiple of `dt`).
+        multiple of `dt`).  For a :math:`K_1 = I` law a different `tau1`
+        keeps the learning rate :math:`\Gamma = K_2/\tau_1` (``K2`` is
+        rescaled); otherwise ``K2`` is used as given.
     compensation : bool, optional
         If False, ``L3 = 0`` (the "without FTC" loop of the paper).
     plant, delay, observer, controller, exogenous, reference : InputOutputSystem, optional
