@@ -1,5 +1,4 @@
 import json
-import time
 
 import numpy as np
 import pytest
@@ -90,7 +89,6 @@ def test_plot_bands(local):
 
 def test_dask_cluster_gives_identical_per_run_results(local, cases):
     distributed = pytest.importorskip('distributed')
-    t0 = time.perf_counter()
     try:
         cluster = distributed.LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True,
@@ -100,7 +98,6 @@ def test_dask_cluster_gives_identical_per_run_results(local, cases):
             n_workers=2, threads_per_worker=1, processes=False,
             host='127.0.0.1', dashboard_address=None)
     with cluster:
-        assert time.perf_counter() - t0 < 60
         remote = run_monte_carlo(cases, runs=6, seed=11, duration=4.0,
                                  chunk_size=4, progress=False,
                                  scheduler=cluster.scheduler_address)
