@@ -83,7 +83,7 @@ from scipy.optimize import minimize
 from ._validation import as_matrix, as_scalar, reject_kwargs
 from .design import default_exosystem, default_poles, regulator_feedforward
 from .errors import LMIInfeasibleError
-from .model import NCSModel
+from .model import check_model
 
 __all__ = ['AdaptiveObserverGains', 'PIGains', 'design_adaptive_observer',
            'adaptive_joint_matrix', 'certify_adaptive_observer',
@@ -153,9 +153,7 @@ class PIGains:
 
 
 def _check_model(model):
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"model must be an NCSModel; received {type(model).__name__}")
+    check_model(model)
     return model.augmented()
 
 

@@ -36,7 +36,7 @@ from .closedloop import _is_default_sine, create_ncs_iosystem, default_gains
 from .design import LoopGains, default_exosystem
 from .errors import SimulationDivergedError
 from .faults import SCENARIOS, fault_change_times, scenario_exogenous
-from .model import NCSModel
+from .model import check_model
 from .network import FilterSpec, NetworkSpec
 from .reference import create_reference_iosystem
 from .robot import single_link_robot
@@ -70,9 +70,7 @@ def run_seeds(seed, run):
 
 def _check_common(model, gains, scenario, network, dt):
     model = single_link_robot() if model is None else model
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"model must be an NCSModel; received {type(model).__name__}")
+    check_model(model)
     if scenario not in SCENARIOS:
         raise ValueError(f"scenario must be one of {list(SCENARIOS)}; "
                          f"received {scenario!r}")

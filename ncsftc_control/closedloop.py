@@ -22,7 +22,7 @@ from .controllers import create_ftc_iosystem
 from .delay import create_delay_iosystem
 from .design import LoopGains, default_exosystem, design_pole_placement
 from .faults import create_fault_iosystem, scenario_exogenous
-from .model import NCSModel
+from .model import check_model
 from .observers import create_learning_observer_iosystem
 from .plant import create_plant_iosystem
 from .reference import create_reference_iosystem
@@ -123,9 +123,7 @@ def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
 
     """
     reject_kwargs(kwargs)
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"model must be an NCSModel; received {type(model).__name__}")
+    check_model(model)
     dt = check_dt(dt)
     if gains is None:
         gains = default_gains(model, 0.01 if tau1 is None else tau1)

@@ -22,7 +22,7 @@ import numpy as np
 from control import nlsys
 
 from ._validation import as_matrix, as_vector, check_dt, reject_kwargs
-from .model import NCSModel
+from .model import check_model
 
 __all__ = ['create_ftc_iosystem', 'create_pi_ftc_iosystem']
 
@@ -75,9 +75,7 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
 
     """
     reject_kwargs(kwargs)
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"model must be an NCSModel; received {type(model).__name__}")
+    check_model(model)
     dt = check_dt(dt)
     aug = model.augmented()
     nb, m, p, l = aug.nbar, model.m, model.p, model.l
@@ -173,9 +171,7 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
     (12, 1, 1)
     """
     reject_kwargs(kwargs)
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"model must be an NCSModel; received {type(model).__name__}")
+    check_model(model)
     dt = check_dt(dt)
     if dt is True or dt is None:
         raise ValueError("dt must be 0 or a positive sample time for the PI "

@@ -11,7 +11,7 @@ from control import nlsys
 
 from ._integrate import exp_filter_coefficients
 from ._validation import as_scalar, check_dt, reject_kwargs
-from .model import NCSModel
+from .model import check_model
 
 __all__ = ['create_delay_iosystem']
 
@@ -53,9 +53,7 @@ def create_delay_iosystem(model, *, lam=None, inputs=None, outputs=None,
 
     """
     reject_kwargs(kwargs)
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"model must be an NCSModel; received {type(model).__name__}")
+    check_model(model)
     dt = check_dt(dt)
     lam0 = model.lam if lam is None else as_scalar(lam, 'lam', positive=True)
     m = model.m

@@ -36,7 +36,7 @@ from control import StateSpace, pade, sample_system, ss, tf
 from scipy import interpolate, stats
 
 from ._validation import as_scalar, check_dt, reject_kwargs
-from .model import NCSModel
+from .model import check_model
 from .network import (
     ConstantDelay,
     DelayDistribution,
@@ -172,9 +172,7 @@ def create_delay_model_iosystem(model, dist=None, *, order=None,
     control.StateSpace
     """
     reject_kwargs(kwargs)
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"model must be an NCSModel; received {type(model).__name__}")
+    check_model(model)
     dt = check_dt(dt)
     dist = Exponential(model.lam) if dist is None else dist
     Af, Bf, Cf, Df = _filter_matrices(dist, order, method, model.m)
@@ -229,9 +227,7 @@ def augmented_matrices(model, dist=None, *, order=None, method='auto'):
         ``A``, ``B``, ``E``, ``C`` and the filter's ``Af``, ``Bf``, ``Cf``,
         ``Df``.
     """
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"model must be an NCSModel; received {type(model).__name__}")
+    check_model(model)
     dist = Exponential(model.lam) if dist is None else dist
     Af, Bf, Cf, Df = _filter_matrices(dist, order, method, model.m)
     n, nf = model.n, Af.shape[0]

@@ -23,7 +23,7 @@ import numpy as np
 from control import margin, place, series, ss
 
 from ._validation import as_matrix, as_scalar, reject_kwargs
-from .model import NCSModel
+from .model import check_model
 
 __all__ = ['LoopGains', 'place_joint_observer', 'place_state_feedback',
            'fault_matching_gain', 'regulator_feedforward',
@@ -122,9 +122,7 @@ class LoopGains:
 
 
 def _check_model(model):
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"model must be an NCSModel; received {type(model).__name__}")
+    check_model(model)
     return model.augmented()
 
 

@@ -72,7 +72,7 @@ from .design import (
     regulator_feedforward,
 )
 from .errors import LMIInfeasibleError
-from .model import NCSModel, pbh_observable
+from .model import check_model, pbh_observable
 from .robot import PAPER_GAINS, single_link_robot
 
 __all__ = ['LMIInfo', 'LMIDesignInfo', 'design_lipschitz_observer',
@@ -201,10 +201,7 @@ class LMIDesignInfo:
 
 
 def _check_model(model, name='model'):
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"{name} must be an NCSModel; received {type(model).__name__}")
-    return model.augmented()
+    return check_model(model, name).augmented()
 
 
 def _check_region(region, alpha, name):

@@ -26,7 +26,7 @@ import numpy as np
 
 from ._validation import as_matrix, as_scalar, as_vector, reject_kwargs
 
-__all__ = ['NCSModel', 'AugmentedModel', 'pbh_observable']
+__all__ = ['NCSModel', 'AugmentedModel', 'pbh_observable', 'check_model']
 
 
 class NCSModel:
@@ -220,9 +220,7 @@ class AugmentedModel:
     """
 
     def __init__(self, model):
-        if not isinstance(model, NCSModel):
-            raise TypeError(
-                f"model must be an NCSModel; received {type(model).__name__}")
+        check_model(model)
         n, m, p, l = model.n, model.m, model.p, model.l
         lam = model.lam
         self.model = model
@@ -363,3 +361,23 @@ def pbh_observable(A, C, tol=1e-9):
         if sv[-1] < tol * scale:
             return False
     return True
+
+
+def check_model(model, name='model'):
+    """Return `model` if it is an :class:`NCSModel`, else raise ``TypeError``.
+
+    Parameters
+    ----------
+    model : object
+        The value to check.
+    name : str, optional
+        Argument name used in the error message.
+
+    Returns
+    -------
+    NCSModel
+    """
+    if not isinstance(model, NCSModel):
+        raise TypeError(
+            f"{name} must be an NCSModel; received {type(model).__name__}")
+    return model

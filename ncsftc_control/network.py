@@ -32,7 +32,7 @@ from control import nlsys
 from scipy import special, stats
 
 from ._validation import as_scalar, multiple_of, reject_kwargs
-from .model import NCSModel
+from .model import check_model
 
 __all__ = ['DelayDistribution', 'Exponential', 'Gamma', 'Erlang', 'Uniform',
            'ConstantDelay', 'LogNormal', 'Empirical', 'BernoulliLoss',
@@ -771,9 +771,7 @@ def create_network_iosystem(model, *, h=0.01, delay=None, loss=None,
 
     """
     reject_kwargs(kwargs)
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"model must be an NCSModel; received {type(model).__name__}")
+    check_model(model)
     h = as_scalar(h, 'h', positive=True)
     dt = h if dt is None else as_scalar(dt, 'dt', positive=True)
     multiple_of(h, dt, 'h', 'dt')

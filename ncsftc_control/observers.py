@@ -29,7 +29,7 @@ from control.exception import ControlArgument
 
 from ._integrate import rk4_step
 from ._validation import as_matrix, as_scalar, as_vector, check_dt, multiple_of, reject_kwargs
-from .model import NCSModel
+from .model import check_model
 
 __all__ = ['create_learning_observer_iosystem',
            'create_adaptive_observer_iosystem']
@@ -115,9 +115,7 @@ def create_learning_observer_iosystem(
 
     """
     reject_kwargs(kwargs)
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"model must be an NCSModel; received {type(model).__name__}")
+    check_model(model)
     dt = check_dt(dt)
     if innovation not in ('held', 'continuous'):
         raise ValueError("innovation must be 'held' or 'continuous'; "
@@ -264,9 +262,7 @@ def create_adaptive_observer_iosystem(
     ('eta[0]', 'fhat[0]')
     """
     reject_kwargs(kwargs)
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"model must be an NCSModel; received {type(model).__name__}")
+    check_model(model)
     dt = check_dt(dt)
     if dt is True:
         raise ValueError("dt must be a number (0 or > 0) for the adaptive "

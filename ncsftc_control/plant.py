@@ -14,7 +14,7 @@ from control import nlsys
 from ._integrate import rk4_step
 from ._validation import as_scalar, check_dt, reject_kwargs
 from .errors import SimulationDivergedError
-from .model import NCSModel
+from .model import check_model
 
 __all__ = ['create_plant_iosystem']
 
@@ -61,9 +61,7 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
 
     """
     reject_kwargs(kwargs)
-    if not isinstance(model, NCSModel):
-        raise TypeError(
-            f"model must be an NCSModel; received {type(model).__name__}")
+    check_model(model)
     dt = check_dt(dt)
     bound0 = as_scalar(divergence_bound, 'divergence_bound', positive=True)
     n, m, p, l = model.n, model.m, model.p, model.l
