@@ -27,7 +27,7 @@ from .observers import create_learning_observer_iosystem
 from .plant import create_plant_iosystem
 from .reference import create_reference_iosystem
 
-__all__ = ['create_ncs_iosystem', 'default_gains']
+__all__ = ['create_ncs_iosystem', 'default_gains', 'loop_blocks']
 
 _GAIN_CACHE = {}
 
@@ -60,6 +60,60 @@ def default_gains(model, tau1=0.01):
         gains = design_lmi(model, tau1=tau1)
     _GAIN_CACHE[key] = (model, gains)
     return gains
+
+
+def loop_blocks(model, gains, *, dt=0, tau1=None, compensation=True,
+                disturbance=False, noise=False):
+    r"""The standard loop's plant, observer, controller and reference blocks.
+
+    The one place where :class:`~ncsftc_control.design.LoopGains` become
+    blocks: :func:`create_ncs_iosystem` and the network analysis
+    (:mod:`~ncsftc_control.jumpsystem`) both build their loops from it.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    gains : LoopGains
+        Loop gains.
+    dt : float, optional
+        Timebase of the plant and observer (0: continuous).
+    tau1 : float, optional
+        Learning period; default ``gains.tau1``.  For a :math:`K_1 = I` law
+        a different `tau1` keeps the learning rate :math:`K_2/\tau_1`.
+    compensation : bool, optional
+        If False, ``L3 = 0``.
+    disturbance, noise : bool, optional
+        Give the plant the ``d[i]`` and ``v[i]`` inputs.
+
+    Returns
+    -------
+    dict
+        ``plant``, ``observer``, ``controller`` and ``reference`` blocks.
+
+    """
+    check_model(model)
+    if not isinstance(gains, LoopGains):
+        raise TypeError(f"gains must be a LoopGains; received "
+                        f"{type(gains).__name__}")
+    tau1 = gains.tau1 if tau1 is None else as_scalar(tau1, 'tau1', positive=True)
+    K2 = gains.K2 * (tau1 / gains.tau1) if np.allclose(gains.K1, np.eye(model.l)) \
+        else gains.K2
+    plant = create_plant_iosystem(model, disturbance=disturbance, noise=noise,
+                                  dt=dt)
+    observer = create_learning_observer_iosystem(
+        model, gains.L, gains.K1, K2, tau1, dt=dt)
+    S, Q = default_exosystem(model, gains.S, gains.Q)
+    w0 = np.array([0.0, 1.0]) if S.shape == (2, 2) else None
+    reference = create_reference_iosystem(
+        None if _is_default_sine(S, Q) else S,
+        None if _is_default_sine(S, Q) else Q,
+        None if _is_default_sine(S, Q) else w0)
+    L3 = gains.L3 if compensation else np.zeros_like(gains.L3)
+    controller = create_ftc_iosystem(model, gains.L2, L3, D=gains.D,
+                                     feedforward=gains.feedforward)
+    return {'plant': plant, 'observer': observer, 'controller': controller,
+            'reference': reference}
 
 
 def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
@@ -135,9 +189,6 @@ def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
     elif not isinstance(gains, LoopGains):
         raise TypeError(f"gains must be a LoopGains; received "
                         f"{type(gains).__name__}")
-    tau1 = gains.tau1 if tau1 is None else as_scalar(tau1, 'tau1', positive=True)
-    K2 = gains.K2 * (tau1 / gains.tau1) if np.allclose(gains.K1, np.eye(model.l)) \
-        else gains.K2
     for key, blk in (('plant', plant), ('delay', delay), ('observer', observer),
                      ('controller', controller), ('exogenous', exogenous),
                      ('reference', reference)):
@@ -152,26 +203,14 @@ def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
             disturbance=exo['disturbance'] if disturbance is None else disturbance,
             noise=exo['noise'] if noise is None else noise)
     exo_out = set(exogenous.output_labels)
-    if plant is None:
-        plant = create_plant_iosystem(
-            model, disturbance=any(s.startswith('d[') for s in exo_out),
-            noise=any(s.startswith('v[') for s in exo_out), dt=dt)
-    if delay is None:
-        delay = create_delay_iosystem(model, dt=dt)
-    if observer is None:
-        observer = create_learning_observer_iosystem(
-            model, gains.L, gains.K1, K2, tau1, dt=dt)
-    if reference is None:
-        S, Q = default_exosystem(model, gains.S, gains.Q)
-        w0 = np.array([0.0, 1.0]) if S.shape == (2, 2) else None
-        reference = create_reference_iosystem(
-            None if _is_default_sine(S, Q) else S,
-            None if _is_default_sine(S, Q) else Q,
-            None if _is_default_sine(S, Q) else w0)
-    if controller is None:
-        L3 = gains.L3 if compensation else np.zeros_like(gains.L3)
-        controller = create_ftc_iosystem(model, gains.L2, L3, D=gains.D,
-                                         feedforward=gains.feedforward)
+    std = loop_blocks(model, gains, dt=dt, tau1=tau1, compensation=compensation,
+                      disturbance=any(s.startswith('d[') for s in exo_out),
+                      noise=any(s.startswith('v[') for s in exo_out))
+    plant = std['plant'] if plant is None else plant
+    delay = create_delay_iosystem(model, dt=dt) if delay is None else delay
+    observer = std['observer'] if observer is None else observer
+    reference = std['reference'] if reference is None else reference
+    controller = std['controller'] if controller is None else controller
 
     blocks = [exogenous, reference, plant, delay, observer, controller]
     _check_timebases(blocks)

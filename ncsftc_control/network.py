@@ -116,6 +116,24 @@ class DelayDistribution:
         """
         raise NotImplementedError
 
+    def cdf(self, t):
+        r"""Cumulative distribution function :math:`P(T \le t)`.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Delays (s); any real values (``cdf`` is 0 below the support).
+
+        Returns
+        -------
+        float or ndarray
+            Same shape as `t`, non-decreasing and right-continuous in `t`.
+
+        """
+        raise NotImplementedError(
+            f"{type(self).__name__} does not define cdf(t); subclasses of "
+            "DelayDistribution must implement it to be used by age_chain")
+
 
 class Gamma(DelayDistribution):
     r"""Gamma delay with `shape` :math:`k` and `rate` :math:`\beta`.
@@ -158,6 +176,23 @@ class Gamma(DelayDistribution):
     def quantile(self, q):
         """See :meth:`DelayDistribution.quantile`."""
         return float(stats.gamma.ppf(q, self.shape, scale=1.0 / self.rate))
+
+    def cdf(self, t):
+        r"""CDF of the gamma delay (``scipy.stats.gamma``); 0 for ``t < 0``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Delays (s).
+
+        Returns
+        -------
+        float or ndarray
+            :math:`P(T \le t)`, same shape as `t`.
+
+        """
+        t = np.asarray(t, dtype=float)
+        return stats.gamma.cdf(t, self.shape, scale=1.0 / self.rate)[()]
 
     def __repr__(self):
         return f"Gamma(shape={self.shape:g}, rate={self.rate:g})"
@@ -211,6 +246,24 @@ class Exponential(Erlang):
         """See :meth:`DelayDistribution.sample`."""
         return rng.exponential(1.0 / self.rate, size)
 
+    def cdf(self, t):
+        r"""CDF :math:`1 - e^{-\lambda t}` for ``t >= 0``, 0 below.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Delays (s).
+
+        Returns
+        -------
+        float or ndarray
+            :math:`P(T \le t)`, same shape as `t`.
+
+        """
+        t = np.asarray(t, dtype=float)
+        return np.where(t > 0, -np.expm1(-self.rate * np.maximum(t, 0.0)),
+                        0.0)[()]
+
     def __repr__(self):
         return f"Exponential(rate={self.rate:g})"
 
@@ -255,6 +308,23 @@ class Uniform(DelayDistribution):
         """See :meth:`DelayDistribution.quantile`."""
         return self.low + q * (self.high - self.low)
 
+    def cdf(self, t):
+        r"""CDF :math:`(t - a) / (b - a)` clipped to [0, 1].
+
+        Parameters
+        ----------
+        t : float or array_like
+            Delays (s).
+
+        Returns
+        -------
+        float or ndarray
+            :math:`P(T \le t)`, same shape as `t`.
+
+        """
+        t = np.asarray(t, dtype=float)
+        return np.clip((t - self.low) / (self.high - self.low), 0.0, 1.0)[()]
+
     def __repr__(self):
         return f"Uniform({self.low:g}, {self.high:g})"
 
@@ -287,6 +357,23 @@ class ConstantDelay(DelayDistribution):
     def quantile(self, q):
         """See :meth:`DelayDistribution.quantile`."""
         return self.value
+
+    def cdf(self, t):
+        r"""Right-continuous step: 1 for ``t >= value``, else 0.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Delays (s).
+
+        Returns
+        -------
+        float or ndarray
+            :math:`P(T \le t)`, same shape as `t`.
+
+        """
+        t = np.asarray(t, dtype=float)
+        return np.where(t >= self.value, 1.0, 0.0)[()]
 
     def __repr__(self):
         return f"ConstantDelay({self.value:g})"
@@ -341,6 +428,23 @@ class LogNormal(DelayDistribution):
         """See :meth:`DelayDistribution.quantile`."""
         return float(stats.lognorm.ppf(q, self.sigma, scale=math.exp(self.mu)))
 
+    def cdf(self, t):
+        r"""CDF of the log-normal delay (``scipy.stats.lognorm``); 0 for ``t <= 0``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Delays (s).
+
+        Returns
+        -------
+        float or ndarray
+            :math:`P(T \le t)`, same shape as `t`.
+
+        """
+        t = np.asarray(t, dtype=float)
+        return stats.lognorm.cdf(t, self.sigma, scale=math.exp(self.mu))[()]
+
     def __repr__(self):
         return f"LogNormal(mu={self.mu:g}, sigma={self.sigma:g})"
 
@@ -374,6 +478,24 @@ class Empirical(DelayDistribution):
     def quantile(self, q):
         """See :meth:`DelayDistribution.quantile`."""
         return float(np.quantile(self.samples, q))
+
+    def cdf(self, t):
+        r"""Empirical CDF: the fraction of `samples` that are ``<= t``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Delays (s).
+
+        Returns
+        -------
+        float or ndarray
+            :math:`P(T \le t)`, same shape as `t`.
+
+        """
+        t = np.asarray(t, dtype=float)
+        srt = np.sort(self.samples)
+        return (np.searchsorted(srt, t, side='right') / srt.size)[()]
 
     def __repr__(self):
         return f"Empirical({self.samples.size} samples, mean={self.mean:g})"
