@@ -118,6 +118,51 @@ def multiple_of(value, base, value_name, base_name, rtol=1e-9):
     return k
 
 
+def signal_labels(value, name, default):
+    """Signal labels the python-control way: None, a format string or a list.
+
+    `default` is the list of default labels (its length is the signal
+    count).  A string is a format string expanded with ``i = 0, 1, ...``
+    (``'y[{i}]'``); a string without a field names a single signal.  A list
+    must have one label per signal.
+    """
+    count = len(default)
+    if value is None:
+        return list(default)
+    if isinstance(value, str):
+        if '{' in value:
+            try:
+                return [value.format(i=i) for i in range(count)]
+            except (KeyError, IndexError, ValueError) as exc:
+                raise ValueError(
+                    f"{name} must be a format string with the field {{i}} "
+                    f"(e.g. 'y[{{i}}]'); received {value!r} ({exc!r})") from None
+        value = [value]
+    if not isinstance(value, (list, tuple)) or not all(
+            isinstance(lab, str) for lab in value):
+        raise ValueError(
+            f"{name} must be a format string such as 'y[{{i}}]' or a list of "
+            f"{count} str; received {value!r}")
+    if len(value) != count:
+        raise ValueError(
+            f"{name} must list {count} labels ({', '.join(default)}); "
+            f"received {len(value)}: {list(value)}")
+    return list(value)
+
+
+def no_inputs(inputs, block):
+    """Raise unless `inputs` is None, 0 or empty (a block without inputs)."""
+    empty = inputs is None or (isinstance(inputs, (list, tuple)) and not inputs) \
+        or (isinstance(inputs, numbers.Integral) and not isinstance(inputs, bool)
+            and inputs == 0)
+    if not empty:
+        raise ValueError(
+            f"inputs must be None or 0: the {block} block has no inputs (its "
+            "signals are functions of time); to drive the loop with signals "
+            f"of your own use create_ncs_iosystem(..., inputs='{block}'); "
+            f"received inputs={inputs!r}")
+
+
 def reject_kwargs(kwargs):
     """Raise the python-control error for leftover keyword arguments."""
     if kwargs:

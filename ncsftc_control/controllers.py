@@ -21,7 +21,7 @@ the paper compares against ([24]), with the same signal names as
 import numpy as np
 from control import nlsys
 
-from ._validation import as_matrix, as_vector, check_dt, reject_kwargs
+from ._validation import as_matrix, as_vector, check_dt, reject_kwargs, signal_labels
 from .model import check_model
 
 __all__ = ['create_ftc_iosystem', 'create_pi_ftc_iosystem']
@@ -49,9 +49,11 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
     nonlinear_compensation : bool, optional
         Include :math:`-\bar B^* \bar g(t, \hat x)` (default True).  It is
         identically zero for the robot (audit).
-    inputs, outputs : list of str, optional
-        Defaults: inputs ``xhat[i]``, ``fhat[j]``, ``ym[i]``, ``yd[i]``
-        (then ``w[i]``); outputs ``u[k]``.
+    inputs, outputs : str or list of str, optional
+        Labels: a list (one per signal) or a format string expanded over
+        all signals (``'u[{i}]'``).  Defaults: inputs ``xhat[i]``,
+        ``fhat[j]``, ``ym[i]``, ``yd[i]`` (then ``w[i]``); outputs ``u[k]``.
+        The block is static, so it has no states.
     name : str, optional
         System name (default ``'ftc'``).
     dt : None, 0 or float, optional
@@ -104,12 +106,11 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
             out = out - Bstar @ gb(t, xh)
         return out
 
-    if inputs is None:
-        inputs = _controller_inputs(nb, l, p, q)
+    inputs = signal_labels(inputs, 'inputs', _controller_inputs(nb, l, p, q))
+    outputs = signal_labels(outputs, 'outputs', [f'u[{k}]' for k in range(m)])
     defaults = {'ftc_L2': L20, 'ftc_L3': L30, 'ftc_D': D0, 'ftc_N': N0}
     defaults.update(params or {})
-    return nlsys(None, outfcn, inputs=inputs,
-                 outputs=outputs or [f'u[{k}]' for k in range(m)],
+    return nlsys(None, outfcn, inputs=inputs, outputs=outputs,
                  name=name, dt=dt, params=defaults)
 
 
@@ -142,8 +143,9 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
         ``w[i]``.
     tracked : sequence of int, optional
         Outputs whose tracking error is integrated (default ``(0,)``).
-    inputs, outputs, states : list of str, optional
-        Defaults as :func:`create_ftc_iosystem` (inputs ``xhat[i]``,
+    inputs, outputs, states : str or list of str, optional
+        Labels (a list or a format string).  Defaults as
+        :func:`create_ftc_iosystem` (inputs ``xhat[i]``,
         ``fhat[j]``, ``ym[i]``, ``yd[i]``, then ``w[i]``; outputs
         ``u[k]``); states ``q[i]``.
     name : str, optional
@@ -213,13 +215,14 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
             out = out + params.get('pi_N', N0) @ u[i_w:i_w + q]
         return out
 
-    if inputs is None:
-        inputs = _controller_inputs(nb, l, p, q)
+    inputs = signal_labels(inputs, 'inputs', _controller_inputs(nb, l, p, q))
     defaults = {'pi_Kp': Kp0, 'pi_Ki': Ki0, 'pi_L3': L30, 'pi_N': N0}
     defaults.update(params or {})
     return nlsys(updfcn, outfcn, inputs=inputs,
-                 outputs=outputs or [f'u[{k}]' for k in range(m)],
-                 states=states or [f'q[{i}]' for i in range(r)],
+                 outputs=signal_labels(outputs, 'outputs',
+                                       [f'u[{k}]' for k in range(m)]),
+                 states=signal_labels(states, 'states',
+                                      [f'q[{i}]' for i in range(r)]),
                  name=name, dt=dt, params=defaults)
 
 

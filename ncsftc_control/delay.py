@@ -10,7 +10,7 @@ import numpy as np
 from control import nlsys
 
 from ._integrate import exp_filter_coefficients
-from ._validation import as_scalar, check_dt, reject_kwargs
+from ._validation import as_scalar, check_dt, reject_kwargs, signal_labels
 from .model import check_model
 
 __all__ = ['create_delay_iosystem']
@@ -28,8 +28,9 @@ def create_delay_iosystem(model, *, lam=None, inputs=None, outputs=None,
     lam : float, optional
         Delay rate; defaults to ``model.lam``.  The run-time parameter
         ``delay_lam`` overrides it.
-    inputs, outputs, states : list of str, optional
-        Defaults ``u[k]``, ``z[k]``, ``z[k]``.
+    inputs, outputs, states : str or list of str, optional
+        Labels (a list, or a format string such as ``'z[{i}]'``); defaults
+        ``u[k]``, ``z[k]``, ``z[k]``.
     name : str, optional
         System name (default ``'delay'``).
     dt : float, optional
@@ -79,6 +80,8 @@ def create_delay_iosystem(model, *, lam=None, inputs=None, outputs=None,
     defaults = {'delay_lam': lam0}
     defaults.update(params or {})
     return nlsys(updfcn, outfcn,
-                 inputs=inputs or [f'u[{k}]' for k in range(m)],
-                 outputs=outputs or labels, states=states or labels,
+                 inputs=signal_labels(inputs, 'inputs',
+                                      [f'u[{k}]' for k in range(m)]),
+                 outputs=signal_labels(outputs, 'outputs', labels),
+                 states=signal_labels(states, 'states', labels),
                  name=name, dt=dt, params=defaults)

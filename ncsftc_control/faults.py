@@ -16,7 +16,15 @@ import numbers
 import numpy as np
 from control import nlsys
 
-from ._validation import as_matrix, as_scalar, as_vector, check_dt, reject_kwargs
+from ._validation import (
+    as_matrix,
+    as_scalar,
+    as_vector,
+    check_dt,
+    no_inputs,
+    reject_kwargs,
+    signal_labels,
+)
 
 __all__ = ['FaultProfile', 'Constant', 'Step', 'Ramp', 'ExponentialApproach',
            'Sinusoid', 'Intermittent', 'SumProfile', 'ScaledProfile',
@@ -490,8 +498,8 @@ _CASES = {'case1': case1, 'case2': case2, 'nofault': no_fault,
 
 
 def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
-                          outputs=None, name='fault', dt=None, params=None,
-                          **kwargs):
+                          inputs=None, outputs=None, name='fault', dt=None,
+                          params=None, **kwargs):
     r"""Create the exogenous block: fault ``f[j]``, disturbance, noise.
 
     Parameters
@@ -505,8 +513,15 @@ def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
         Process disturbance ``d(t)`` of shape (n,): adds outputs ``d[i]``.
     noise : GaussianNoise or callable, optional
         Measurement noise ``v(t)`` of shape (p,): adds outputs ``v[i]``.
-    outputs : list of str, optional
-        Defaults ``f[j]`` then ``d[i]`` and ``v[i]``.
+    inputs : None or 0, optional
+        The block has no inputs: fault, disturbance and noise are seeded
+        functions of time, so a run is reproducible from its seed.  To
+        drive the loop with signals of your own, expose them:
+        ``create_ncs_iosystem(model, inputs='fault')`` (or
+        ``'disturbance'``, ``'noise'``, ``'f[{i}]'``).
+    outputs : str or list of str, optional
+        Labels (a list, or a format string expanded over all outputs);
+        defaults ``f[j]`` then ``d[i]`` and ``v[i]``.
     name : str, optional
         System name (default ``'fault'``).
     dt : None, 0 or float, optional
@@ -527,6 +542,7 @@ def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
 
     """
     reject_kwargs(kwargs)
+    no_inputs(inputs, 'fault')
     l = as_scalar(l, 'l', integer=True, positive=True)
     dt = check_dt(dt)
     profiles = _as_profiles(fault, l)
@@ -551,9 +567,10 @@ def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
             parts.append(np.asarray(noise(t), dtype=float))
         return np.concatenate(parts)
 
-    if outputs is None:
-        outputs = ([f'f[{j}]' for j in range(l)] + [f'd[{i}]' for i in range(nd)]
-                   + [f'v[{i}]' for i in range(nv)])
+    outputs = signal_labels(outputs, 'outputs',
+                            [f'f[{j}]' for j in range(l)]
+                            + [f'd[{i}]' for i in range(nd)]
+                            + [f'v[{i}]' for i in range(nv)])
     defaults = {'fault_scale': 1.0}
     defaults.update(params or {})
     sys = nlsys(None, outfcn, inputs=0, outputs=outputs, name=name,

@@ -25,10 +25,17 @@ learning observer in the standard loop.
 
 import numpy as np
 from control import nlsys
-from control.exception import ControlArgument
 
 from ._integrate import rk4_step
-from ._validation import as_matrix, as_scalar, as_vector, check_dt, multiple_of, reject_kwargs
+from ._validation import (
+    as_matrix,
+    as_scalar,
+    as_vector,
+    check_dt,
+    multiple_of,
+    reject_kwargs,
+    signal_labels,
+)
 from .model import check_model
 
 __all__ = ['create_learning_observer_iosystem',
@@ -72,10 +79,12 @@ def create_learning_observer_iosystem(
         Unused offset kept at zero; present for symmetry with
         python-control estimators (initial states are passed to the
         simulation).
-    inputs, outputs, states : list of str, optional
-        Defaults: inputs ``ym[i]``, ``u[k]``; outputs ``xhat[i]``,
-        ``fhat[j]``; states ``xhat[i]``, ``Z[j]`` (and ``Zn[j]`` in sampled
-        time, the value ``Z`` takes at the next learning instant).
+    inputs, outputs, states : str or list of str, optional
+        Labels: a list (one per signal) or a format string expanded over
+        all signals (``'xhat[{i}]'``).  Defaults: inputs ``ym[i]``,
+        ``u[k]``; outputs ``xhat[i]``, ``fhat[j]``; states ``xhat[i]``,
+        ``Z[j]`` (and ``Zn[j]`` in sampled time, the value ``Z`` takes at
+        the next learning instant).
     name : str, optional
         System name (default ``'observer'``).
     dt : float, optional
@@ -199,8 +208,8 @@ def create_learning_observer_iosystem(
 
     inputs, outputs = _observer_labels(inputs, outputs, nb, m, p, l)
     return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
-                 states=states or state_labels, name=name, dt=dt,
-                 params=defaults)
+                 states=signal_labels(states, 'states', state_labels),
+                 name=name, dt=dt, params=defaults)
 
 
 def create_adaptive_observer_iosystem(
@@ -235,7 +244,8 @@ def create_adaptive_observer_iosystem(
         Residual direction.
     sigma : float
         Weight of :math:`e_y` (> 0).
-    inputs, outputs, states : list of str, optional
+    inputs, outputs, states : str or list of str, optional
+        Labels: a list or a format string (``'xhat[{i}]'``).
         Defaults: inputs ``ym[i]``, ``u[k]``; outputs ``xhat[i]`` (n+m) and
         ``fhat[j]``; states ``xhat[i]``, ``eta[j]``.
     name : str, optional
@@ -304,9 +314,9 @@ def create_adaptive_observer_iosystem(
         return np.concatenate([xh, fh])
 
     inputs, outputs = _observer_labels(inputs, outputs, nb, m, p, l)
-    if states is None:
-        states = ([f'xhat[{i}]' for i in range(nb)]
-                  + [f'eta[{j}]' for j in range(l)])
+    states = signal_labels(states, 'states',
+                           [f'xhat[{i}]' for i in range(nb)]
+                           + [f'eta[{j}]' for j in range(l)])
     defaults = {'aobs_L': L0, 'aobs_Gamma': G0, 'aobs_F': F0, 'aobs_sigma': s0}
     defaults.update(params or {})
     return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
@@ -315,13 +325,10 @@ def create_adaptive_observer_iosystem(
 
 def _observer_labels(inputs, outputs, nb, m, p, l):
     """Default signal labels of an observer block (ym, u -> xhat, fhat)."""
-    if inputs is None:
-        inputs = [f'ym[{i}]' for i in range(p)] + [f'u[{k}]' for k in range(m)]
-    if outputs is None:
-        outputs = ([f'xhat[{i}]' for i in range(nb)]
-                   + [f'fhat[{j}]' for j in range(l)])
-    if len(outputs) != nb + l:
-        raise ControlArgument(
-            f"outputs must list {nb + l} labels (xhat then fhat); received "
-            f"{len(outputs)}")
+    inputs = signal_labels(inputs, 'inputs',
+                           [f'ym[{i}]' for i in range(p)]
+                           + [f'u[{k}]' for k in range(m)])
+    outputs = signal_labels(outputs, 'outputs',
+                            [f'xhat[{i}]' for i in range(nb)]
+                            + [f'fhat[{j}]' for j in range(l)])
     return inputs, outputs

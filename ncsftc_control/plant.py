@@ -12,7 +12,7 @@ import numpy as np
 from control import nlsys
 
 from ._integrate import rk4_step
-from ._validation import as_scalar, check_dt, reject_kwargs
+from ._validation import as_scalar, check_dt, reject_kwargs, signal_labels
 from .errors import SimulationDivergedError
 from .model import check_model
 
@@ -37,9 +37,10 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
         If the state norm exceeds this value (or is not finite) the block
         raises :class:`SimulationDivergedError` with the time and norm.
         Parameter ``plant_divergence_bound`` overrides it at run time.
-    inputs, outputs, states : list of str, optional
-        Signal labels; defaults ``z[k]``, ``f[j]`` (then ``d[i]``, ``v[i]``),
-        ``y[i]``, ``ym[i]`` and ``x[i]``.
+    inputs, outputs, states : str or list of str, optional
+        Signal labels: a list (one label per signal) or a format string
+        expanded over all signals (``'x[{i}]'``).  Defaults ``z[k]``,
+        ``f[j]`` (then ``d[i]``, ``v[i]``); ``y[i]``, ``ym[i]``; ``x[i]``.
     name : str, optional
         System name; defaults to ``model.name``.
     dt : float, optional
@@ -98,14 +99,14 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
         ym = y + u[i_v:i_v + nv] if nv else y
         return np.concatenate([y, ym])
 
-    if inputs is None:
-        inputs = ([f'z[{k}]' for k in range(m)] + [f'f[{j}]' for j in range(l)]
-                  + [f'd[{i}]' for i in range(nd)]
-                  + [f'v[{i}]' for i in range(nv)])
-    if outputs is None:
-        outputs = [f'y[{i}]' for i in range(p)] + [f'ym[{i}]' for i in range(p)]
-    if states is None:
-        states = [f'x[{i}]' for i in range(n)]
+    inputs = signal_labels(
+        inputs, 'inputs',
+        [f'z[{k}]' for k in range(m)] + [f'f[{j}]' for j in range(l)]
+        + [f'd[{i}]' for i in range(nd)] + [f'v[{i}]' for i in range(nv)])
+    outputs = signal_labels(
+        outputs, 'outputs',
+        [f'y[{i}]' for i in range(p)] + [f'ym[{i}]' for i in range(p)])
+    states = signal_labels(states, 'states', [f'x[{i}]' for i in range(n)])
     defaults = {'plant_divergence_bound': bound0}
     defaults.update(params or {})
     return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,

@@ -12,14 +12,14 @@ import numpy as np
 import scipy.linalg
 from control import nlsys
 
-from ._validation import as_matrix, as_vector, check_dt, reject_kwargs
+from ._validation import as_matrix, as_vector, check_dt, no_inputs, reject_kwargs, signal_labels
 
 __all__ = ['create_reference_iosystem']
 
 
-def create_reference_iosystem(S=None, Q=None, w0=None, *, outputs=None,
-                              name='reference', dt=None, params=None,
-                              **kwargs):
+def create_reference_iosystem(S=None, Q=None, w0=None, *, inputs=None,
+                              outputs=None, name='reference', dt=None,
+                              params=None, **kwargs):
     r"""Create the reference generator :math:`Y_d = Q e^{St} w_0`.
 
     Parameters
@@ -30,8 +30,14 @@ def create_reference_iosystem(S=None, Q=None, w0=None, *, outputs=None,
         Output map; default identity (``Yd = [sin t, cos t]``).
     w0 : array_like, shape (q,), optional
         Initial exosystem state; default ``[0, 1]``.
-    outputs : list of str, optional
-        Defaults ``yd[i]`` (p) then ``w[i]`` (q).
+    inputs : None or 0, optional
+        The block has no inputs: :math:`Y_d` is a function of time alone
+        (the exosystem is solved in closed form), so the loop needs no
+        external signal.  To drive the loop with a reference of your own,
+        expose it: ``create_ncs_iosystem(model, inputs='reference')``.
+    outputs : str or list of str, optional
+        Labels (a list, or a format string expanded over all p + q
+        outputs); defaults ``yd[i]`` (p) then ``w[i]`` (q).
     name : str, optional
         System name (default ``'reference'``).
     dt : None, 0 or float, optional
@@ -53,6 +59,7 @@ def create_reference_iosystem(S=None, Q=None, w0=None, *, outputs=None,
 
     """
     reject_kwargs(kwargs)
+    no_inputs(inputs, 'reference')
     dt = check_dt(dt)
     default = S is None and Q is None and w0 is None
     S = np.array([[0.0, 1.0], [-1.0, 0.0]]) if S is None else as_matrix(S, 'S')
@@ -83,7 +90,9 @@ def create_reference_iosystem(S=None, Q=None, w0=None, *, outputs=None,
         w = w_of_t(t)
         return np.concatenate([Q @ w, w])
 
-    if outputs is None:
-        outputs = [f'yd[{i}]' for i in range(p)] + [f'w[{i}]' for i in range(q)]
+    outputs = signal_labels(outputs, 'outputs',
+                            [f'yd[{i}]' for i in range(p)]
+                            + [f'w[{i}]' for i in range(q)])
     return nlsys(None, outfcn, inputs=0, outputs=outputs,
                  name=name, dt=dt, params=dict(params or {}))
+

@@ -2,7 +2,6 @@
 import control as ct
 import numpy as np
 import pytest
-from control.exception import ControlArgument
 from scipy.integrate import solve_ivp
 
 import ncsftc_control as nc
@@ -72,7 +71,7 @@ def test_adaptive_observer_sampled_is_rk4(robot, aobs):
     ({'L': np.zeros((4, 2))}, ValueError, r'L must have shape \(5, 2\); received shape \(4, 2\)'),
     ({'F': [[1.0, 2.0, 3.0]]}, ValueError, r'F must have shape \(1, 2\)'),
     ({'dt': True}, ValueError, 'dt must be a number'),
-    ({'outputs': ['a', 'b']}, ControlArgument, 'outputs must list 6 labels'),
+    ({'outputs': ['a', 'b']}, ValueError, 'outputs must list 6 labels'),
     ({'bogus': 1}, TypeError, 'unrecognized keywords: bogus'),
 ])
 def test_adaptive_observer_errors(robot, kw, exc, match):
