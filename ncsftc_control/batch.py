@@ -35,7 +35,7 @@ from ._validation import as_scalar, multiple_of, reject_kwargs
 from .closedloop import _is_default_sine, create_ncs_iosystem, default_gains
 from .design import LoopGains, default_exosystem
 from .errors import SimulationDivergedError
-from .faults import SCENARIOS, fault_change_times, scenario_exogenous
+from .faults import SCENARIOS, _as_profiles, fault_change_times, scenario_exogenous
 from .model import check_model
 from .network import FilterSpec, NetworkSpec
 from .reference import create_reference_iosystem
@@ -94,7 +94,8 @@ def _check_common(model, gains, scenario, network, dt):
 
 def simulate_interconnect(model=None, *, gains=None, scenario='case2-disturbed',
                           seed=0, run=0, network=None, duration=100.0,
-                          dt=0.01, compensation=True, divergence_bound=1e6):
+                          dt=0.01, compensation=True, divergence_bound=1e6,
+                          fault=None):
     """Simulate one run of a batch through :func:`control.interconnect`.
 
     The reference path of :func:`simulate_batch`: the loop of
@@ -116,6 +117,9 @@ def simulate_interconnect(model=None, *, gains=None, scenario='case2-disturbed',
     compensation : bool, optional
         False sets ``L3 = 0``.
     divergence_bound : float, optional
+    fault : str, FaultProfile or list of FaultProfile, optional
+        Overrides the scenario's fault (as in :func:`create_ncs_iosystem`);
+        the scenario's disturbance and noise are kept.
 
     Returns
     -------
@@ -130,7 +134,7 @@ def simulate_interconnect(model=None, *, gains=None, scenario='case2-disturbed',
     delay = network.iosystem(model, cseed, crun, dt)
     clsys = create_ncs_iosystem(model, gains=gains, scenario=scenario,
                                 seed=sseed, dt=dt, compensation=compensation,
-                                delay=delay)
+                                delay=delay, fault=fault)
     T = time_vector(duration, dt)
     params = {'plant_divergence_bound': float(divergence_bound)}
     try:
@@ -227,7 +231,7 @@ def simulate_batch(model=None, *, runs=1, seed=0, scenario='case2-disturbed',
                    gains=None, network=None, duration=100.0, dt=0.01,
                    compensation=True, divergence_bound=1e6,
                    store=('y', 'fhat', 'u'), metrics=True, chunk_size=256,
-                   progress=None, **kwargs):
+                   progress=None, fault=None, **kwargs):
     r"""Simulate many runs of the standard sampled loop at once.
 
     Parameters
@@ -262,6 +266,9 @@ def simulate_batch(model=None, *, runs=1, seed=0, scenario='case2-disturbed',
         Runs simulated together (memory ~ 40 kB per run and 10 s).
     progress : callable, optional
         Called with the number of runs finished after each chunk.
+    fault : str, FaultProfile or list of FaultProfile, optional
+        Overrides the scenario's fault (as in :func:`create_ncs_iosystem`);
+        the scenario's disturbance and noise are kept.
 
     Returns
     -------
@@ -305,7 +312,8 @@ def simulate_batch(model=None, *, runs=1, seed=0, scenario='case2-disturbed',
                       diverged=np.zeros(R, dtype=bool),
                       diverged_at=np.full(R, np.nan),
                       simulated_s=np.zeros(R))
-    loop = _Loop(model, gains, scenario, network, T, dt, compensation, bound)
+    loop = _Loop(model, gains, scenario, network, T, dt, compensation, bound,
+                 fault)
     sizes = {'y': model.p, 'yd': model.p, 'f': model.l, 'fhat': model.l,
              'u': model.m, 'z': model.m}
     for name in store:
@@ -347,7 +355,7 @@ class _Loop:
     """The standard loop's matrices and exogenous signals, ready to batch."""
 
     def __init__(self, model, gains, scenario, network, T, dt, compensation,
-                 bound):
+                 bound, fault=None):
         self.model, self.scenario, self.network = model, scenario, network
         self.T, self.dt, self.bound = T, dt, bound
         aug = model.augmented()
@@ -386,7 +394,8 @@ class _Loop:
         if self.Nff.shape[1] == 0:
             self.w = np.zeros((T.size, 0))
         exo = scenario_exogenous(model, scenario, 0)
-        profiles = exo['fault']
+        profiles = exo['fault'] if fault is None else _as_profiles(fault,
+                                                                     l)
         self.change_times = fault_change_times(profiles)
         self.f = np.array([[float(prof(t)) for prof in profiles] for t in T])
         self.has_d = exo['disturbance'] is not None
