@@ -683,9 +683,14 @@ class Decision:
     Channel :math:`i` raises ``alarm[i]`` once :math:`\theta_i > \tau_i`
     has held for `hold` seconds (sampled: on ``hold/dt + 1`` consecutive
     samples; ``hold = 0``: at the first sample above).  With `latch` the
-    alarm stays on.  The isolation decision compares the alarm pattern with
-    the columns of `signature` (residuals x faults, boolean): ``j + 1`` if it
-    equals column :math:`j` only, 0 if no alarm, -1 otherwise.
+    alarm stays on.  The isolation decision is taken once,
+    `isolation_delay` seconds after the first alarm, from the channels that
+    are above their thresholds at that instant (the alarm pattern), by
+    comparing the pattern with the columns of `signature` (residuals x
+    faults): ``j + 1`` if it equals column :math:`j` only, -1 if it equals
+    no column or several (or no channel is above any more); 0 until then.
+    A delay lets the transient that a fault leaves on the other faults'
+    residuals die out (their DC gain is zero for an unbiased estimator).
 
     Parameters
     ----------
@@ -698,6 +703,8 @@ class Decision:
     signature : array_like of bool, shape (nr, l), optional
         Default: the identity (residual :math:`j` is fault :math:`j`'s
         estimate ``fhat[j]``).
+    isolation_delay : float, optional
+        Seconds between the first alarm and the isolation decision (>= 0).
     reset : float, optional
         Continuous time only: time constant (s) with which the hold timer
         resets after :math:`\theta` falls below the threshold (default
@@ -708,6 +715,7 @@ class Decision:
     hold: float = 0.0
     latch: bool = True
     signature: object = None
+    isolation_delay: float = 0.0
     reset: float = 0.01
 
     def __post_init__(self):
@@ -719,6 +727,7 @@ class Decision:
                              f"{self.threshold!r}")
         object.__setattr__(self, 'threshold', tau)
         as_scalar(self.hold, 'hold', nonnegative=True)
+        as_scalar(self.isolation_delay, 'isolation_delay', nonnegative=True)
         as_scalar(self.reset, 'reset', positive=True)
         nr = tau.size
         if self.signature is None:
@@ -737,8 +746,8 @@ class Decision:
         """Number of residual channels."""
         return self.threshold.size
 
-    def hold_steps(self, dt):
-        """Hold time in samples, ``round(hold / dt)``.
+    def steps(self, dt):
+        """Hold time and isolation delay in samples (rounded).
 
         Parameters
         ----------
@@ -746,18 +755,35 @@ class Decision:
 
         Returns
         -------
-        int
+        (int, int)
         """
-        return int(round(self.hold / dt))
+        return (int(round(self.hold / dt)),
+                int(round(self.isolation_delay / dt)))
 
-    def step(self, state, theta, H):
-        """One sampled step: state (count, latched) (..., nr, 2) -> next, alarm."""
+    def step(self, state, theta, H, K):
+        """One sampled step.
+
+        `state` has shape (..., 2 nr + 2): the samples above threshold and
+        the latched flag of each channel, the samples since the first alarm
+        (-1 before) and the frozen isolation decision.  Returns the next
+        state, the alarms (..., nr) and the isolation decision (...).
+        """
+        nr = self.nr
+        count, latched = state[..., :nr], state[..., nr:2 * nr] > 0
+        since, frozen = state[..., 2 * nr], state[..., 2 * nr + 1]
         above = theta > self.threshold
-        count = np.where(above, state[..., 0] + 1, 0.0)
+        count = np.where(above, count + 1, 0.0)
         raw = count > H
-        latched = np.logical_or(state[..., 1] > 0, raw)
+        latched = latched | raw
         alarm = latched if self.latch else raw
-        return np.stack([count, latched.astype(float)], axis=-1), alarm
+        since = np.where(since >= 0, since + 1,
+                         np.where(latched.any(axis=-1), 0.0, -1.0))
+        iso = isolate(raw, self.signature)
+        iso = np.where(iso == 0, -1, iso)
+        decided = np.where(since == K, iso, frozen)
+        out = np.concatenate([count, latched.astype(float), since[..., None],
+                              decided[..., None]], axis=-1)
+        return out, alarm, decided.astype(int)
 
 
 def isolate(alarm, signature):
@@ -794,21 +820,25 @@ def create_decision_iosystem(decision, *, inputs=None, outputs=None,
     Parameters
     ----------
     decision : Decision
-        Thresholds, hold time, latching and signature.
+        Thresholds, hold time, latching, signature and isolation delay.
     inputs : str or list of str, optional
         Default ``'theta[{i}]'``.
     outputs : list of str, optional
         Default ``alarm[i]`` then ``isolated``.
     states : list of str, optional
-        Default ``count[i]`` (samples above; seconds above in continuous
-        time), then ``latched[i]`` (continuous: seconds in alarm).
+        Default ``count[i]``, ``latched[i]``, ``since``, ``iso`` (sampled:
+        samples above the threshold, latched flags, samples since the first
+        alarm, frozen isolation decision); continuous: ``count[i]``
+        (seconds above), ``latched[i]`` (seconds in alarm), ``since``
+        (seconds since the first alarm).
     name : str, optional
     dt : float, optional
         0 (continuous, default) or the sample time.  In continuous time the
         hold timer is :math:`\dot c = 1` above the threshold and
         :math:`\dot c = -c/` ``reset`` below it; the alarm is
-        :math:`c \ge` ``hold``; simulate with a step limit (the decision
-        times are resolved to it).
+        :math:`c \ge` ``hold``, and ``isolated`` is the isolation of the
+        current pattern once ``since >= isolation_delay`` (not frozen);
+        simulate with a step limit (the decision times are resolved to it).
 
     Returns
     -------
@@ -818,7 +848,7 @@ def create_decision_iosystem(decision, *, inputs=None, outputs=None,
     --------
     >>> import ncsftc_control as nc
     >>> dec = nc.create_decision_iosystem(nc.Decision([0.1, 0.1]), dt=0.01)
-    >>> dec.output(0, [0, 0, 0, 0], [0.5, 0.0]).tolist()   # fault 0 isolated
+    >>> dec.output(0, [0] * 6, [0.5, 0.0]).tolist()   # fault 0 isolated
     [1.0, 0.0, 1.0]
     """
     reject_kwargs(kwargs)
@@ -830,25 +860,33 @@ def create_decision_iosystem(decision, *, inputs=None, outputs=None,
     inputs = signal_labels(inputs, 'inputs', [f'theta[{i}]' for i in range(nr)])
     outputs = signal_labels(outputs, 'outputs',
                             [f'alarm[{i}]' for i in range(nr)] + ['isolated'])
-    states = signal_labels(states, 'states',
-                           [f'count[{i}]' for i in range(nr)]
-                           + [f'latched[{i}]' for i in range(nr)])
+    default_states = ([f'count[{i}]' for i in range(nr)]
+                      + [f'latched[{i}]' for i in range(nr)] + ['since'])
+    if dt:
+        default_states.append('iso')
+    states = signal_labels(states, 'states', default_states)
     sig = decision.signature
     if dt:
-        H = decision.hold_steps(dt)
+        H, K = decision.steps(dt)
+        # the stored 'since' starts at -1 (no alarm yet): state 0 maps to -1
+        def _state(x):
+            x = np.array(x, dtype=float)
+            x[2 * nr] -= 1.0
+            return x
 
         def updfcn(t, x, u, params):
-            st = np.reshape(x, (2, nr)).T
-            nxt, _ = decision.step(st, np.asarray(u, dtype=float), H)
-            return nxt.T.ravel()
+            nxt, _, _ = decision.step(_state(x), np.asarray(u, dtype=float),
+                                      H, K)
+            nxt[2 * nr] += 1.0
+            return nxt
 
         def outfcn(t, x, u, params):
-            st = np.reshape(x, (2, nr)).T
-            _, alarm = decision.step(st, np.asarray(u, dtype=float), H)
-            return np.concatenate([alarm.astype(float),
-                                   [float(isolate(alarm, sig))]])
+            _, alarm, iso = decision.step(_state(x),
+                                          np.asarray(u, dtype=float), H, K)
+            return np.concatenate([alarm.astype(float), [float(iso)]])
     else:
         hold, rst, tau = decision.hold, decision.reset, decision.threshold
+        delay = decision.isolation_delay
 
         def _raw(x, u):
             above = np.asarray(u, dtype=float) > tau
@@ -857,13 +895,19 @@ def create_decision_iosystem(decision, *, inputs=None, outputs=None,
         def updfcn(t, x, u, params):
             above = np.asarray(u, dtype=float) > tau
             dc = np.where(above, 1.0, -x[:nr] / rst)
-            return np.concatenate([dc, _raw(x, u).astype(float)])
+            raw = _raw(x, u)
+            started = raw.any() or np.any(x[nr:2 * nr] > 0)
+            return np.concatenate([dc, raw.astype(float),
+                                   [1.0 if started else 0.0]])
 
         def outfcn(t, x, u, params):
             raw = _raw(x, u)
-            alarm = (raw | (x[nr:] > 0)) if decision.latch else raw
-            return np.concatenate([alarm.astype(float),
-                                   [float(isolate(alarm, sig))]])
+            alarm = (raw | (x[nr:2 * nr] > 0)) if decision.latch else raw
+            started = raw.any() or np.any(x[nr:2 * nr] > 0)
+            iso = isolate(raw, sig)
+            iso = -1 if iso == 0 else iso
+            iso = iso if started and x[2 * nr] >= delay else 0
+            return np.concatenate([alarm.astype(float), [float(iso)]])
 
     return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
                  states=states, name=name, dt=dt)
@@ -884,6 +928,7 @@ def decide(theta, decision, dt=0.01):
     -------
     alarm : ndarray of bool, shape (..., nr, N)
     isolated : ndarray of int, shape (..., N)
+        The block's ``isolated`` output.
     """
     decision = _check_decision(decision)
     dt = as_scalar(dt, 'dt', positive=True)
@@ -891,12 +936,15 @@ def decide(theta, decision, dt=0.01):
     if theta.ndim < 2 or theta.shape[-2] != decision.nr:
         raise ValueError(f"theta must have shape (..., {decision.nr}, N); "
                          f"received shape {theta.shape}")
-    H = decision.hold_steps(dt)
-    state = np.zeros(theta.shape[:-1] + (2,))
+    H, K = decision.steps(dt)
+    nr = decision.nr
+    state = np.zeros(theta.shape[:-2] + (2 * nr + 2,))
+    state[..., 2 * nr] = -1.0
     alarm = np.zeros(theta.shape, dtype=bool)
+    iso = np.zeros(theta.shape[:-2] + theta.shape[-1:], dtype=int)
     for k in range(theta.shape[-1]):
-        state, alarm[..., k] = decision.step(state, theta[..., k], H)
-    iso = isolate(np.moveaxis(alarm, -1, -2), decision.signature)
+        state, alarm[..., k], iso[..., k] = decision.step(state, theta[..., k],
+                                                          H, K)
     return alarm, iso
 
 
