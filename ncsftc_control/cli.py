@@ -199,6 +199,86 @@ def _cmd_montecarlo(args):
     return 0 if not res.failed else 1
 
 
+def _cmd_diagnose(args):
+    # Checks the arguments and output paths first (one-line error, exit 2),
+    # then calibrates, measures, and writes the JSON (and plots) atomically.
+    import os
+    prog = 'ncsftc diagnose: error:'
+
+    def fail(msg):
+        print(f"{prog} {msg}", file=sys.stderr)
+        return 2
+
+    if args.scenario == 'nofault':
+        return fail("argument --scenario: expected a scenario with a fault "
+                    "(case1, case2, case2-disturbed); received 'nofault'")
+    folder = os.path.dirname(os.path.abspath(args.json))
+    if os.path.isdir(args.json) or not os.path.isdir(folder) \
+            or not os.access(folder, os.W_OK):
+        return fail("argument --json: expected a file path in an existing, "
+                    f"writable folder; received {args.json!r}")
+    if args.out:
+        out = os.path.abspath(args.out)
+        parent = os.path.dirname(out)
+        if os.path.exists(out) and not os.path.isdir(out):
+            return fail("argument --out: expected a folder; received the "
+                        f"file {args.out!r}")
+        if not os.path.exists(out) and (not os.path.isdir(parent)
+                                        or not os.access(parent, os.W_OK)):
+            return fail("argument --out: expected a folder that exists or "
+                        f"can be created; received {args.out!r}")
+    for name in ('hold', 'isolation_delay'):
+        val = getattr(args, name)
+        if not np.isfinite(val) or val < 0:
+            return fail(f"argument --{name.replace('_', '-')}: expected a "
+                        f"number >= 0; received {val}")
+    steps = args.duration / args.dt
+    if args.duration <= args.window or abs(steps - round(steps)) > 1e-9 * steps:
+        return fail("argument --duration: expected a multiple of --dt longer "
+                    f"than --window; received {args.duration}")
+    from .closedloop import default_gains
+    from .diagnosis import FilterEvaluator
+    from .diagnosis_study import Diagnoser, diagnosis_report, write_json_atomic
+    from .network import network_spec
+    from .robot import single_link_robot
+    model = single_link_robot()
+    net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
+    dg = Diagnoser(FilterEvaluator(), hold=args.hold,
+                   isolation_delay=args.isolation_delay)
+    try:
+        report, study, _ = diagnosis_report(
+            model, scenario=args.scenario, runs=args.runs, seed=args.seed,
+            network=net, far_per_hour=args.far_per_hour,
+            gains=default_gains(model), duration=args.duration, dt=args.dt,
+            diagnoser=dg, window=args.window, scheduler=args.scheduler,
+            network_name=args.network)
+    except ConnectionError as exc:
+        return fail(str(exc))
+    report['mean_delay_s'] = args.mean_delay
+    report['protocol'] = args.protocol if args.network != 'mean' else None
+    if args.out:
+        import matplotlib
+        matplotlib.use('Agg')
+        import matplotlib.pyplot as plt
+
+        from .diagnosis_study import plot_detection_time, plot_roc, savefig_atomic
+        os.makedirs(args.out, exist_ok=True)
+        for name, plot in (('roc.png', plot_roc),
+                           ('detection_time.png', plot_detection_time)):
+            ax = plot(study)
+            ax.set_title(f"{args.scenario}/{args.network}: {args.runs} runs")
+            savefig_atomic(ax.figure, os.path.join(args.out, name), dpi=120,
+                           bbox_inches='tight')
+            plt.close(ax.figure)
+        report['plots'] = [os.path.join(args.out, n)
+                           for n in ('roc.png', 'detection_time.png')]
+    write_json_atomic(args.json, report)
+    print(json.dumps({k: report[k] for k in (
+        'runs', 'threshold', 'false_alarm_rate_per_hour',
+        'detection_probability', 'detection_time_s', 'wall_s')}, indent=2))
+    return 0
+
+
 def _cmd_design(args):
     from .lmi import design_report
     report = design_report()
@@ -310,6 +390,33 @@ def build_parser():
     mc.add_argument('--out', metavar='DIR', help='write band plots to DIR')
     mc.add_argument('--no-progress', action='store_true')
     mc.set_defaults(func=_cmd_montecarlo)
+    dg = sub.add_parser('diagnose',
+                        help='thresholds, false-alarm and detection rates of '
+                             'the fault diagnoser, by Monte Carlo')
+    dg.add_argument('--scenario', choices=SCENARIOS, default='case2-disturbed')
+    dg.add_argument('--runs', type=_positive_int, default=1000,
+                    help='runs per set: calibration, fault-free, faulty')
+    dg.add_argument('--seed', type=_nonneg_int, default=0)
+    dg.add_argument('--network', choices=NETWORKS, default='mean')
+    dg.add_argument('--mean-delay', type=_positive_float, default=1.0,
+                    metavar='SECONDS')
+    dg.add_argument('--protocol', choices=PROTOCOLS, default='newest')
+    dg.add_argument('--far-per-hour', type=_positive_float, default=0.01,
+                    metavar='X', help='target false alarms per hour '
+                                      '(default 0.01: one per 100 h)')
+    dg.add_argument('--hold', type=float, default=0.0, metavar='SECONDS')
+    dg.add_argument('--isolation-delay', type=float, default=1.0,
+                    metavar='SECONDS')
+    dg.add_argument('--window', type=_positive_float, default=10.0,
+                    metavar='SECONDS', help='detection window after the onset')
+    dg.add_argument('--scheduler', metavar='ADDRESS',
+                    help='dask.distributed scheduler (default: in-process)')
+    dg.add_argument('--duration', type=_positive_float, default=100.0)
+    dg.add_argument('--dt', type=_positive_float, default=0.01)
+    dg.add_argument('--json', metavar='F', required=True)
+    dg.add_argument('--out', metavar='DIR',
+                    help='write roc.png and detection_time.png to DIR')
+    dg.set_defaults(func=_cmd_diagnose)
     return parser
 
 

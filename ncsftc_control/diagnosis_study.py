@@ -33,6 +33,9 @@ alarm process with that per-run probability), applied to :math:`\hat p`
 and to the ends of its Wilson interval.
 """
 
+import json
+import os
+import tempfile
 import time
 from dataclasses import dataclass, field
 
@@ -56,7 +59,8 @@ from .network import FilterSpec, NetworkSpec
 
 __all__ = ['Diagnoser', 'wilson_interval', 'rate_per_hour',
            'ThresholdResult', 'calibrate_threshold', 'DiagnosisStudy',
-           'diagnosis_study', 'plot_roc', 'plot_detection_time']
+           'diagnosis_study', 'plot_roc', 'plot_detection_time',
+           'diagnosis_report', 'write_json_atomic', 'savefig_atomic']
 
 _Z95 = 1.959963984540054
 
@@ -747,3 +751,182 @@ def plot_detection_time(study, ax=None):
     ax.set_ylabel('detection time after onset (s)')
     ax.legend(fontsize='small')
     return ax
+
+
+# ---------------------------------------------------------------- report
+def diagnosis_report(model=None, *, scenario='case2-disturbed', runs=1000,
+                     seed=0, network=None, far_per_hour=0.01, gains=None,
+                     duration=100.0, dt=0.01, diagnoser=None,
+                     fault_sizes=None, window=10.0, scheduler=None,
+                     network_name=None, **kwargs):
+    """Calibrate thresholds and measure the diagnoser: the ``ncsftc diagnose`` report.
+
+    Three sets of `runs` runs: fault-free runs with seeds from `seed`
+    calibrate the thresholds (:func:`calibrate_threshold`); fault-free runs
+    from ``seed + runs`` give the false-alarm rate and faulty runs from
+    ``seed + 2 runs`` the detection and isolation (:func:`diagnosis_study`).
+    The faulty runs have a step at the first change of the scenario's fault,
+    on each channel the scenario's fault uses, of the size the fault jumps
+    to there (or of each of `fault_sizes`).
+
+    Parameters
+    ----------
+    model : NCSModel, optional
+        Default :func:`~ncsftc_control.single_link_robot`.
+    scenario : str, optional
+        A scenario with a fault (not ``'nofault'``).
+    runs, seed : int, optional
+    network : None, FilterSpec or NetworkSpec, optional
+    far_per_hour : float, optional
+        Target false-alarm rate.
+    gains : LoopGains, optional
+    duration, dt : float, optional
+    diagnoser : Diagnoser, optional
+    fault_sizes : sequence of float, optional
+    window : float, optional
+        Detection window (s).
+    scheduler : str or distributed.Client, optional
+    network_name : str, optional
+        Label stored in the report.
+
+    Returns
+    -------
+    report : dict
+        JSON-ready: ``threshold``, ``false_alarm_rate_per_hour`` (``value``,
+        ``ci95``), ``detection_probability``, ``detection_time_s``
+        (``p05``, ``p50``, ``p95``), ``confusion`` and more.
+    study : DiagnosisStudy
+    calibration : ThresholdResult
+    """
+    reject_kwargs(kwargs)
+    from .faults import fault_change_times, scenario_exogenous
+    t0 = time.perf_counter()
+    setup = _check_setup(model, gains, scenario, network, dt, diagnoser)
+    runs = as_scalar(runs, 'runs', integer=True, positive=True)
+    seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
+    profiles = scenario_exogenous(setup.model, scenario, 0)['fault']
+    changes = fault_change_times(profiles)
+    if not changes:
+        raise ValueError(f"scenario {scenario!r} has no fault to detect; "
+                         f"choose one of {[s for s in SCENARIOS if s != 'nofault']}")
+    onset = float(changes[0])
+    channels = [j for j, prof in enumerate(profiles)
+                if abs(float(prof(onset))) > 0]
+    if fault_sizes is None:
+        fault_sizes = sorted({abs(float(profiles[j](onset))) for j in channels})
+    common = dict(gains=setup.gains, scenario=scenario, network=setup.network,
+                  duration=duration, dt=dt, diagnoser=setup.diagnoser,
+                  scheduler=scheduler)
+    cal = calibrate_threshold(setup.model, far_per_hour=far_per_hour,
+                              runs=runs, seed=seed, **common)
+    st = diagnosis_study(setup.model, threshold=cal, runs=runs,
+                         seed=seed + runs, fault_sizes=fault_sizes,
+                         channels=channels, onset=onset, window=window,
+                         **common)
+    k = sum(f['detection_probability'] * f['runs'] for f in st.faults)
+    n = sum(f['runs'] for f in st.faults)
+    k = int(round(k))
+    hits = []
+    for key, d in st.runs.items():
+        if key == 'fault_free':
+            continue
+        fa = d['first_alarm_s'][~d['diverged']]
+        hits.append(fa[(fa >= onset) & (fa < onset + window)] - onset)
+    hits = np.concatenate(hits) if hits else np.zeros(0)
+    dg = setup.diagnoser
+    report = {
+        'scenario': scenario, 'runs': runs, 'seed': seed,
+        'network': network_name if network_name is not None else (
+            'mean' if setup.network is None else repr(setup.network)),
+        'duration_s': duration, 'dt': dt,
+        'seeds': {'calibration': [seed, seed + runs - 1],
+                  'fault_free': [seed + runs, seed + 2 * runs - 1],
+                  'faulty': [seed + 2 * runs, seed + 3 * runs - 1]},
+        'far_target_per_hour': cal.far_per_hour,
+        'threshold': cal.threshold.tolist(),
+        'threshold_ci95': cal.ci95.tolist(),
+        'threshold_method': cal.method,
+        'evaluator': repr(dg.evaluator), 'hold_s': dg.hold,
+        'isolation_delay_s': dg.isolation_delay,
+        'false_alarm_rate_per_hour': {
+            'value': st.false_alarm_rate_per_hour,
+            'ci95': list(st.false_alarm_ci95),
+            'alarms': st.false_alarm_runs, 'runs': st.fault_free_runs,
+            'hours': st.fault_free_runs * duration / 3600.0},
+        'detection_probability': k / n if n else None,
+        'detection_probability_ci95': list(wilson_interval(k, n)) if n else None,
+        'missed_detection_rate': 1 - k / n if n else None,
+        'detection_time_s': _percentiles(hits),
+        'fault_onset_s': onset, 'detection_window_s': window,
+        'faults': st.faults,
+        'confusion': st.confusion,
+        'roc': {key: np.asarray(v).tolist() for key, v in st.roc.items()},
+        'diverged': st.diverged,
+        'engine': st.engine,
+        'wall_s': time.perf_counter() - t0,
+    }
+    return _clean(report), st, cal
+
+
+# ---------------------------------------------------------------- output
+def _atomic(path, write):
+    """Write `path` through a temporary file in its folder, then rename."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix='.tmp-', suffix=os.path.basename(path),
+                               dir=folder)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _clean(obj):
+    """Nested lists/dicts of plain floats; non-finite floats become None."""
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    return obj
+
+
+def write_json_atomic(path, data):
+    """Write `data` as JSON to `path` atomically (temporary file + rename).
+
+    Non-finite floats are written as null.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    data : dict
+    """
+    def write(tmp):
+        with open(tmp, 'w', encoding='utf-8') as fh:
+            json.dump(_clean(data), fh, indent=2)
+            fh.write('\n')
+    _atomic(path, write)
+
+
+def savefig_atomic(fig, path, **kwargs):
+    """Save a matplotlib figure to `path` atomically (temporary file + rename).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : str or os.PathLike
+    **kwargs
+        Passed to ``fig.savefig``.
+    """
+    fmt = os.path.splitext(os.fspath(path))[1].lstrip('.') or 'png'
+    _atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, **kwargs))
+
