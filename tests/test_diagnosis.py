@@ -564,3 +564,68 @@ def test_bad_input_errors(robot, pp_gains):
     with pytest.raises(ValueError, match='channels must list fault channels'):
         diagnosis_study(robot, threshold=0.1, gains=pp_gains, runs=1,
                         channels=[1])
+
+
+# ------------------------------------------------------------------ CLI
+def test_cli_diagnose_keys(tmp_path):
+    from ncsftc_control.cli import main
+    js, out = tmp_path / 'd.json', tmp_path / 'plots'
+    rc = main(['diagnose', '--scenario', 'case2-disturbed', '--runs', '3',
+               '--seed', '4', '--network', 'mean', '--far-per-hour', '1',
+               '--duration', '25', '--window', '4', '--json', str(js),
+               '--out', str(out)])
+    assert rc == 0
+    d = json.loads(js.read_text())
+    assert set(d['false_alarm_rate_per_hour']) >= {'value', 'ci95'}
+    assert 0 <= d['detection_probability'] <= 1
+    assert set(d['detection_time_s']) >= {'p05', 'p50', 'p95'}
+    assert d['confusion']['labels'] == {'rows': ['none', 'f[0]'],
+                                        'columns': ['none', 'f[0]',
+                                                    'ambiguous']}
+    m = np.array(d['confusion']['matrix'])
+    assert m.shape == (2, 3) and m.sum() == 6
+    assert len(d['threshold']) == 1 and d['threshold'][0] > 0
+    # the seeds of the three sets (calibration, fault-free, faulty)
+    assert d['seeds'] == {'calibration': [4, 6], 'fault_free': [7, 9],
+                          'faulty': [10, 12]}
+    # 3 fault-free runs of 25 s and the Wilson bound with k = 0:
+    # p_hi = z^2/(3 + z^2), rate = -ln(1 - p_hi) * 3600/25
+    if d['false_alarm_rate_per_hour']['alarms'] == 0:
+        z2 = 1.959963984540054 ** 2
+        np.testing.assert_allclose(d['false_alarm_rate_per_hour']['ci95'][1],
+                                   -np.log(1 - z2 / (3 + z2)) * 144)
+    assert (out / 'roc.png').exists() and (out / 'detection_time.png').exists()
+    assert not [p.name for p in tmp_path.iterdir() if p.name.startswith('.tmp')]
+
+
+def test_cli_diagnose_bad_arguments(tmp_path, capsys):
+    from ncsftc_control.cli import main
+    js = str(tmp_path / 'd.json')
+    rc = main(['diagnose', '--runs', '2', '--json',
+               str(tmp_path / 'missing' / 'd.json')])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.count('\n') == 0
+    assert err.startswith('ncsftc diagnose: error: argument --json')
+    (tmp_path / 'file').write_text('x')
+    assert main(['diagnose', '--runs', '2', '--json', js, '--out',
+                 str(tmp_path / 'file')]) == 2
+    assert 'argument --out: expected a folder' in capsys.readouterr().err
+    assert main(['diagnose', '--scenario', 'nofault', '--runs', '2',
+                 '--json', js]) == 2
+    assert "received 'nofault'" in capsys.readouterr().err
+    assert main(['diagnose', '--runs', '2', '--hold', '-1', '--json', js]) == 2
+    assert 'argument --hold: expected a number >= 0' in capsys.readouterr().err
+    assert main(['diagnose', '--runs', '2', '--duration', '5', '--json',
+                 js]) == 2
+    assert 'argument --duration' in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(['diagnose', '--runs', '0', '--json', js])
+    assert exc.value.code == 2
+    assert 'expected a positive integer' in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(['diagnose', '--far-per-hour', '-2', '--json', js])
+    assert 'expected a positive number' in capsys.readouterr().err
+    rc = main(['diagnose', '--runs', '1', '--duration', '12', '--window', '1',
+               '--json', js, '--scheduler', 'tcp://127.0.0.1:9'])
+    assert rc == 2 and 'scheduler' in capsys.readouterr().err
+    assert not (tmp_path / 'd.json').exists()
