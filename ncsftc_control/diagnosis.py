@@ -49,7 +49,7 @@ __all__ = ['create_residual_iosystem', 'FaultSignature', 'fault_signature',
            'FilterEvaluator', 'RMSEvaluator', 'create_evaluator_iosystem',
            'evaluate', 'Decision', 'create_decision_iosystem', 'decide',
            'isolate', 'held_statistic', 'peak_to_peak_gain', 'hinf_norm',
-           'analytic_threshold']
+           'analytic_threshold', 'create_accommodating_ftc_iosystem']
 
 
 # ---------------------------------------------------------------- residuals
@@ -981,6 +981,77 @@ def held_statistic(theta, hold, dt):
     if theta.shape[-1] > H:
         out[..., H:] = sliding_window_view(theta, H + 1, axis=-1).min(axis=-1)
     return out
+
+
+# -------------------------------------------------------------- accommodation
+def create_accommodating_ftc_iosystem(model, gains, decision, *,
+                                      evaluator=None, name='ftc', dt=0,
+                                      **kwargs):
+    r"""FTC law that compensates a fault only after it has been detected.
+
+    The standard FTC law (eq. (28), :func:`~ncsftc_control.create_ftc_iosystem`)
+    fed with the gated estimate :math:`\hat f_j \cdot \mathrm{alarm}_j`
+    instead of :math:`\hat f_j`: the evaluator and decision blocks run on
+    ``fhat[j]`` inside the block.  It has the standard law's inputs and
+    outputs plus ``alarm[j]`` and ``isolated``, so it replaces the
+    controller of :func:`~ncsftc_control.create_ncs_iosystem`
+    (``controller=``; list ``alarm[j]`` and ``isolated`` in its
+    ``outputs``).  Use a latching `decision` for "compensate from the
+    detection on".
+
+    Parameters
+    ----------
+    model : NCSModel
+    gains : LoopGains
+    decision : Decision
+        One threshold per fault channel.
+    evaluator : FilterEvaluator or RMSEvaluator, optional
+        Default ``FilterEvaluator()``.
+    name : str, optional
+    dt : float, optional
+        0 (continuous) or the sample time of the loop.
+
+    Returns
+    -------
+    control.InterconnectedSystem
+    """
+    reject_kwargs(kwargs)
+    from .controllers import create_ftc_iosystem
+    check_model(model)
+    if not isinstance(gains, LoopGains):
+        raise TypeError(f"gains must be a LoopGains; received "
+                        f"{type(gains).__name__}")
+    decision = _check_decision(decision)
+    l, nb, p, m = model.l, model.n + model.m, model.p, model.m
+    if decision.nr != l:
+        raise ValueError(f"decision must have {l} thresholds (one per fault "
+                         f"channel); received {decision.nr}")
+    ev = create_evaluator_iosystem(evaluator, l, dt=dt, name='evaluator')
+    dec = create_decision_iosystem(decision, dt=dt, name='decision')
+
+    def gate(t, x, u, params):
+        return u[:l] * (u[l:] > 0.5)
+
+    gated = nlsys(None, gate, inputs=[f'fhat[{j}]' for j in range(l)]
+                  + [f'alarm[{j}]' for j in range(l)],
+                  outputs=[f'fhatc[{j}]' for j in range(l)], name='gate',
+                  dt=None)
+    q = np.shape(gains.feedforward)[1]
+    law = create_ftc_iosystem(
+        model, gains.L2, gains.L3, D=gains.D, feedforward=gains.feedforward,
+        inputs=([f'xhat[{i}]' for i in range(nb)]
+                + [f'fhatc[{j}]' for j in range(l)]
+                + [f'ym[{i}]' for i in range(p)]
+                + [f'yd[{i}]' for i in range(p)]
+                + [f'w[{i}]' for i in range(q)]), name='law')
+    inputs = ([f'xhat[{i}]' for i in range(nb)] + [f'fhat[{j}]' for j in range(l)]
+              + [f'ym[{i}]' for i in range(p)] + [f'yd[{i}]' for i in range(p)]
+              + [f'w[{i}]' for i in range(q)])
+    outputs = ([f'u[{k}]' for k in range(m)] + [f'alarm[{j}]' for j in range(l)]
+               + ['isolated'])
+    return interconnect([ev, dec, gated, law], inplist=inputs, inputs=inputs,
+                        outlist=outputs, outputs=outputs, name=name,
+                        check_unused=False)
 
 
 # -------------------------------------------------------- analytic threshold
