@@ -86,3 +86,33 @@ __all__ = [
     'Intermittent', 'case1', 'case2', 'no_fault', 'SinusoidalDisturbance',
     'GaussianNoise', 'SCENARIOS', '__version__',
 ]
+
+# Fault diagnosis: residuals, fault signatures, evaluation and decision blocks,
+# thresholds and Monte Carlo performance studies.
+from .diagnosis import (  # noqa: E402
+    Decision,
+    FaultSignature,
+    FilterEvaluator,
+    RMSEvaluator,
+    analytic_threshold,
+    create_accommodating_ftc_iosystem,
+    create_decision_iosystem,
+    create_evaluator_iosystem,
+    create_residual_iosystem,
+    fault_signature,
+)
+from .diagnosis_study import (  # noqa: E402
+    Diagnoser,
+    DiagnosisStudy,
+    ThresholdResult,
+    calibrate_threshold,
+    diagnosis_study,
+)
+
+__all__ += [
+    'create_residual_iosystem', 'fault_signature', 'FaultSignature',
+    'FilterEvaluator', 'RMSEvaluator', 'create_evaluator_iosystem',
+    'Decision', 'create_decision_iosystem', 'analytic_threshold',
+    'create_accommodating_ftc_iosystem', 'Diagnoser', 'calibrate_threshold',
+    'diagnosis_study', 'DiagnosisStudy', 'ThresholdResult',
+]
