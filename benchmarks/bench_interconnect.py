@@ -1,8 +1,10 @@
-"""Time the 100-s Case 1 run through control.interconnect against a hand-fused loop.
+"""Time and accuracy of the 100-s Case 1 run: python-control, nc.simulate, hand-fused.
 
-Run by hand: ``python benchmarks/bench_interconnect.py``.  Prints a markdown
-table (wall time per run, best of ``--repeat``) for each timebase, and the
-largest difference between the two paths (they simulate the same equations).
+Run by hand: ``python benchmarks/bench_interconnect.py``.  Prints markdown
+tables (wall time per run, best of ``--repeat``).  Continuous time: the error
+of each path against a reference (the hand-fused loop integrated in pieces
+between the fault steps by DOP853 at rtol 1e-12); sampled time: the
+difference to the hand-fused sampled loop (the same equations).
 """
 import argparse
 import time
@@ -66,6 +68,21 @@ def fused_sampled(robot, g, dt, T):
     return Y
 
 
+def fused_pieces(rhs, T, breaks, opts):
+    """The hand-fused loop integrated in pieces between `breaks` (one solve_ivp each)."""
+    edges = [T[0]] + list(breaks) + [T[-1]]
+    x = np.zeros(11)
+    out = np.empty((11, T.size))
+    for k, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        last = k == len(edges) - 2
+        sel = np.flatnonzero((T >= a) & ((T <= b) if last else (T < b)))
+        te = T[sel] if T[sel[-1]] == b else np.append(T[sel], b)
+        sol = solve_ivp(rhs, (a, b), x, t_eval=te, **opts)
+        out[:, sel] = sol.y[:, :sel.size]
+        x = sol.y[:, -1]
+    return out
+
+
 def best(fn, repeat):
     times = []
     for _ in range(repeat):
@@ -82,32 +99,67 @@ def main():
     args = parser.parse_args()
     robot = nc.single_link_robot()
     g = nc.default_gains(robot)
-    rows = []
-    # continuous time: solve_ivp (RK45) with max_step 0.05 s on both paths
-    T = np.linspace(0, args.duration, int(args.duration * 100) + 1)
-    opts = dict(max_step=0.05)
+    T = np.linspace(0, args.duration, int(round(args.duration * 100)) + 1)
+    breaks = [b for b in (20.0, 50.0) if b < T[-1]]       # Case 1 fault steps
     cl = nc.create_ncs_iosystem(robot, gains=g)
-    t_ic, r_ic = best(lambda: ct.input_output_response(cl, T, 0, 0, solve_ivp_kwargs=opts),
-                      args.repeat)
     rhs = fused_rhs(robot, g)
-    t_f, r_f = best(lambda: solve_ivp(rhs, (0, T[-1]), np.zeros(11), t_eval=T, **opts),
-                    args.repeat)
-    diff = np.max(np.abs(r_ic.states - r_f.y))
-    rows.append(('continuous (RK45, max_step 0.05 s)', t_ic, t_f, diff))
+
+    # accuracy reference: hand-fused loop, in pieces, DOP853 rtol 1e-12
+    t_ref, ref = best(lambda: fused_pieces(rhs, T, breaks, dict(
+        method='DOP853', rtol=1e-12, atol=1e-14)), 1)
+    print(f"reference (hand-fused, pieces, DOP853 rtol 1e-12): {t_ref:.1f} s\n")
+
+    rows = []
+    # 1. python-control as the README used it: one piece, RK45 defaults
+    t1, r1 = best(lambda: ct.input_output_response(cl, T, 0, 0), args.repeat)
+    rows.append(('`ct.input_output_response`, solver defaults (RK45, rtol 1e-3)',
+                 t1, np.abs(r1.states - ref).max()))
+    t2, r2 = best(lambda: ct.input_output_response(
+        cl, T, 0, 0, solve_ivp_kwargs=dict(max_step=0.05)), args.repeat)
+    rows.append(('`ct.input_output_response`, max_step 0.05 s', t2,
+                 np.abs(r2.states - ref).max()))
+    # 2. python-control at nc.simulate's settings, in the same pieces
+    opts = dict(nc.simulation.SOLVER_DEFAULTS)
+    t3, r3 = best(lambda: nc.simulate(cl, T, engine='python-control'), 1)
+    rows.append(('`ct.input_output_response` in pieces, '
+                 f"{opts['method']} rtol {opts['rtol']:g}", t3,
+                 np.abs(r3.states - ref).max()))
+    # 3. nc.simulate: pieces, same settings, the loop evaluated once per call
+    t4, r4 = best(lambda: nc.simulate(cl, T), args.repeat)
+    rows.append(('`nc.simulate` (pieces, blocks once per call in order)', t4,
+                 np.abs(r4.states - ref).max()))
+    # 4. the hand-fused function, same pieces and settings
+    t5, r5 = best(lambda: fused_pieces(rhs, T, breaks, opts), args.repeat)
+    rows.append(('hand-fused function, same pieces and settings', t5,
+                 np.abs(r5 - ref).max()))
+    same = np.array_equal(r3.states, r4.states)
+
+    print(f"100-s Case 1 run of the robot's loop (continuous), best of {args.repeat}\n")
+    print('| path | wall (s) | vs hand-fused | max abs error vs reference |')
+    print('|---|---|---|---|')
+    for name, t, err in rows:
+        print(f'| {name} | {t:.2f} | {t / t5:.1f}x | {err:.1e} |')
+    print(f"\nnc.simulate bitwise equal to ct.input_output_response on the same "
+          f"pieces and settings: {same}\n")
+
     # sampled time, dt = tau1 = 0.01 s
     dt = 0.01
     Ts = np.arange(int(round(args.duration / dt)) + 1) * dt
     cls = nc.create_ncs_iosystem(robot, gains=g, dt=dt, tau1=dt)
     t_is, r_is = best(lambda: ct.input_output_response(cls, Ts, 0, 0), args.repeat)
+    t_ns, r_ns = best(lambda: nc.simulate(cls, Ts), args.repeat)
     t_fs, y_fs = best(lambda: fused_sampled(robot, g, dt, Ts), args.repeat)
-    y_is = r_is.outputs[[cls.find_output('y[0]'), cls.find_output('y[1]')]]
-    rows.append(('sampled (dt = 0.01 s, RK4 inside blocks)', t_is, t_fs,
-                 np.max(np.abs(y_is - y_fs))))
-    print(f"100-s Case 1 run of the robot's loop, best of {args.repeat}\n")
-    print('| timebase | interconnect (s) | hand-fused (s) | ratio | max abs diff |')
-    print('|---|---|---|---|---|')
-    for name, a, b, d in rows:
-        print(f'| {name} | {a:.2f} | {b:.2f} | {a / b:.1f}x | {d:.1e} |')
+    iy = [cls.find_output('y[0]'), cls.find_output('y[1]')]
+    print('| sampled (dt = 0.01 s, RK4 inside blocks) | wall (s) | vs hand-fused | '
+          'max abs diff of y vs hand-fused |')
+    print('|---|---|---|---|')
+    print(f'| `ct.input_output_response` | {t_is:.2f} | {t_is / t_fs:.1f}x | '
+          f'{np.abs(r_is.outputs[iy] - y_fs).max():.1e} |')
+    print(f'| `nc.simulate` | {t_ns:.2f} | {t_ns / t_fs:.1f}x | '
+          f'{np.abs(r_ns.outputs[iy] - y_fs).max():.1e} |')
+    print(f'| hand-fused | {t_fs:.2f} | 1.0x | - |')
+    print(f"\nsampled nc.simulate bitwise equal to ct.input_output_response: "
+          f"{np.array_equal(r_is.outputs, r_ns.outputs)}")
 
 
 if __name__ == '__main__':

@@ -150,6 +150,23 @@ def signal_labels(value, name, default):
     return list(value)
 
 
+def bind_params(build):
+    """Return ``get(params)``: ``build(params)``, recomputed only for a new dict.
+
+    python-control passes a block the same parameter dict on every call of a
+    simulation (a fresh one per simulation), so run-time parameters are
+    looked up once per simulation instead of once per call.
+    """
+    cache = [None, None]
+
+    def get(params):
+        if params is not cache[0]:
+            cache[1] = build(params)
+            cache[0] = params
+        return cache[1]
+    return get
+
+
 def no_inputs(inputs, block):
     """Raise unless `inputs` is None, 0 or empty (a block without inputs)."""
     empty = inputs is None or (isinstance(inputs, (list, tuple)) and not inputs) \

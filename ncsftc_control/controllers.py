@@ -21,7 +21,7 @@ the paper compares against ([24]), with the same signal names as
 import numpy as np
 from control import nlsys
 
-from ._validation import as_matrix, as_vector, check_dt, reject_kwargs, signal_labels
+from ._validation import as_matrix, as_vector, bind_params, check_dt, reject_kwargs, signal_labels
 from .model import check_model
 
 __all__ = ['create_ftc_iosystem', 'create_pi_ftc_iosystem']
@@ -90,20 +90,25 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
     else:
         N0 = as_matrix(feedforward, 'feedforward', (m, None))
         q = N0.shape[1]
-    Bstar = aug.B_pinv
-    use_g = bool(nonlinear_compensation) and model._g is not None
-    gb = aug.g
-    i_f, i_y, i_yd, i_w = nb, nb + l, nb + l + p, nb + l + 2 * p
+    n = model.n
+    # Bbar^* gbar(xhat) = Bbar^*[:, :n] g(xhat[:n]): identically zero when
+    # those columns are (the robot, and every model with the filter (9))
+    Bg = aug.B_pinv[:, :n]
+    g = model._g
+    use_g = (bool(nonlinear_compensation) and g is not None
+             and bool(np.any(Bg != 0)))
+
+    # u = K [xhat; fhat; ym; yd; w] with K = [-L2, -L3, D, -D, N]
+    def law(params):
+        Dg = params.get('ftc_D', D0)
+        return np.hstack([-params.get('ftc_L2', L20), -params.get('ftc_L3', L30),
+                          Dg, -Dg, params.get('ftc_N', N0)])
+    law_of = bind_params(law)
 
     def outfcn(t, x, u, params):
-        L2g, L3g = params.get('ftc_L2', L20), params.get('ftc_L3', L30)
-        Dg, Ng = params.get('ftc_D', D0), params.get('ftc_N', N0)
-        xh = u[:nb]
-        out = -L2g @ xh - L3g @ u[i_f:i_y] + Dg @ (u[i_y:i_yd] - u[i_yd:i_w])
-        if q:
-            out = out + Ng @ u[i_w:i_w + q]
+        out = law_of(params) @ u
         if use_g:
-            out = out - Bstar @ gb(t, xh)
+            out -= Bg @ g(t, u[:n])
         return out
 
     inputs = signal_labels(inputs, 'inputs', _controller_inputs(nb, l, p, q))

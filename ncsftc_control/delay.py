@@ -6,11 +6,10 @@ signal :math:`z = E[u(t-\tau)]` obeys :math:`\dot z = -\lambda z +
 \lambda u` (eq. (8)); this block is that filter, one per input channel.
 """
 
-import numpy as np
 from control import nlsys
 
 from ._integrate import exp_filter_coefficients
-from ._validation import as_scalar, check_dt, reject_kwargs, signal_labels
+from ._validation import as_scalar, bind_params, check_dt, reject_kwargs, signal_labels
 from .model import check_model
 
 __all__ = ['create_delay_iosystem']
@@ -60,9 +59,10 @@ def create_delay_iosystem(model, *, lam=None, inputs=None, outputs=None,
     m = model.m
 
     if dt == 0:
+        lam_of = bind_params(lambda params: params.get('delay_lam', lam0))
+
         def updfcn(t, z, u, params):
-            lam = params.get('delay_lam', lam0)
-            return lam * (u - z)
+            return lam_of(params) * (u - z)
     else:
         cache = {}
 
@@ -74,7 +74,7 @@ def create_delay_iosystem(model, *, lam=None, inputs=None, outputs=None,
             return a * z + b * u
 
     def outfcn(t, z, u, params):
-        return np.array(z, dtype=float)
+        return z.copy()
 
     labels = [f'z[{k}]' for k in range(m)]
     defaults = {'delay_lam': lam0}

@@ -11,6 +11,7 @@ timebase.  :func:`create_fault_iosystem` turns them into the block that
 feeds ``f[j]`` (and ``d[i]``, ``v[i]``) to the plant.
 """
 
+import math
 import numbers
 
 import numpy as np
@@ -55,6 +56,20 @@ class FaultProfile:
         """
         raise NotImplementedError
 
+    def at(self, t):
+        """Evaluate the profile at one time `t` (a float; the fast path of blocks).
+
+        Parameters
+        ----------
+        t : float
+
+        Returns
+        -------
+        float
+
+        """
+        return float(self(t))
+
     def __add__(self, other):
         if not isinstance(other, FaultProfile):
             return NotImplemented
@@ -88,6 +103,10 @@ class Constant(FaultProfile):
         """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
         return np.zeros_like(np.asarray(t, dtype=float)) + self.value
 
+    def at(self, t):
+        """Value at one time `t` (see :meth:`FaultProfile.at`)."""
+        return self.value
+
     def __repr__(self):
         return f"Constant({self.value:g})"
 
@@ -112,6 +131,10 @@ class Step(FaultProfile):
     def __call__(self, t):
         """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
         return np.where(_on(t, self.time), self.value, 0.0)
+
+    def at(self, t):
+        """Value at one time `t` (see :meth:`FaultProfile.at`)."""
+        return self.value if t >= self.time else 0.0
 
     def __repr__(self):
         return f"Step({self.time:g}, {self.value:g})"
@@ -176,6 +199,12 @@ class ExponentialApproach(FaultProfile):
         s = np.maximum(t - self.start, 0.0)
         return np.where(t >= self.start,
                         self.value * (1.0 - np.exp(-self.rate * s)), 0.0)
+
+    def at(self, t):
+        """Value at one time `t` (see :meth:`FaultProfile.at`)."""
+        if t < self.start:
+            return 0.0
+        return self.value * (1.0 - math.exp(-self.rate * (t - self.start)))
 
     def __repr__(self):
         return (f"ExponentialApproach({self.start:g}, {self.value:g}, "
@@ -277,6 +306,10 @@ class SumProfile(FaultProfile):
         """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
         return sum(term(t) for term in self.terms)
 
+    def at(self, t):
+        """Value at one time `t` (see :meth:`FaultProfile.at`)."""
+        return sum(term.at(t) for term in self.terms)
+
     def __repr__(self):
         return " + ".join(repr(term) for term in self.terms)
 
@@ -298,6 +331,10 @@ class ScaledProfile(FaultProfile):
     def __call__(self, t):
         """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
         return self.gain * self.profile(t)
+
+    def at(self, t):
+        """Value at one time `t` (see :meth:`FaultProfile.at`)."""
+        return self.gain * self.profile.at(t)
 
     def __repr__(self):
         return f"{self.gain:g} * ({self.profile!r})"
@@ -558,9 +595,14 @@ def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
                             f"{type(noise).__name__}")
         nv = np.asarray(noise(0.0)).size
 
+    evals = [prof.at for prof in profiles]
+
     def outfcn(t, x, u, params):
         scale = params.get('fault_scale', 1.0)
-        parts = [np.array([scale * float(prof(t)) for prof in profiles])]
+        f = np.array([scale * ev(t) for ev in evals])
+        if not (nd or nv):
+            return f
+        parts = [f]
         if nd:
             parts.append(np.asarray(disturbance(t), dtype=float))
         if nv:

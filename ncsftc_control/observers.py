@@ -31,6 +31,7 @@ from ._validation import (
     as_matrix,
     as_scalar,
     as_vector,
+    bind_params,
     check_dt,
     multiple_of,
     reject_kwargs,
@@ -155,13 +156,23 @@ def create_learning_observer_iosystem(
                 f"there; received K1={K10.tolist()}. Use a sampled observer "
                 "(dt > 0) for K1 != I")
 
+        # [xhat; Z]' = Mx [xhat; Z] + Mu [ym; u] + [gbar(xhat); 0] with
+        # Mx = [[Abar - L Cbar, Ebar], [-Gamma Cbar, 0]], Mu = [[L, Bbar], [Gamma, 0]]
+        def joint(params):
+            Lg = params.get('obs_L', L0)
+            Gam = params.get('obs_K2', K20) / tau1
+            Mx = np.block([[Ab - Lg @ Cb, Eb], [-Gam @ Cb, np.zeros((l, l))]])
+            Mu = np.block([[Lg, Bb], [Gam, np.zeros((l, m))]])
+            return Mx, Mu
+        joint_of = bind_params(joint)
+        g, n = model._g, model.n
+
         def updfcn(t, x, u, params):
-            Lg, K2g = params.get('obs_L', L0), params.get('obs_K2', K20)
-            xh, Z = x[:nb], x[nb:]
-            ym, uu = u[:p], u[p:]
-            eps = ym - Cb @ xh
-            return np.concatenate([xhat_dot(t, xh, Z, ym, uu, Lg),
-                                   (K2g / tau1) @ eps])
+            Mx, Mu = joint_of(params)
+            out = Mx @ x + Mu @ u
+            if g is not None:
+                out[:n] += g(t, x[:n])
+            return out
         state_labels = ([f'xhat[{i}]' for i in range(nb)]
                         + [f'Z[{j}]' for j in range(l)])
     else:
@@ -204,7 +215,7 @@ def create_learning_observer_iosystem(
                         + [f'Zn[{j}]' for j in range(l)])
 
     def outfcn(t, x, u, params):
-        return np.array(x[:nb + l], dtype=float)
+        return x[:nb + l].copy()
 
     inputs, outputs = _observer_labels(inputs, outputs, nb, m, p, l)
     return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,

@@ -12,7 +12,7 @@ import numpy as np
 from control import nlsys
 
 from ._integrate import rk4_step
-from ._validation import as_scalar, check_dt, reject_kwargs, signal_labels
+from ._validation import as_scalar, bind_params, check_dt, reject_kwargs, signal_labels
 from .errors import SimulationDivergedError
 from .model import check_model
 
@@ -66,24 +66,31 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
     dt = check_dt(dt)
     bound0 = as_scalar(divergence_bound, 'divergence_bound', positive=True)
     n, m, p, l = model.n, model.m, model.p, model.l
-    A, B, C, E = model.A, model.B, model.C, model.E
-    g = model.g
+    A, C = model.A, model.C
+    g = model._g                  # None: no nonlinear term (nothing to add)
     nd = n if disturbance else 0
     nv = p if noise else 0
-    i_f, i_d, i_v = m, m + l, m + l + nd
+    i_v = m + l + nd
+    # x' = A x + [B E I] [z; f; d] + g: one product with the input matrix
+    BE = np.hstack([model.B, model.E] + ([np.eye(n)] if nd else []))
+    CC = np.vstack([C, C])        # [y; ym] = [C; C] x (+ [0; v])
     plant_name = model.name if name is None else name
 
     def deriv(t, x, u):
-        xdot = A @ x + g(t, x) + B @ u[:m] + E @ u[i_f:i_d]
-        if nd:
-            xdot = xdot + u[i_d:i_v]
+        xdot = A @ x + BE @ u[:i_v]
+        if g is not None:
+            xdot += g(t, x)
         return xdot
 
+    bound_of = bind_params(lambda params: params.get('plant_divergence_bound',
+                                                     bound0))
+
     def check(t, x, params):
-        bound = params.get('plant_divergence_bound', bound0)
-        nrm = np.linalg.norm(x)
-        if not nrm <= bound:
-            raise SimulationDivergedError(t, nrm, bound, plant_name)
+        bound = bound_of(params)
+        nrm2 = float(x @ x)
+        if not nrm2 <= bound * bound:
+            raise SimulationDivergedError(t, float(np.sqrt(nrm2)), bound,
+                                          plant_name)
 
     if dt == 0:
         def updfcn(t, x, u, params):
@@ -94,10 +101,14 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
             check(t, x, params)
             return rk4_step(lambda s, xs: deriv(s, xs, u), t, x, dt)
 
-    def outfcn(t, x, u, params):
-        y = C @ x
-        ym = y + u[i_v:i_v + nv] if nv else y
-        return np.concatenate([y, ym])
+    if nv:
+        def outfcn(t, x, u, params):
+            out = CC @ x
+            out[p:] += u[i_v:i_v + nv]
+            return out
+    else:
+        def outfcn(t, x, u, params):
+            return CC @ x
 
     inputs = signal_labels(
         inputs, 'inputs',

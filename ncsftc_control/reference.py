@@ -8,6 +8,8 @@ with zero initial states and in either timebase.  The default is the
 paper's :math:`Y_d = [\sin t, \cos t]`.
 """
 
+import math
+
 import numpy as np
 import scipy.linalg
 from control import nlsys
@@ -72,8 +74,10 @@ def create_reference_iosystem(S=None, Q=None, w0=None, *, inputs=None,
     p = Q.shape[0]
 
     if default:
-        def w_of_t(t):
-            return np.array([np.sin(t), np.cos(t)])
+        # Yd = w = [sin t, cos t]: no product with Q = I
+        def outfcn(t, x, u, params):
+            s, c = math.sin(t), math.cos(t)
+            return np.array([s, c, s, c])
     else:
         evals, evecs = np.linalg.eig(S)
         diag = np.linalg.cond(evecs) < 1e8
@@ -86,9 +90,9 @@ def create_reference_iosystem(S=None, Q=None, w0=None, *, inputs=None,
             def w_of_t(t):
                 return scipy.linalg.expm(S * t) @ w0
 
-    def outfcn(t, x, u, params):
-        w = w_of_t(t)
-        return np.concatenate([Q @ w, w])
+        def outfcn(t, x, u, params):
+            w = w_of_t(t)
+            return np.concatenate([Q @ w, w])
 
     outputs = signal_labels(outputs, 'outputs',
                             [f'yd[{i}]' for i in range(p)]

@@ -11,7 +11,8 @@ returns a :class:`ScenarioResult` with the metrics of the paper's figures.
 from dataclasses import dataclass, field
 
 import numpy as np
-from control import input_output_response
+from control import InterconnectedSystem, NonlinearIOSystem, StateSpace, input_output_response
+from scipy.integrate import solve_ivp
 
 from ._validation import as_scalar, check_dt
 from .closedloop import create_ncs_iosystem
@@ -21,7 +22,7 @@ from .metrics import fault_settling_times, final_abs_error, peak_abs, tracking_r
 from .robot import single_link_robot
 
 __all__ = ['simulate', 'run_scenario', 'ScenarioResult', 'signal_block',
-           'time_vector']
+           'time_vector', 'LoopEvaluator', 'exogenous_breaks', 'SOLVER_DEFAULTS']
 
 
 def time_vector(duration, step):
@@ -48,8 +49,303 @@ def time_vector(duration, step):
     return np.arange(n + 1) * step
 
 
-def simulate(sys, T, X0=0, U=0, params=None, *, max_step=None, **kwargs):
-    """Simulate a loop with :func:`control.input_output_response`.
+#: Solver settings of :func:`simulate` in continuous time: with the loop
+#: integrated in pieces between the exogenous signals' jumps these keep the
+#: 100-s Case 1 run of the robot within 1e-6 of a DOP853 rtol = 1e-12 reference
+#: (``benchmarks/bench_interconnect.py``).
+SOLVER_DEFAULTS = {'method': 'DOP853', 'rtol': 1e-7, 'atol': 1e-10}
+
+
+class LoopEvaluator:
+    r"""Evaluate an interconnected system once per call, blocks in dependency order.
+
+    :class:`control.InterconnectedSystem` finds its internal signals by a
+    fixed-point iteration over all blocks, several passes per call.  This
+    evaluator orders the blocks once, so that every block is evaluated after
+    the blocks its direct feedthrough depends on, and evaluates each block
+    exactly once per call.  For unit connections (every block input fed by
+    one signal with gain 1, as in :func:`create_ncs_iosystem`) it performs the
+    same floating-point operations as python-control, so its right-hand side
+    and outputs are bitwise identical to ``sys._rhs`` and ``sys._out``.
+
+    Parameters
+    ----------
+    sys : control.InterconnectedSystem
+        The system; its parameters are read at construction (call
+        ``sys._update_params(params)`` first, as :func:`simulate` does).
+
+    Attributes
+    ----------
+    order : list of str
+        Block names in evaluation order.
+    feedthrough : dict
+        Block name -> indices of its inputs with a direct feedthrough
+        (found by probing each block's output function).
+
+    Raises
+    ------
+    ValueError
+        If the blocks form an algebraic loop (a cycle of direct
+        feedthroughs), which no evaluation order resolves.
+    """
+
+    def __init__(self, sys):
+        if not isinstance(sys, InterconnectedSystem):
+            raise TypeError("sys must be a control.InterconnectedSystem; "
+                            f"received {type(sys).__name__}")
+        blocks = sys.syslist
+        nout = sum(b.noutputs for b in blocks)
+        nin = sum(b.ninputs for b in blocks)
+        self.sys, self.nu = sys, sys.ninputs
+        cmap, imap, omap = sys.connect_map, sys.input_map, sys.output_map
+        full = np.hstack([cmap, imap])
+        self.unit = bool(np.all((full == 0) | (full == 1))
+                         and np.all((full != 0).sum(axis=1) <= 1)
+                         and np.all((omap == 0) | (omap == 1))
+                         and np.all((omap != 0).sum(axis=1) == 1))
+        # buffer: block outputs | external inputs | a constant zero
+        self._zero = nout + self.nu
+        src = np.full(nin, self._zero)
+        for r in range(nin):
+            nz = np.flatnonzero(full[r])
+            if nz.size:
+                src[r] = nz[0]
+        steps, xo, io, oo = [], 0, 0, 0
+        for b in blocks:
+            steps.append(dict(blk=b, xs=slice(xo, xo + b.nstates),
+                              rows=slice(io, io + b.ninputs),
+                              osl=slice(oo, oo + b.noutputs),
+                              src=src[io:io + b.ninputs]))
+            xo, io, oo = xo + b.nstates, io + b.ninputs, oo + b.noutputs
+        self.nstates, self.nout, self.nin = xo, nout, nin
+        owner = np.empty(nout, dtype=int)
+        for k, st in enumerate(steps):
+            owner[st['osl']] = k
+        self.feedthrough = {}
+        deps = []
+        for st in steps:
+            ft = _feedthrough(st['blk'])
+            self.feedthrough[st['blk'].name] = ft
+            deps.append({int(owner[st['src'][i]]) for i in ft
+                         if st['src'][i] < nout})
+        order = _topological(deps, [st['blk'].name for st in steps])
+        self.order = [steps[k]['blk'].name for k in order]
+        self._steps = [steps[k] for k in order]
+        self._dynamic = [st for st in steps if st['blk'].nstates]
+        self._omap_src = (np.array([int(np.flatnonzero(row)[0]) for row in omap])
+                          if self.unit else None)
+        self._omap, self._cmap, self._imap = omap, cmap, imap
+        self._bind()
+
+    def _bind(self):
+        # Bind each block's functions and parameters once.
+        for st in self._steps + self._dynamic:
+            blk = st['blk']
+            plain = type(blk) is NonlinearIOSystem
+            par = getattr(blk, '_current_params', blk.params)
+            st['out'] = (_plain(blk.outfcn, par) if plain and blk.outfcn
+                         is not None else blk._out)
+            st['upd'] = (_plain(blk.updfcn, par) if plain else blk._rhs)
+            idx = st['src']
+            contiguous = (idx.size and np.all(np.diff(idx) == 1)
+                          and idx[-1] < self._zero)
+            st['take'] = (slice(int(idx[0]), int(idx[-1]) + 1) if contiguous
+                          else idx)
+        self._buf = np.zeros(self._zero + 1)
+
+    def _inputs(self, st, buf, u):
+        if self.unit:
+            return buf[st['take']]
+        rows = st['rows']
+        return self._cmap[rows] @ buf[:self.nout] + self._imap[rows] @ u
+
+    def evaluate(self, t, x, u=()):
+        """Block outputs and inputs at ``(t, x, u)``.
+
+        Parameters
+        ----------
+        t : float
+        x : ndarray, shape (nstates,)
+        u : array_like, shape (ninputs,), optional
+            External inputs.
+
+        Returns
+        -------
+        ylist : ndarray, shape (noutputs + ninputs of all blocks,)
+            Outputs then inputs of every block, as python-control's
+            ``_compute_static_io`` returns them.
+        """
+        u = np.asarray(u, dtype=float).reshape(-1)
+        buf = self._buf
+        buf[self.nout:self._zero] = u
+        ulist = np.zeros(self.nin)
+        for st in self._steps:
+            ub = self._inputs(st, buf, u)
+            ulist[st['rows']] = ub
+            buf[st['osl']] = np.asarray(st['out'](t, x[st['xs']], ub)).reshape(-1)
+        return np.concatenate([buf[:self.nout], ulist])
+
+    def output(self, t, x, u=()):
+        """The system's outputs, as ``sys._out(t, x, u)``.
+
+        Parameters
+        ----------
+        t : float
+        x : ndarray, shape (nstates,)
+        u : array_like, shape (ninputs,), optional
+
+        Returns
+        -------
+        ndarray, shape (noutputs,)
+        """
+        ylist = self.evaluate(t, x, u)
+        if self.unit:
+            return ylist[self._omap_src]
+        return self._omap @ ylist
+
+    def rhs(self, t, x, u=()):
+        """State derivative (or next state in sampled time), as ``sys._rhs(t, x, u)``.
+
+        Parameters
+        ----------
+        t : float
+        x : ndarray, shape (nstates,)
+        u : array_like, shape (ninputs,), optional
+
+        Returns
+        -------
+        ndarray, shape (nstates,)
+        """
+        buf = self._buf
+        if self.nu:
+            u = np.asarray(u, dtype=float).reshape(-1)
+            buf[self.nout:self._zero] = u
+        for st in self._steps:
+            buf[st['osl']] = st['out'](t, x[st['xs']], self._inputs(st, buf, u))
+        xdot = np.empty(self.nstates)
+        for st in self._dynamic:
+            xdot[st['xs']] = st['upd'](t, x[st['xs']], self._inputs(st, buf, u))
+        return xdot
+
+    def step(self, t, x, u=()):
+        """Outputs and next state of a sampled system in one evaluation.
+
+        Parameters
+        ----------
+        t : float
+        x : ndarray, shape (nstates,)
+        u : array_like, shape (ninputs,), optional
+
+        Returns
+        -------
+        y : ndarray, shape (noutputs,)
+        x_next : ndarray, shape (nstates,)
+        """
+        xn = self.rhs(t, x, u)
+        if self.unit and np.all(self._omap_src < self.nout):
+            return self._buf[self._omap_src], xn    # the outputs just computed
+        return self.output(t, x, u), xn
+
+
+def _plain(fn, par):
+    def call(t, x, u):
+        return fn(t, x, u, par)
+    return call
+
+
+def _feedthrough(blk):
+    """Indices of the inputs of `blk` that reach its outputs directly."""
+    if blk.ninputs == 0:
+        return []
+    if isinstance(blk, StateSpace):
+        return [int(k) for k in np.flatnonzero(np.any(np.asarray(blk.D) != 0, axis=0))]
+    rng = np.random.default_rng(0)
+    found = set()
+    try:
+        for _ in range(2):
+            x = rng.standard_normal(blk.nstates) * 0.1
+            u0 = rng.standard_normal(blk.ninputs) * 0.1
+            t = float(rng.uniform(0.1, 1.0))
+            y0 = np.asarray(blk._out(t, x, u0)).reshape(-1)
+            for k in range(blk.ninputs):
+                u1 = u0.copy()
+                u1[k] += 0.5
+                if not np.array_equal(np.asarray(blk._out(t, x, u1)).reshape(-1), y0):
+                    found.add(k)
+    except Exception:      # noqa: BLE001 - a block that cannot be probed
+        return list(range(blk.ninputs))
+    return sorted(found)
+
+
+def _topological(deps, names):
+    order, done, busy = [], set(), set()
+
+    def visit(k, path):
+        if k in done:
+            return
+        if k in busy:
+            cyc = [names[j] for j in path[path.index(k):]] + [names[k]]
+            raise ValueError("the blocks form an algebraic loop (direct "
+                             f"feedthroughs {' -> '.join(cyc)}); break it "
+                             "with a block that has no direct feedthrough")
+        busy.add(k)
+        for j in sorted(deps[k]):
+            visit(j, path + [k])
+        busy.discard(k)
+        done.add(k)
+        order.append(k)
+
+    for k in range(len(deps)):
+        visit(k, [])
+    return order
+
+
+def exogenous_breaks(sys, T0=-np.inf, Tf=np.inf):
+    """Times where a block's exogenous signal jumps (fault changes, noise samples).
+
+    Read from the blocks' ``fault_profiles`` (their ``change_times``) and
+    ``noise`` (its sample ``period``) attributes, as
+    :func:`~ncsftc_control.faults.create_fault_iosystem` sets them.
+
+    Parameters
+    ----------
+    sys : control.InputOutputSystem
+    T0, Tf : float, optional
+        Keep only times strictly inside ``(T0, Tf)``.
+
+    Returns
+    -------
+    ndarray
+        Sorted, unique.
+    """
+    blocks = getattr(sys, 'syslist', [sys])
+    times = []
+    for blk in blocks:
+        times += fault_change_times(getattr(blk, 'fault_profiles', []) or [])
+        period = getattr(getattr(blk, 'noise', None), 'period', None)
+        if period and np.isfinite(Tf):
+            k0 = max(int(np.floor(max(T0, 0.0) / period)), 0)
+            k1 = int(np.ceil(Tf / period))
+            times += list(np.arange(k0, k1 + 1) * period)
+    times = np.unique(np.asarray(times, dtype=float))
+    return times[(times > T0) & (times < Tf)]
+
+
+def simulate(sys, T, X0=0, U=0, params=None, *, method=None, rtol=None,
+             atol=None, max_step=None, breaks=None, solve_ivp_kwargs=None,
+             engine='fast'):
+    r"""Simulate a loop: :func:`control.input_output_response`, accurate and fast.
+
+    In continuous time the run is integrated in pieces between the times
+    where an exogenous signal jumps (the fault profile's change times and
+    the noise samples, :func:`exogenous_breaks`, plus `breaks`), so the
+    solver never integrates across a discontinuity, with the tolerances of
+    :data:`SOLVER_DEFAULTS`.  Each piece is one
+    :func:`scipy.integrate.solve_ivp` call on the loop's right-hand side,
+    evaluated by :class:`LoopEvaluator` (every block once per call, in
+    dependency order).  A run without breaks, with the same solver settings,
+    is bitwise identical to :func:`control.input_output_response`.
+    Sampled systems are stepped exactly as python-control steps them.
 
     Parameters
     ----------
@@ -58,18 +354,27 @@ def simulate(sys, T, X0=0, U=0, params=None, *, max_step=None, **kwargs):
     T : array_like
         Time vector (in sampled time its step must equal ``sys.dt``).
     X0, U : array_like or float, optional
-        Initial state and inputs (default 0).
+        Initial state and external inputs (default 0); `U` as in
+        :func:`control.input_output_response` (linearly interpolated).
     params : dict, optional
         Parameter overrides.
+    method, rtol, atol : optional
+        Solver, relative and absolute tolerance; default
+        :data:`SOLVER_DEFAULTS` (DOP853, 1e-7, 1e-10).
     max_step : float, optional
-        Largest solver step in continuous time (default: the step of `T`),
-        so that fault steps and noise samples are resolved.
-    **kwargs
-        Passed to :func:`control.input_output_response`.
+        Largest solver step (default: none).
+    breaks : array_like or False, optional
+        Extra break times; ``False`` integrates in one piece.
+    solve_ivp_kwargs : dict, optional
+        Further :func:`scipy.integrate.solve_ivp` options.
+    engine : {'fast', 'python-control'}, optional
+        ``'python-control'`` runs :func:`control.input_output_response`
+        on each piece instead (the reference path; same result, slower).
 
     Returns
     -------
     control.TimeResponseData
+        With states.
 
     Raises
     ------
@@ -77,14 +382,33 @@ def simulate(sys, T, X0=0, U=0, params=None, *, max_step=None, **kwargs):
         If the state leaves the plant's divergence bound or a result is not
         finite.
 
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import ncsftc_control as nc
+    >>> clsys = nc.create_ncs_iosystem(nc.single_link_robot())
+    >>> resp = nc.simulate(clsys, np.linspace(0, 30, 3001))
+    >>> float(resp.outputs[clsys.find_output('fhat[0]'), -1].round(3))
+    0.5
+
     """
+    if engine not in ('fast', 'python-control'):
+        raise ValueError("engine must be 'fast' or 'python-control'; "
+                         f"received {engine!r}")
     T = np.asarray(T, dtype=float)
-    if sys.isctime():
-        ivp = dict(kwargs.pop('solve_ivp_kwargs', {}))
-        ivp.setdefault('max_step', max_step if max_step is not None
-                       else float(np.min(np.diff(T))))
-        kwargs['solve_ivp_kwargs'] = ivp
-    resp = input_output_response(sys, T, U, X0, params=params or {}, **kwargs)
+    if T.ndim != 1 or T.size < 2 or np.any(np.diff(T) <= 0):
+        raise ValueError("T must be an increasing 1-D time vector with at "
+                         f"least 2 points; received shape {T.shape}")
+    ivp = dict(SOLVER_DEFAULTS)
+    ivp.update(solve_ivp_kwargs or {})
+    for key, val in (('method', method), ('rtol', rtol), ('atol', atol),
+                     ('max_step', max_step)):
+        if val is not None:
+            ivp[key] = val
+    if engine == 'python-control' or not isinstance(sys, InterconnectedSystem):
+        resp = _simulate_ct(sys, T, X0, U, params, ivp, breaks)
+    else:
+        resp = _simulate_fast(sys, T, X0, U, params, ivp, breaks)
     states = np.atleast_2d(resp.states)
     bad = ~np.all(np.isfinite(states), axis=0)
     if bad.any():
@@ -92,6 +416,124 @@ def simulate(sys, T, X0=0, U=0, params=None, *, max_step=None, **kwargs):
         raise SimulationDivergedError(T[k], float('inf'), float('nan'),
                                       sys.name)
     return resp
+
+
+def _pieces(sys, T, breaks):
+    if not sys.isctime() or breaks is False:
+        return [T[0], T[-1]]
+    cut = list(exogenous_breaks(sys, T[0], T[-1]))
+    if breaks is not None:
+        extra = np.asarray(breaks, dtype=float).reshape(-1)
+        cut += [b for b in extra if T[0] < b < T[-1]]
+    return [T[0]] + sorted(set(cut)) + [T[-1]]
+
+
+def _input_array(sys, T, U):
+    U = np.asarray(U, dtype=float)
+    if U.ndim == 0 or U.size == 0:
+        return np.full((sys.ninputs, T.size), float(U) if U.size else 0.0)
+    U = U.reshape(-1, T.size) if U.size == sys.ninputs * T.size else U
+    if U.ndim == 1 and U.size == sys.ninputs:
+        return np.outer(U, np.ones(T.size))
+    if U.shape != (sys.ninputs, T.size):
+        raise ValueError(f"U must have shape ({sys.ninputs}, {T.size}) (one row "
+                         f"per input of {sys.name!r}); received shape {U.shape}")
+    return U
+
+
+def _simulate_ct(sys, T, X0, U, params, ivp, breaks):
+    # python-control on each piece, the state carried over.
+    from control import TimeResponseData
+    edges = _pieces(sys, T, breaks)
+    if len(edges) == 2:
+        opts = ({k: v for k, v in ivp.items()} if sys.isctime() else None)
+        return input_output_response(sys, T, U, X0, params=params or {},
+                                     solve_ivp_kwargs=opts, return_states=True)
+    Uf = _input_array(sys, T, U)
+    x = X0
+    ts, ys, xs, us = [], [], [], []
+    for k, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        last = k == len(edges) - 2
+        sel = (T >= a) & ((T <= b) if last else (T < b))
+        tp = np.unique(np.concatenate([[a], T[sel], [b]]))
+        Up = np.vstack([np.interp(tp, T, row) for row in Uf]) if sys.ninputs \
+            else 0
+        r = input_output_response(sys, tp, Up, x, params=params or {},
+                                  solve_ivp_kwargs=dict(ivp), return_states=True)
+        keep = np.isin(tp, T[sel])
+        ts.append(tp[keep])
+        ys.append(np.atleast_2d(r.outputs)[:, keep])
+        xs.append(np.atleast_2d(r.states)[:, keep])
+        us.append(np.atleast_2d(r.inputs)[:, keep] if sys.ninputs
+                  else np.zeros((0, keep.sum())))
+        x = np.atleast_2d(r.states)[:, -1]
+    return TimeResponseData(
+        np.concatenate(ts), np.hstack(ys), np.hstack(xs), np.hstack(us),
+        params=params, issiso=sys.issiso(), output_labels=sys.output_labels,
+        input_labels=sys.input_labels, state_labels=sys.state_labels,
+        sysname=sys.name, title="Input/output response for " + sys.name,
+        return_x=True)
+
+
+def _simulate_fast(sys, T, X0, U, params, ivp, breaks):
+    from control import TimeResponseData
+    from control.nlsys import _process_vector_argument
+    X0, _ = _process_vector_argument(X0, "X0", sys.nstates)
+    X0 = np.asarray(X0, dtype=float)
+    Uf = _input_array(sys, T, U)
+    sys._update_params(params)
+    ev = LoopEvaluator(sys)
+    nu = sys.ninputs
+
+    def ufun(t):      # python-control's interpolation of U, verbatim
+        idx = np.clip(np.searchsorted(T, t, side='left'), 1, len(T) - 1)
+        dt = (t - T[idx - 1]) / (T[idx] - T[idx - 1])
+        return Uf[..., idx - 1] * (1. - dt) + Uf[..., idx] * dt
+
+    if sys.isdtime(strict=True):
+        if not np.isclose(T[1] - T[0], sys.dt) and sys.dt is not True:
+            raise ValueError("Time steps `T` must be equal to sampling time")
+        x = X0
+        Y = np.empty((sys.noutputs, T.size))
+        Xs = np.empty((sys.nstates, T.size))
+        for k, t in enumerate(T):
+            Xs[:, k] = x
+            y, x = ev.step(t, x, ufun(t) if nu else ())
+            Y[:, k] = y
+        success, message = True, None
+    else:
+        if nu:
+            def rhs(t, x):
+                return ev.rhs(t, x, ufun(t))
+        else:
+            rhs = ev.rhs
+        edges = _pieces(sys, T, breaks)
+        x = X0
+        Xs = np.empty((sys.nstates, T.size))
+        success, message = True, None
+        for k, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+            last = k == len(edges) - 2
+            sel = np.flatnonzero((T >= a) & ((T <= b) if last else (T < b)))
+            t_eval = T[sel]
+            if t_eval.size and t_eval[-1] != b:
+                t_eval = np.append(t_eval, b)
+            elif not t_eval.size:
+                t_eval = np.array([b])
+            sol = solve_ivp(rhs, (a, b), x, t_eval=t_eval, vectorized=False,
+                            **ivp)
+            if not sol.success:
+                raise RuntimeError("solve_ivp failed: " + sol.message)
+            Xs[:, sel] = sol.y[:, :sel.size]
+            x = sol.y[:, -1]
+        Y = np.empty((sys.noutputs, T.size))
+        for k, t in enumerate(T):
+            Y[:, k] = ev.output(t, Xs[:, k], ufun(t) if nu else ())
+    return TimeResponseData(
+        T, Y, Xs, Uf, params=params, issiso=sys.issiso(),
+        output_labels=sys.output_labels, input_labels=sys.input_labels,
+        state_labels=sys.state_labels, sysname=sys.name,
+        title="Input/output response for " + sys.name, return_x=True,
+        success=success, message=message)
 
 
 def signal_block(resp, prefix):
@@ -204,8 +646,9 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
     compensation : bool, optional
         False gives the loop without fault compensation (L3 = 0).
     max_step : float, optional
-        Largest solver step in continuous time; default 0.05 s, or the
-        noise sample period when the scenario has measurement noise.
+        Largest solver step in continuous time; default none (the run is
+        integrated in pieces between the fault changes and noise samples,
+        see :func:`simulate`).
     **kwargs
         Passed to :func:`create_ncs_iosystem` (replacement blocks).
 
@@ -226,9 +669,6 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
     T = time_vector(duration, dt if dt else step)
     exo = clsys.syslist[0]
     changes = fault_change_times(getattr(exo, 'fault_profiles', []))
-    if max_step is None:
-        noise = getattr(exo, 'noise', None)
-        max_step = min(0.05, getattr(noise, 'period', 0.05))
     diverged_at = None
     try:
         resp = simulate(clsys, T, max_step=max_step)
