@@ -107,6 +107,90 @@ class NCSModel:
             if not np.all(np.isfinite(val)):
                 raise ValueError(f"g(0, 0) must be finite; received {val}")
 
+    @classmethod
+    def from_iosystem(cls, sys, E, *, lam=1.0, xeq=None, ueq=None, region=1.0,
+                      samples=256, seed=0, name=None, **kwargs):
+        r"""Build the model from a python-control plant (``ct.nlsys`` or ``ct.ss``).
+
+        The plant :math:`\dot x = F(t, x, u)`, :math:`y = h(x)` is written as
+        eq. (1) in deviation coordinates about the equilibrium
+        :math:`(x_{eq}, u_{eq})`: :math:`A, B, C` are its linearisation
+        (central differences of ``sys.dynamics`` and ``sys.output`` with the
+        step :math:`2^{-20}`; the matrices themselves for ``ct.ss``), and
+        :math:`g(t, x) = F(t, x_{eq} + x, u_{eq}) - A x` is the remainder.
+        Eq. (1) needs the input to enter affinely with a constant `B` and
+        the output to be linear; both are checked at the sample points.
+
+        The Lipschitz constant of `g` over the box
+        :math:`|x_i| \le r_i` (`region`) is estimated as the largest spectral
+        norm of the Jacobian of `g` over the box's vertices (up to 2^12 of
+        them), its centre and `samples` seeded uniform points: by the mean
+        value theorem the true constant is the supremum of that norm over the
+        box, so the estimate is a lower bound, exact when the supremum is at a
+        sampled point (a vertex, for the pendulum-type terms
+        :math:`\sin\theta - \theta`).  It is reported in
+        ``model.lipschitz_estimate``.
+
+        Parameters
+        ----------
+        sys : control.NonlinearIOSystem or control.StateSpace
+            Continuous-time plant with `m` inputs (the actuator signal) and
+            `p` outputs, no direct feedthrough.
+        E : array_like, shape (n, l)
+            Fault distribution matrix (the fault is not an input of `sys`).
+        lam : float, optional
+            Network rate :math:`\lambda` (default 1).
+        xeq, ueq : array_like, optional
+            Equilibrium (default 0): :math:`F(0, x_{eq}, u_{eq}) = 0`.
+        region : float or array_like, shape (n,), optional
+            Half-widths :math:`r_i` of the box around `xeq` over which the
+            Lipschitz constant is estimated (default 1).
+        samples : int, optional
+            Number of random sample points (default 256).
+        seed : int, optional
+            Seed of the sample points.
+        name : str, optional
+            Model name; default ``sys.name``.
+
+        Returns
+        -------
+        NCSModel
+            With ``lipschitz_estimate`` (dict: ``gamma``, ``region``,
+            ``points``, ``argmax``, ``method``) and ``operating_point``
+            (dict: ``xeq``, ``ueq``, ``yeq``).
+
+        Raises
+        ------
+        ValueError
+            If `sys` is not continuous, ``(xeq, ueq)`` is not an equilibrium,
+            the input does not enter affinely or the output is not linear.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import control as ct
+        >>> import ncsftc_control as nc
+        >>> def f(t, x, u, params):
+        ...     return np.array([x[1], -np.sin(x[0]) - 0.5 * x[1] + u[0]])
+        >>> pend = ct.nlsys(f, None, inputs=1, states=2, outputs=2, name='pend')
+        >>> model = nc.NCSModel.from_iosystem(pend, E=[[0], [1]], region=0.5)
+        >>> model.A.round(6).tolist()
+        [[0.0, 1.0], [-1.0, -0.5]]
+        >>> round(model.gamma, 4)     # 1 - cos(0.5)
+        0.1224
+
+        """
+        reject_kwargs(kwargs)
+        from ._plantfit import fit_iosystem
+        parts = fit_iosystem(sys, E, xeq=xeq, ueq=ueq, region=region,
+                             samples=samples, seed=seed)
+        model = cls(parts['A'], parts['B'], parts['C'], parts['E'],
+                    g=parts['g'], gamma=parts['gamma'], lam=lam,
+                    name=sys.name if name is None else name)
+        model.lipschitz_estimate = parts['lipschitz']
+        model.operating_point = parts['operating_point']
+        return model
+
     # Sizes
     @property
     def n(self):

@@ -134,3 +134,102 @@ def test_pbh_agrees_with_python_control_rank_on_small_systems(rng):
     C = np.zeros((1, 20))
     C[0, 0] = 1.0
     assert pbh_observable(A, C)
+
+
+# -- NCSModel.from_iosystem -------------------------------------------------
+
+def _robot_nlsys():
+    """The Section 5 robot written as a plain ct.nlsys from eq. (35), by hand."""
+    import control as ct
+
+    def f(t, x, u, params):
+        th_m, om_m, th_1, om_1 = x
+        return np.array([om_m,
+                         -48.6 * th_m - 1.25 * om_m + 48.6 * th_1 + 21.6 * u[0],
+                         10.0 * om_1,
+                         1.95 * th_m - 1.95 * th_1 - 0.333 * np.sin(th_1)])
+    return ct.nlsys(f, lambda t, x, u, params: x[:2], inputs=1, states=4, outputs=2,
+                    name='robot')
+
+
+def _pendulums_nlsys():
+    """Two pendulums (g = 9.81, damping 0.5) coupled by a spring k = 2, a torque on each."""
+    import control as ct
+
+    def f(t, x, u, params):
+        th1, om1, th2, om2 = x
+        return np.array([om1, -9.81 * np.sin(th1) - 0.5 * om1 + 2 * (th2 - th1) + u[0],
+                         om2, -9.81 * np.sin(th2) - 0.5 * om2 + 2 * (th1 - th2) + u[1]])
+    return ct.nlsys(f, lambda t, x, u, params: x[[0, 2]], inputs=2, states=4, outputs=2,
+                    name='pendulums')
+
+
+def test_from_iosystem_round_trips_the_robot(robot):
+    """The robot as a ct.nlsys gives the robot's plant: the same vector field, and
+    A = the robot's linearisation A + dg/dx(0) (eq. (1) with g the remainder)."""
+    model = nc.NCSModel.from_iosystem(_robot_nlsys(), E=robot.E, lam=1.0,
+                                      region=[1, 1, 1, 1])
+    np.testing.assert_allclose(model.A, robot.A + robot.g_jacobian(), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(model.B, robot.B)
+    np.testing.assert_array_equal(model.C, robot.C)
+    np.testing.assert_array_equal(model.E, robot.E)
+    assert (model.n, model.m, model.p, model.l, model.lam) == (4, 1, 2, 1, 1.0)
+    rng = np.random.default_rng(3)
+    for x in rng.uniform(-2, 2, (20, 4)):
+        np.testing.assert_allclose(model.A @ x + model.g(0, x), robot.A @ x + robot.g(0, x),
+                                   rtol=0, atol=1e-12)
+    np.testing.assert_allclose(model.g_jacobian(), 0, atol=1e-8)
+    # g = -0.333 (sin x3 - x3): Lipschitz constant on |x3| <= 1 is 0.333 (1 - cos 1),
+    # attained at the box's vertices, which are sampled
+    assert model.gamma == pytest.approx(0.333 * (1 - np.cos(1.0)), rel=1e-8)
+    assert model.lipschitz_estimate['points'] >= 16
+    # designs on the linearisation coincide with the robot's
+    a, b = nc.design_pole_placement(model), nc.design_pole_placement(robot)
+    for key in ('L', 'K2', 'L2', 'L3', 'feedforward'):
+        np.testing.assert_allclose(getattr(a, key), getattr(b, key), rtol=1e-9, atol=1e-9)
+    # and the loop runs the same trajectories (same vector field, same gains)
+    T = np.linspace(0, 25, 251)
+    ra = nc.simulate(nc.create_ncs_iosystem(model, gains=b), T)
+    rb = nc.simulate(nc.create_ncs_iosystem(robot, gains=b), T)
+    np.testing.assert_allclose(ra.states, rb.states, rtol=0, atol=1e-6)
+
+
+def test_from_iosystem_two_input_plant():
+    model = nc.NCSModel.from_iosystem(_pendulums_nlsys(), E=[[0, 0], [1, 0], [0, 0], [0, 1]],
+                                      lam=2.0, region=[0.5, 2, 0.5, 2])
+    # analytic linearisation of the pendulums at rest
+    A = np.array([[0, 1, 0, 0], [-11.81, -0.5, 2, 0], [0, 0, 0, 1], [2, 0, -11.81, -0.5]])
+    np.testing.assert_allclose(model.A, A, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(model.B, [[0, 0], [1, 0], [0, 0], [0, 1]], atol=1e-12)
+    np.testing.assert_allclose(model.C, [[1, 0, 0, 0], [0, 0, 1, 0]], atol=1e-12)
+    # Jacobian of g: -9.81 (cos th - 1) on the two omega rows, largest at |th| = 0.5
+    assert model.gamma == pytest.approx(9.81 * (1 - np.cos(0.5)), rel=1e-8)
+    assert model.is_observable() and model.is_controllable()
+    g = nc.design_pole_placement(model, outputs=[0])
+    cl = nc.create_ncs_iosystem(model, gains=g, inputs='fault')
+    assert cl.ninputs == 2
+
+
+def test_from_iosystem_linear_and_errors():
+    import control as ct
+    sys = ct.ss([[0, 1], [-2, -3]], [[0], [1]], [[1, 0]], 0, name='lin')
+    model = nc.NCSModel.from_iosystem(sys, E=[[0], [1]])
+    assert model.gamma == 0 and model._g is None and model.name == 'lin'
+    with pytest.raises(ValueError, match=r'sys must have no direct feedthrough \(D = 0\)'):
+        nc.NCSModel.from_iosystem(ct.ss([[-1]], [[1]], [[1]], [[1]]), E=[[1]])
+    with pytest.raises(ValueError, match='sys must be a continuous-time plant'):
+        nc.NCSModel.from_iosystem(ct.ss([[0.5]], [[1]], [[1]], 0, dt=0.1), E=[[1]])
+    with pytest.raises(ValueError, match='xeq, ueq must be an equilibrium of sys'):
+        nc.NCSModel.from_iosystem(_pendulums_nlsys(), E=np.zeros((4, 1)), xeq=[1, 0, 0, 0])
+    bilinear = ct.nlsys(lambda t, x, u, p: np.array([-x[0] + x[0] * u[0]]), None,
+                        inputs=1, states=1, outputs=1)
+    with pytest.raises(ValueError, match='sys must be input-affine with a constant input'):
+        nc.NCSModel.from_iosystem(bilinear, E=[[1]])
+    squared = ct.nlsys(lambda t, x, u, p: -x, lambda t, x, u, p: x ** 2 + x,
+                       inputs=1, states=1, outputs=1)
+    with pytest.raises(ValueError, match='sys must have a linear output'):
+        nc.NCSModel.from_iosystem(squared, E=[[1]])
+    with pytest.raises(ValueError, match=r'E must have shape \(4, any\)'):
+        nc.NCSModel.from_iosystem(_pendulums_nlsys(), E=np.zeros((3, 1)))
+    with pytest.raises(TypeError, match='sys must be a python-control system'):
+        nc.NCSModel.from_iosystem(np.eye(2), E=np.eye(2))
