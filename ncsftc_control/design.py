@@ -20,7 +20,8 @@ r"""Gain design helpers that need no LMI solver.
 from dataclasses import dataclass, field
 
 import numpy as np
-from control import margin, place, series, ss
+from control import disk_margins, margin, place, series, ss
+from control.exception import ControlMIMONotImplemented
 
 from ._validation import as_matrix, as_scalar, reject_kwargs
 from .model import check_model
@@ -448,43 +449,104 @@ def default_exosystem(model, S=None, Q=None):
 
 
 
-def loop_margins(model, gains):
+def loop_margins(model, gains, *, omega=None):
     r"""Stability margins of the observer-based loop, broken at the plant input.
 
-    The loop is the linearized augmented plant :math:`u \mapsto Y` in
-    series with the compensator :math:`Y \mapsto u` formed by the joint
+    The loop is the linearized augmented plant :math:`P: u \mapsto Y` in
+    series with the compensator :math:`K: Y \mapsto u` formed by the joint
     state/fault observer (:math:`K_1 = I`, :math:`\Gamma = K_2/\tau_1`) and
     :math:`u = -L_2 \hat x - L_3 \hat f` (the compensator's own copy of
-    :math:`u` is not broken).  The delay margin is the extra input delay the
-    continuous loop tolerates, :math:`\phi_m / \omega_{c}`.
+    :math:`u` is not broken); the loop transfer is :math:`L = -K P`
+    (:math:`m \times m`).  Reported, with python-control's functions:
+
+    * **loop at a time** (every `m`): input channel `k` broken, the others
+      closed, giving the SISO loop :math:`L_k`; classical margins
+      (:func:`control.margin`: gain and phase margin, the crossover and the
+      delay margin :math:`\phi_m/\omega_c`, the extra input delay the
+      continuous loop tolerates) and balanced disk margins
+      (:func:`control.disk_margins`, skew 0);
+    * **all loops at once**: the disk margin of the MIMO loop :math:`L`, for
+      simultaneous independent perturbations of every input channel
+      (:func:`control.disk_margins`, a structured singular value bound;
+      needs slycot when ``m > 1``).
 
     Parameters
     ----------
     model : NCSModel
     gains : LoopGains
         Gains with :math:`K_1 = I`.
+    omega : array_like, optional
+        Frequencies (rad/s) for the disk margins; default
+        ``logspace(-3, 3, 2000)``.
 
     Returns
     -------
     dict
         ``gain_margin``, ``phase_margin_deg``, ``crossover_rad_s`` (phase
-        crossover frequency of the margin) and ``delay_margin_s``.
+        crossover frequency of the margin) and ``delay_margin_s``: for
+        ``m = 1`` the loop's margins, for ``m > 1`` the worst channel's of
+        the loop-at-a-time margins; ``loop_at_a_time``: one dict per input
+        channel (the same keys plus ``disk_margin``,
+        ``disk_gain_margin_db``, ``disk_phase_margin_deg``);
+        ``all_loops``: ``disk_margin``, ``disk_gain_margin_db``,
+        ``disk_phase_margin_deg``; ``reported``: which is which, in words.
     """
     aug = _check_model(model)
     if not isinstance(gains, LoopGains):
         raise TypeError(f"gains must be a LoopGains; received "
                         f"{type(gains).__name__}")
-    l = model.l
+    l, m = model.l, model.m
     if not np.allclose(gains.K1, np.eye(l)):
         raise ValueError("gains.K1 must be the identity (the continuous "
                          f"learning law); received {gains.K1.tolist()}")
+    omega = (np.logspace(-3, 3, 2000) if omega is None
+             else np.asarray(omega, dtype=float).reshape(-1))
+    if omega.size == 0 or np.any(omega < 0):
+        raise ValueError("omega must be non-negative frequencies (rad/s); "
+                         f"received {omega!r}")
     Aa, Ca = aug.joint_matrices(linearized=True)
     Lj = np.vstack([gains.L, gains.Gamma])
-    Ba = np.vstack([aug.B, np.zeros((l, model.m))])
+    Ba = np.vstack([aug.B, np.zeros((l, m))])
     F = np.hstack([gains.L2, gains.L3])
-    plant = ss(aug.A_lin, aug.B, aug.C, 0)
-    comp = ss(Aa - Ba @ F - Lj @ Ca, Lj, -F, 0)
-    gm, pm, _, wp = margin(-series(plant, comp))
+    Ap, Bp, Cp = aug.A_lin, aug.B, aug.C
+    Ak, Bk, Ck = Aa - Ba @ F - Lj @ Ca, Lj, -F
+    per_loop = []
+    for k in range(m):
+        # channel k broken (input v), the other channels closed (u_j = c_j)
+        keep = np.eye(m)
+        keep[k, k] = 0.0
+        A = np.block([[Ap, Bp @ keep @ Ck], [Bk @ Cp, Ak]])
+        B = np.vstack([Bp[:, [k]], np.zeros((Ak.shape[0], 1))])
+        C = -np.hstack([np.zeros((1, Ap.shape[0])), Ck[[k]]])
+        per_loop.append(_siso_margins(ss(A, B, C, 0), omega))
+    Lmimo = -series(ss(Ap, Bp, Cp, 0), ss(Ak, Bk, Ck, 0))
+    try:
+        dm, dgm, dpm = disk_margins(Lmimo, omega)
+    except ControlMIMONotImplemented as exc:      # pragma: no cover - slycot
+        raise ImportError("the all-loops disk margin of a loop with m > 1 "
+                          "inputs needs slycot (pip install slycot)") from exc
+    worst = min(range(m), key=lambda k: per_loop[k]['delay_margin_s'])
+    out = {key: per_loop[0 if m == 1 else worst][key]
+           for key in ('gain_margin', 'phase_margin_deg', 'crossover_rad_s',
+                       'delay_margin_s')}
+    out['loop_at_a_time'] = per_loop
+    out['all_loops'] = {'disk_margin': float(dm),
+                        'disk_gain_margin_db': float(dgm),
+                        'disk_phase_margin_deg': float(dpm)}
+    out['reported'] = (
+        "classical margins of the loop broken at the plant input" if m == 1
+        else f"top-level classical margins: loop at a time, worst channel "
+             f"(u[{worst}], smallest delay margin)") + (
+        "; loop_at_a_time: channel k broken, others closed; all_loops: "
+        "disk margin for simultaneous perturbations of every channel")
+    return out
+
+
+def _siso_margins(L, omega):
+    gm, pm, _, wp = margin(L)
     delay = float(np.deg2rad(pm) / wp) if wp > 0 and np.isfinite(pm) else float('inf')
+    dm, dgm, dpm = disk_margins(L, omega)
     return {'gain_margin': float(gm), 'phase_margin_deg': float(pm),
-            'crossover_rad_s': float(wp), 'delay_margin_s': delay}
+            'crossover_rad_s': float(wp), 'delay_margin_s': delay,
+            'disk_margin': float(dm), 'disk_gain_margin_db': float(dgm),
+            'disk_phase_margin_deg': float(dpm)}

@@ -109,3 +109,67 @@ def test_loop_margins_against_frequency_response(robot, pp_gains):
     assert pm == pytest.approx(m['phase_margin_deg'], abs=1e-4)
     with pytest.raises(ValueError, match='gains.K1 must be the identity'):
         nc.design.loop_margins(robot, dataclasses.replace(pp_gains, K1=np.array([[0.5]])))
+
+
+def _pendulums():
+    """Two spring-coupled pendulums with a torque on each (m = 2), from a ct.nlsys."""
+    import control as ct
+
+    def f(t, x, u, params):
+        return np.array([x[1], -9.81 * np.sin(x[0]) - 0.5 * x[1] + 2 * (x[2] - x[0]) + u[0],
+                         x[3], -9.81 * np.sin(x[2]) - 0.5 * x[3] + 2 * (x[0] - x[2]) + u[1]])
+    sys = ct.nlsys(f, lambda t, x, u, p: x[[0, 2]], inputs=2, states=4, outputs=2,
+                   name='pendulums')
+    return nc.NCSModel.from_iosystem(sys, E=[[0], [1], [0], [1]], lam=2.0, region=0.5)
+
+
+def _loop_frd(model, g, w):
+    """L(jw) = -K(jw) P(jw), written from the design matrices (independent of design.py)."""
+    aug = model.augmented()
+    Aa, Ca = aug.joint_matrices(linearized=True)
+    Lj = np.vstack([g.L, g.Gamma])
+    Ba = np.vstack([aug.B, np.zeros((model.l, model.m))])
+    F = np.hstack([g.L2, g.L3])
+    nb, na = aug.nbar, Aa.shape[0]
+    out = []
+    for s in 1j * np.asarray(w):
+        P = aug.C @ np.linalg.solve(s * np.eye(nb) - aug.A_lin, aug.B)
+        K = -F @ np.linalg.solve(s * np.eye(na) - (Aa - Ba @ F - Lj @ Ca), Lj)
+        out.append(-K @ P)
+    return np.array(out)
+
+
+def test_disk_margin_siso_against_sensitivity(robot, pp_gains):
+    """SISO balanced disk margin = min over w of 1/|S - 1/2| (S = 1/(1 + L))."""
+    w = np.logspace(-3, 3, 2000)
+    res = nc.design.loop_margins(robot, pp_gains, omega=w)
+    L = _loop_frd(robot, pp_gains, w)[:, 0, 0]
+    want = np.min(1 / np.abs(1 / (1 + L) - 0.5))
+    assert res['loop_at_a_time'][0]['disk_margin'] == pytest.approx(want, rel=1e-9)
+    assert res['all_loops']['disk_margin'] == pytest.approx(want, rel=1e-9)
+    assert res['gain_margin'] == res['loop_at_a_time'][0]['gain_margin']
+    assert 'loop broken at the plant input' in res['reported']
+
+
+def test_mimo_margins_on_a_two_input_plant():
+    """Issue check: loop_margins works for m = 2.  Loop at a time: channel k's loop is
+    1/S_kk - 1 (S = (I + L)^-1); all loops at once lies between the unstructured bound
+    1/max sigma((S - T)/2) and the smallest loop-at-a-time disk margin."""
+    model = _pendulums()
+    g = nc.design_pole_placement(model, outputs=[0])
+    w = np.logspace(-2, 2, 600)
+    res = nc.design.loop_margins(model, g, omega=w)
+    assert len(res['loop_at_a_time']) == 2
+    L = _loop_frd(model, g, w)
+    I2 = np.eye(2)
+    S = np.linalg.inv(I2 + L)
+    T = I2 - S
+    for k in range(2):
+        Lk = 1 / S[:, k, k] - 1
+        want = np.min(1 / np.abs(1 / (1 + Lk) - 0.5))
+        assert res['loop_at_a_time'][k]['disk_margin'] == pytest.approx(want, rel=1e-6)
+    unstructured = 1 / np.max(np.linalg.norm((S - T) / 2, ord=2, axis=(1, 2)))
+    dm = res['all_loops']['disk_margin']
+    assert unstructured * (1 - 1e-6) <= dm
+    assert dm <= min(r['disk_margin'] for r in res['loop_at_a_time']) * (1 + 1e-6)
+    assert 'worst channel' in res['reported']
