@@ -20,7 +20,7 @@ r"""Gain design helpers that need no LMI solver.
 from dataclasses import dataclass, field
 
 import numpy as np
-from control import disk_margins, margin, place, series, ss
+from control import disk_margins, margin, place, series, ss, stability_margins
 from control.exception import ControlMIMONotImplemented
 
 from ._validation import as_matrix, as_scalar, reject_kwargs
@@ -461,9 +461,11 @@ def loop_margins(model, gains, *, omega=None):
 
     * **loop at a time** (every `m`): input channel `k` broken, the others
       closed, giving the SISO loop :math:`L_k`; classical margins
-      (:func:`control.margin`: gain and phase margin, the crossover and the
-      delay margin :math:`\phi_m/\omega_c`, the extra input delay the
-      continuous loop tolerates) and balanced disk margins
+      (:func:`control.margin`: gain and phase margin and its crossover;
+      the delay margin, the extra input delay the continuous loop tolerates,
+      :math:`\min_i \phi_i/\omega_i` over every gain crossover
+      :math:`\omega_i` with phase margin :math:`\phi_i \in [0, 360)` deg,
+      from :func:`control.stability_margins`) and balanced disk margins
       (:func:`control.disk_margins`, skew 0);
     * **all loops at once**: the disk margin of the MIMO loop :math:`L`, for
       simultaneous independent perturbations of every input channel
@@ -544,7 +546,13 @@ def loop_margins(model, gains, *, omega=None):
 
 def _siso_margins(L, omega):
     gm, pm, _, wp = margin(L)
-    delay = float(np.deg2rad(pm) / wp) if wp > 0 and np.isfinite(pm) else float('inf')
+    # delay margin: the smallest delay that rotates a gain crossover onto -1,
+    # over every gain crossover (phase margins taken in [0, 360) degrees)
+    _, pms, _, _, wgcs, _ = stability_margins(L, returnall=True)
+    delays = [np.deg2rad(np.mod(pmi, 360.0)) / wgc
+              for pmi, wgc in zip(np.atleast_1d(pms), np.atleast_1d(wgcs), strict=True)
+              if wgc > 0 and np.isfinite(pmi)]
+    delay = float(min(delays)) if delays else float('inf')
     dm, dgm, dpm = disk_margins(L, omega)
     return {'gain_margin': float(gm), 'phase_margin_deg': float(pm),
             'crossover_rad_s': float(wp), 'delay_margin_s': delay,
