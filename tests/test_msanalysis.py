@@ -181,20 +181,43 @@ def test_stationary_cost_against_simulation_of_the_jump_system():
     assert abs(ms - res['error_cov'][0, 0]) < 4 * se
 
 
-def test_lyapunov_exponent_of_scalar_jump_system():
-    """x+ = a_s x with iid modes: exponent = sum_s pi_s log|a_s| (analytic)."""
-    a = np.array([0.5, 1.5])
-    jls = JumpLinearSystem(Al=np.zeros((1, 1)), Bz=np.ones((1, 1)),
+def test_lyapunov_exponent_analytic_delay_line():
+    """x+ = a u_{k-1}, u = x: the mode matrix [[0, a], [1, 0]] grows by sqrt(a) per step."""
+    a = 4.0
+    jls = JumpLinearSystem(Al=np.zeros((1, 1)), Bz=np.full((1, 1), a),
                            Bl=np.zeros((1, 1)), Cu=np.ones((1, 1)),
                            Du=np.zeros((1, 1)), Ce=np.ones((1, 1)),
                            De=np.zeros((1, 1)), Cf=np.zeros((0, 1)), K=1, m=1,
                            dt=1.0, loop_states=('x',), inputs=('w',),
                            errors=('e',), variant='test')
-    # x_{k+1} = u_{k-1} = x_{k-1}... use modes on Al instead: two chain states
-    # of the same age with different loop matrices are not expressible, so
-    # check the one-mode case: x+ = Bz u_{k-1}, u = x  ->  |growth| = 1.
-    P = np.ones((1, 1))
-    le, se = top_lyapunov_exponent(jls, P, np.array([1]), np.ones(1),
-                                   steps=2000, paths=4, burn=10)
-    assert abs(le) < 1e-9
-    assert a.size == 2
+    le, se = top_lyapunov_exponent(jls, np.ones((1, 1)), np.array([1]),
+                                   np.ones(1), steps=400, paths=3, burn=50)
+    assert le == pytest.approx(0.5 * np.log(a), rel=1e-3)
+
+
+def test_lyapunov_exponent_against_independent_product_simulation():
+    """Random two-age system with iid ages: dense products with another RNG."""
+    rng = np.random.default_rng(21)
+    jls = random_jls(rng, 3, 1, 2, scale=0.95)
+    P = np.array([[0.6, 0.4], [0.6, 0.4]])
+    pi = np.array([0.6, 0.4])
+    age = np.array([1, 2])
+    le, se = top_lyapunov_exponent(jls, P, age, pi, steps=20000, paths=16,
+                                   seed=3)
+    A = [jls.mode_matrix(1), jls.mode_matrix(2)]
+    r2 = np.random.default_rng(99)
+    per = []
+    for _ in range(16):
+        x = r2.standard_normal(jls.nx)
+        x /= np.linalg.norm(x)
+        tot = 0.0
+        modes = r2.random(22000) < 0.4
+        for k, md in enumerate(modes):
+            x = A[int(md)] @ x
+            nrm = np.linalg.norm(x)
+            if k >= 2000:
+                tot += np.log(nrm)
+            x /= nrm
+        per.append(tot / 20000)
+    ref, ref_se = np.mean(per), np.std(per, ddof=1) / 4
+    assert abs(le - ref) < 5 * np.hypot(se, ref_se)
