@@ -43,6 +43,8 @@ def robot_targets(runs, scheduler=None):
         gains=gains, diagnoser=Diagnoser(), scheduler=scheduler,
         network_name='mean')
     wall = time.perf_counter() - t0
+    report['wall_s_calibration'] = cal.wall_s
+    report['wall_s_study'] = study.wall_s
     return report, wall
 
 
@@ -135,7 +137,7 @@ def main():
         'threshold', 'threshold_ci95', 'threshold_method',
         'false_alarm_rate_per_hour', 'detection_probability',
         'detection_probability_ci95', 'detection_time_s', 'confusion',
-        'seeds')}
+        'seeds', 'wall_s_calibration', 'wall_s_study')}
     out['robot']['wall_s_local'] = wall
     print(json.dumps(out['robot'], indent=1))
     if not args.skip_dask:

@@ -354,7 +354,7 @@ def _block_quantile(x, p_block, tail='gumbel', min_tail=10):
 def calibrate_threshold(model=None, *, gains=None, far_per_hour=0.01,
                         runs=1000, seed=0, scenario='case2-disturbed',
                         network=None, duration=100.0, dt=0.01,
-                        diagnoser=None, block_s=10.0, tail='gumbel',
+                        diagnoser=None, block_s=None, tail='gumbel',
                         bootstrap=200, chunk_size=100, scheduler=None,
                         **kwargs):
     r"""Thresholds giving a target false-alarm rate per hour, from fault-free runs.
@@ -394,7 +394,14 @@ def calibrate_threshold(model=None, *, gains=None, far_per_hour=0.01,
         Run length and sample time (s).
     diagnoser : Diagnoser, optional
     block_s : float, optional
-        Block length (s); a multiple of `dt` dividing `duration`.
+        Block length (s), a multiple of `dt`; default `duration` (one block
+        per run).  The false-alarm rate of :func:`diagnosis_study` counts
+        runs with an alarm, so one block per run calibrates exactly that
+        quantity.  Shorter blocks give more maxima, but they count
+        exceedances that recur within a run as separate alarms; with the
+        strong within-run dependence of a disturbance whose phases are fixed
+        per run this is conservative (measured on the robot: runs with an
+        alarm half as frequent as the target).
     tail : {'gumbel', 'gev'}, optional
         Tail model used when the quantile lies beyond the data.
     bootstrap : int, optional
@@ -415,7 +422,8 @@ def calibrate_threshold(model=None, *, gains=None, far_per_hour=0.01,
     runs = as_scalar(runs, 'runs', integer=True, positive=True)
     seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
     duration = as_scalar(duration, 'duration', positive=True)
-    block_s = as_scalar(block_s, 'block_s', positive=True)
+    block_s = duration if block_s is None else as_scalar(block_s, 'block_s',
+                                                         positive=True)
     if tail not in ('gumbel', 'gev'):
         raise ValueError(f"tail must be 'gumbel' or 'gev'; received {tail!r}")
     if block_s > duration:
