@@ -331,7 +331,7 @@ def exogenous_breaks(sys, T0=-np.inf, Tf=np.inf):
     return times[(times > T0) & (times < Tf)]
 
 
-def simulate(sys, T, X0=0, U=0, params=None, *, method=None, rtol=None,
+def simulate(sys, T, U=0, X0=0, params=None, *, method=None, rtol=None,
              atol=None, max_step=None, breaks=None, solve_ivp_kwargs=None,
              engine='fast'):
     r"""Simulate a loop: :func:`control.input_output_response`, accurate and fast.
@@ -353,9 +353,10 @@ def simulate(sys, T, X0=0, U=0, params=None, *, method=None, rtol=None,
         System to simulate (typically from :func:`create_ncs_iosystem`).
     T : array_like
         Time vector (in sampled time its step must equal ``sys.dt``).
-    X0, U : array_like or float, optional
-        Initial state and external inputs (default 0); `U` as in
-        :func:`control.input_output_response` (linearly interpolated).
+    U, X0 : array_like or float, optional
+        External inputs and initial state (default 0), in the order of
+        :func:`control.input_output_response`; `U` is linearly interpolated
+        between the points of `T`, as there.
     params : dict, optional
         Parameter overrides.
     method, rtol, atol : optional
