@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from control import interconnect, linearize
 
-from ._validation import as_scalar, multiple_of
+from ._validation import as_scalar
 from .closedloop import loop_blocks
 from .design import LoopGains
 from .model import NCSModel, check_model
@@ -53,7 +53,7 @@ VARIANTS = ('small-signal', 'large-signal')
 
 
 def linear_copy(model, variant='small-signal'):
-    """A linear copy of `model`: g replaced by its Jacobian at 0, or dropped.
+    r"""A linear copy of `model`: g replaced by its Jacobian at 0, or dropped.
 
     Parameters
     ----------
@@ -471,7 +471,7 @@ def loop_jump_system(model, gains, K, *, h=None, variant='small-signal',
                         f"{type(gains).__name__}")
     K = as_scalar(K, 'K', integer=True, positive=True)
     h = float(gains.tau1) if h is None else as_scalar(h, 'h', positive=True)
-    if multiple_of(gains.tau1, h, 'gains.tau1', 'h') != 1:
+    if not np.isclose(gains.tau1, h, rtol=1e-9, atol=0):
         raise ValueError(
             f"the jump-system analysis needs the learning period equal to the "
             f"sampling period; received gains.tau1={gains.tau1!r} and h={h!r}")
@@ -494,7 +494,7 @@ def loop_jump_system(model, gains, K, *, h=None, variant='small-signal',
                      eps=1.0)
     A, B, C, D = (np.asarray(lsys.A), np.asarray(lsys.B), np.asarray(lsys.C),
                   np.asarray(lsys.D))
-    m, p, l = model.m, model.p, model.l
+    m, p, _l = model.m, model.p, model.l
     Bz, Bl = B[:, :m], B[:, m:]
     Cy, Cu, Cf = C[:p], C[p:p + m], C[p + m:]
     Dy, Du = D[:p, m:], D[p:p + m, m:]

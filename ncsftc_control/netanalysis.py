@@ -52,7 +52,7 @@ __all__ = ['analyze_network', 'NetworkAnalysis', 'stationary_inputs']
 
 @dataclass
 class NetworkAnalysis:
-    """Result of :func:`analyze_network`.
+    r"""Result of :func:`analyze_network`.
 
     Attributes
     ----------

@@ -365,8 +365,9 @@ def design_from_dict(data, model):
 
     """
     if not isinstance(data, dict) or 'gains' not in data:
+        got = sorted(data) if isinstance(data, dict) else type(data).__name__
         raise ValueError("a design file must hold a JSON object with key "
-                         f"'gains'; received keys {sorted(data) if isinstance(data, dict) else type(data).__name__}")
+                         f"'gains'; received {got}")
     gd = data['gains']
     need = ('L', 'K1', 'K2', 'tau1', 'L2', 'L3', 'D', 'feedforward', 'S', 'Q')
     missing = [k for k in need if k not in gd]
