@@ -81,7 +81,8 @@ def draw_fault_estimate(ax, res, *, channel=0, label=None, true=True,
     return ax
 
 
-def draw_output(ax, res, index, *, label=None, reference=True, **style):
+def draw_output(ax, res, index, *, label=None, reference=True, ylabel=None,
+                **style):
     """Draw output ``y[index]`` and its reference ``yd[index]``.
 
     Parameters
@@ -94,6 +95,9 @@ def draw_output(ax, res, index, *, label=None, reference=True, **style):
         Legend label of the output.
     reference : bool, optional
         Also draw the reference (default True).
+    ylabel : str, optional
+        Axis label with the signal and unit (e.g. ``'theta_m [rad]'``);
+        default ``'Y{index + 1}'``.
     **style
         Line style of the output.
 
@@ -112,13 +116,15 @@ def draw_output(ax, res, index, *, label=None, reference=True, **style):
         ax.plot(res.t, res.yd[index], '--', color='k', lw=1.0,
                 label=f'Yd{index + 1}')
     ax.set_xlabel('time (s)')
-    ax.set_ylabel(f'Y{index + 1}')
+    ax.set_ylabel(ylabel or f'Y{index + 1}')
     ax.grid(True, alpha=0.3)
-    ax.legend(loc='best', fontsize=8)
+    # above the axes, so the legend never covers the curves
+    ax.legend(loc='lower center', bbox_to_anchor=(0.5, 1.0), ncol=2, fontsize=8,
+              frameon=False)
     return ax
 
 
-def draw_tracking_error(ax, res, index=0, *, label=None, **style):
+def draw_tracking_error(ax, res, index=0, *, label=None, ylabel=None, **style):
     """Draw ``|y[index] - yd[index]|`` on a log scale.
 
     Parameters
@@ -129,6 +135,8 @@ def draw_tracking_error(ax, res, index=0, *, label=None, **style):
         Output index (default 0).
     label : str, optional
         Legend label (default the configuration).
+    ylabel : str, optional
+        Axis label (default ``'|Y{index + 1} - Yd{index + 1}|'``).
     **style
         Line style.
 
@@ -142,7 +150,7 @@ def draw_tracking_error(ax, res, index=0, *, label=None, **style):
     ax.semilogy(res.t, np.maximum(err, 1e-8), label=label or res.config,
                 **style)
     ax.set_xlabel('time (s)')
-    ax.set_ylabel(f'|Y{index + 1} - Yd{index + 1}|')
+    ax.set_ylabel(ylabel or f'|Y{index + 1} - Yd{index + 1}|')
     ax.grid(True, which='both', alpha=0.3)
     ax.legend(loc='best', fontsize=8)
     return ax

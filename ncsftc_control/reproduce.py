@@ -61,6 +61,9 @@ __all__ = ['CONFIGS', 'PAPER_DT', 'PAPER_TAU1', 'FIGURES', 'JSON_KEYS',
 #: Loop configurations, in table order.
 CONFIGS = ('ftc', 'noftc', 'adaptive-pi', 'paper-gains')
 
+#: Axis labels of the robot's outputs y = (theta_m, omega_m), with units.
+_ROBOT_OUTPUTS = ('theta_m [rad]', 'omega_m [rad/s]')
+
 #: Sample time of the ``paper-gains`` loop (s).
 PAPER_DT = 0.002
 
@@ -415,7 +418,7 @@ def draw_figures(results, out):
         if key in by:
             for i, name in enumerate(names):
                 fig, ax = new_figure()
-                draw_output(ax, by[key], i)
+                draw_output(ax, by[key], i, ylabel=_ROBOT_OUTPUTS[i])
                 save(fig, name)
     if ('case1', 'adaptive-pi') in by:
         res = by['case1', 'adaptive-pi']
@@ -423,18 +426,23 @@ def draw_figures(results, out):
         draw_fault_estimate(ax, res)
         save(fig, 'fig10.png')
         fig, axes = new_figure(2, 1, figsize=(7.0, 5.0), sharex=True)
-        draw_output(axes[0], res, 0)
-        draw_output(axes[1], res, 1)
+        draw_output(axes[0], res, 0, ylabel=_ROBOT_OUTPUTS[0])
+        draw_output(axes[1], res, 1, ylabel=_ROBOT_OUTPUTS[1])
         save(fig, 'fig11.png')
     case1 = [by['case1', c] for c in CONFIGS if ('case1', c) in by]
     if case1:
         fig, ax = new_figure(figsize=(7.0, 3.6))
         for k, res in enumerate(case1):
-            draw_fault_estimate(ax, res, true=k == 0)
+            # L3 does not enter the estimator: noftc's estimate is ftc's, so it
+            # is drawn dashed on top of it and says so
+            extra = (dict(ls='--', lw=1.6,
+                          label='fault estimate (noftc: identical to ftc)')
+                     if res.config == 'noftc' else {})
+            draw_fault_estimate(ax, res, true=k == 0, **extra)
         save(fig, 'fig12.png')
         fig, ax = new_figure(figsize=(7.0, 3.6))
         for res in case1:
-            draw_tracking_error(ax, res)
+            draw_tracking_error(ax, res, ylabel='|theta_m - sin t| [rad]')
         save(fig, 'fig13.png')
     return written
 
