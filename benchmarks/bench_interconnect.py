@@ -36,6 +36,40 @@ def fused_rhs(robot, g):
     return rhs
 
 
+def fused_rhs_matrix(robot, g):
+    """The same loop as one matrix product per call plus the two sin terms.
+
+    A lean hand-written right-hand side: s' = M s + Nw w(t) + Ef f(t)
+    + g terms, with M assembled once from the design matrices.
+    """
+    A, B, C, E = robot.A, robot.B, robot.C, robot.E
+    aug = robot.augmented()
+    Ab, Bb, Eb, Cb = aug.A, aug.B, aug.E, aug.C
+    Gam = g.K2 / g.tau1
+    Ku = np.hstack([np.zeros((1, 5)), -g.L2, -g.L3])          # u = Ku s + N w
+    M = np.zeros((11, 11))
+    M[:4, :4], M[:4, 4:5] = A, B
+    M[4:5] = robot.lam * Ku
+    M[4, 4] -= robot.lam
+    M[5:10] = Bb @ Ku
+    M[5:10, 5:10] += Ab - g.L @ Cb
+    M[5:10, :4] += g.L @ C
+    M[5:10, 10:11] += Eb
+    M[10:11, :4], M[10:11, 5:10] = Gam @ C, -Gam @ Cb
+    Nw = np.zeros((11, 2))
+    Nw[4:5] = robot.lam * g.feedforward
+    Nw[5:10] = Bb @ g.feedforward
+    e = E[:, 0]
+
+    def rhs(t, s):
+        out = M @ s + Nw @ np.array([np.sin(t), np.cos(t)])
+        out[:4] += e * (0.5 * (t >= 20) + 1.0 * (t >= 50))
+        out[3] -= 0.333 * np.sin(s[2])
+        out[8] -= 0.333 * np.sin(s[7])
+        return out
+    return rhs
+
+
 def fused_sampled(robot, g, dt, T):
     A, B, C, E = robot.A, robot.B, robot.C, robot.E
     aug = robot.augmented()
@@ -132,13 +166,18 @@ def main():
     t5, r5 = best(lambda: fused_pieces(rhs, T, breaks, opts), args.repeat)
     rows.append(('hand-fused function, same pieces and settings', t5,
                  np.abs(r5 - ref).max()))
+    # 5. the one-matrix hand-fused function, same pieces and settings
+    rhs_m = fused_rhs_matrix(robot, g)
+    t6, r6 = best(lambda: fused_pieces(rhs_m, T, breaks, opts), args.repeat)
+    rows.append(('hand-fused, one matrix product per call, same pieces and settings',
+                 t6, np.abs(r6 - ref).max()))
     same = np.array_equal(r3.states, r4.states)
 
     print(f"100-s Case 1 run of the robot's loop (continuous), best of {args.repeat}\n")
-    print('| path | wall (s) | vs hand-fused | max abs error vs reference |')
-    print('|---|---|---|---|')
+    print('| path | wall (s) | vs hand-fused | vs one-matrix | max abs error vs reference |')
+    print('|---|---|---|---|---|')
     for name, t, err in rows:
-        print(f'| {name} | {t:.2f} | {t / t5:.1f}x | {err:.1e} |')
+        print(f'| {name} | {t:.2f} | {t / t5:.1f}x | {t / t6:.1f}x | {err:.1e} |')
     print(f"\nnc.simulate bitwise equal to ct.input_output_response on the same "
           f"pieces and settings: {same}\n")
 
