@@ -307,7 +307,9 @@ class ThresholdResult:
         Target false-alarm rate of the diagnoser (all residuals).
     method : list of str
         Per residual: ``'empirical'`` (the quantile is inside the data),
-        ``'gumbel'`` or ``'gev'`` (extrapolated by the fitted tail).
+        ``'gumbel'`` or ``'gev'`` (extrapolated by the fitted tail), or
+        ``'sample-max'`` (fewer than 10 maxima, or all equal: the largest
+        one, without extrapolation).
     tail_fit : list of list of float
         Per residual, the fitted parameters of the block maxima
         (``scipy.stats.gumbel_r``: location, scale;
@@ -340,14 +342,20 @@ def _block_quantile(x, p_block, tail='gumbel', min_tail=10):
     """(threshold, method, params) for the exceedance probability p_block."""
     from scipy.stats import genextreme, gumbel_r
     x = np.sort(x[np.isfinite(x)])
+    if x.size == 0:
+        raise ValueError("the calibration runs gave no finite maxima (every "
+                         "run diverged?); received 0 usable blocks")
+    if x.size * p_block >= min_tail:
+        return float(np.quantile(x, 1 - p_block)), 'empirical', ()
+    if x.size < min_tail or np.ptp(x) <= 1e-12 * max(1.0, abs(x[-1])):
+        # too few (or identical) maxima to fit a tail: the largest one
+        return float(x[-1]), 'sample-max', ()
     if tail == 'gev':
         par = genextreme.fit(x)
         q = genextreme.ppf(1 - p_block, *par)
     else:
         par = gumbel_r.fit(x)
         q = gumbel_r.ppf(1 - p_block, *par)
-    if x.size * p_block >= min_tail:
-        return float(np.quantile(x, 1 - p_block)), 'empirical', par
     return float(q), tail, par
 
 
