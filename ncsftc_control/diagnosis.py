@@ -465,11 +465,41 @@ class FilterEvaluator:
                              f"gamma={self.gamma}")
 
     def output(self, state, r, dt):
-        """Evaluated residual from the state (shape (..., k, 1)) and the residual (..., k)."""
+        r"""Evaluated residual :math:`\theta` from the state and the residual.
+
+        Parameters
+        ----------
+        state : ndarray, shape (..., nr, s)
+            Evaluator state of each residual channel.
+        r : ndarray, shape (..., nr)
+            Residuals at this instant.
+        dt : float
+            Sample time (0: continuous).
+
+        Returns
+        -------
+        ndarray, shape (..., nr)
+            :math:`\theta`.
+        """
         return self.alpha * np.abs(r) + self.beta * state[..., 0]
 
     def update(self, state, r, dt):
-        """Next state (sampled) or its derivative (continuous)."""
+        """Next state (sampled) or its derivative (continuous).
+
+        Parameters
+        ----------
+        state : ndarray, shape (..., nr, s)
+            Evaluator state of each residual channel.
+        r : ndarray, shape (..., nr)
+            Residuals at this instant.
+        dt : float
+            Sample time (0: continuous).
+
+        Returns
+        -------
+        ndarray, shape (..., nr, s)
+            The next state (sampled) or the state derivative (continuous).
+        """
         if dt:
             return (self.gamma * state[..., 0] + np.abs(r))[..., None]
         return (-self.gamma * state[..., 0] + np.abs(r))[..., None]
@@ -538,7 +568,22 @@ class RMSEvaluator:
         return max(self._nwin(dt) - 1, 0) if dt else 1
 
     def output(self, state, r, dt):
-        """Evaluated residual from the state (shape (..., k, s)) and the residual (..., k)."""
+        r"""Evaluated residual :math:`\theta` from the state and the residual.
+
+        Parameters
+        ----------
+        state : ndarray, shape (..., nr, s)
+            Evaluator state of each residual channel.
+        r : ndarray, shape (..., nr)
+            Residuals at this instant.
+        dt : float
+            Sample time (0: continuous).
+
+        Returns
+        -------
+        ndarray, shape (..., nr)
+            :math:`\theta`.
+        """
         if not dt:
             return np.sqrt(np.maximum(state[..., 0], 0.0))
         if state.shape[-1] == 0:
@@ -547,7 +592,22 @@ class RMSEvaluator:
         return np.sqrt((r * r + np.sum(state * state, axis=-1)) / N)
 
     def update(self, state, r, dt):
-        """Next state (sampled) or its derivative (continuous)."""
+        """Next state (sampled) or its derivative (continuous).
+
+        Parameters
+        ----------
+        state : ndarray, shape (..., nr, s)
+            Evaluator state of each residual channel.
+        r : ndarray, shape (..., nr)
+            Residuals at this instant.
+        dt : float
+            Sample time (0: continuous).
+
+        Returns
+        -------
+        ndarray, shape (..., nr, s)
+            The next state (sampled) or the state derivative (continuous).
+        """
         if not dt:
             return ((r * r - state[..., 0]) / self.window)[..., None]
         if state.shape[-1] == 0:
@@ -761,12 +821,25 @@ class Decision:
                 int(round(self.isolation_delay / dt)))
 
     def step(self, state, theta, H, K):
-        """One sampled step.
+        """One sampled step of the decision.
 
-        `state` has shape (..., 2 nr + 2): the samples above threshold and
-        the latched flag of each channel, the samples since the first alarm
-        (-1 before) and the frozen isolation decision.  Returns the next
-        state, the alarms (..., nr) and the isolation decision (...).
+        Parameters
+        ----------
+        state : ndarray, shape (..., 2 nr + 2)
+            The samples above threshold and the latched flag of each
+            channel, the samples since the first alarm (-1 before) and the
+            frozen isolation decision.
+        theta : ndarray, shape (..., nr)
+            Evaluated residuals at this sample.
+        H, K : int
+            Hold time and isolation delay in samples (:meth:`steps`).
+
+        Returns
+        -------
+        state : ndarray, shape (..., 2 nr + 2)
+            The next state.
+        alarm : ndarray of bool, shape (..., nr)
+        isolated : ndarray of int, shape (...)
         """
         nr = self.nr
         count, latched = state[..., :nr], state[..., nr:2 * nr] > 0
