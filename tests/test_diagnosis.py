@@ -192,6 +192,21 @@ def test_two_pendulums_isolable_at_dc_only():
     assert sig.weakly_isolable_dc.all() and sig.strongly_isolable_dc.all()
 
 
+def test_robot_signature_dc_gain_matches_the_learning_law_formula(robot,
+                                                                  pp_gains):
+    # design.fault_dc_gain: Z_ss/f = (I - K1 + K2 G)^-1 K2 G, G = Cbar (L Cbar -
+    # Abar)^-1 Ebar, an algebraic formula (1 for K1 = I); the signature gets it
+    # from the linearised interconnected loop, continuous and sampled
+    g = pp_gains
+    ref = nc.fault_dc_gain(robot, g.L, g.K1, g.K2, g.tau1)[0, 0]
+    for dt in (0, 0.01):
+        sig = fault_signature(robot, g, residuals='both', dt=dt)
+        np.testing.assert_allclose(sig.dc_gain[0, 0], ref, rtol=1e-7)
+        # eps is blind to a constant fault once the estimate has converged
+        np.testing.assert_allclose(sig.dc_gain[1:, 0], 0.0, atol=1e-8)
+        assert sig.detectable[0] and sig.strongly_isolable[0]
+
+
 def test_hinf_norm_against_python_control_and_a_frequency_sweep():
     # square systems: control.system_norm; every system: the largest singular
     # value over a dense frequency grid (numpy svd) is a lower bound within
