@@ -14,9 +14,57 @@ __all__ = ['main', 'build_parser']
 
 
 def _write_json(path, data):
-    with open(path, 'w', encoding='utf-8') as fh:
-        json.dump(data, fh, indent=2, default=_json_default)
-        fh.write('\n')
+    # Serialise first, then write a temporary file and rename it: a failure
+    # never truncates an existing file or leaves half a JSON.
+    import os
+    import tempfile
+    text = json.dumps(data, indent=2, default=_json_default) + '\n'
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix='.ncsftc-', suffix='.json', dir=folder)
+    try:
+        with os.fdopen(fd, 'w', encoding='utf-8') as fh:
+            fh.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def _usage_error(command, message):
+    print(f"ncsftc {command}: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _json_path_problem(path, option='--json'):
+    """None if `path` can be written as a file, else the one-line reason."""
+    import os
+    if path is None:
+        return None
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        return f"argument {option}: expected a file path; received the folder {path!r}"
+    if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
+        return (f"argument {option}: expected a file in an existing, writable "
+                f"folder; received {path!r}")
+    return None
+
+
+def _load_design(path, model):
+    """(gains, model) from a design JSON (``ncsftc design --json``), or a str error."""
+    from .netdesign import design_from_dict
+    try:
+        with open(path, encoding='utf-8') as fh:
+            data = json.load(fh)
+    except (OSError, ValueError) as exc:
+        return f"argument --gains: cannot read a design JSON from {path!r} ({exc})"
+    try:
+        return design_from_dict(data, model)
+    except (ValueError, TypeError) as exc:
+        return f"argument --gains: {path!r} is not a design for this model: {exc}"
 
 
 def _json_default(obj):
@@ -64,13 +112,24 @@ def _positive_int(text):
 
 
 def _cmd_simulate(args):
+    for path, opt in ((args.json, '--json'), (args.npz, '--npz')):
+        problem = _json_path_problem(path, opt)
+        if problem:
+            return _usage_error('simulate', problem)
+    from .robot import single_link_robot
+    args.model, args.gains_obj = single_link_robot(), None
+    if getattr(args, 'gains', None):
+        loaded = _load_design(args.gains, args.model)
+        if isinstance(loaded, str):
+            return _usage_error('simulate', loaded)
+        args.gains_obj, args.model = loaded
     if (getattr(args, 'engine', 'interconnect') != 'interconnect'
             or getattr(args, 'network', 'mean') != 'mean'):
         return _cmd_simulate_engine(args)
     from .faults import SCENARIOS  # noqa: F401 - validated by argparse
     from .simulation import run_scenario
     res = run_scenario(args.scenario, duration=args.duration, dt=args.dt,
-                       seed=args.seed)
+                       seed=args.seed, model=args.model, gains=args.gains_obj)
     metrics = dict(res.metrics)
     metrics.update({'scenario': args.scenario, 'duration_s': args.duration,
                     'seed': args.seed, 'dt': args.dt,
@@ -90,10 +149,9 @@ def _cmd_simulate_engine(args):
     from .batch import simulate_batch, simulate_interconnect
     from .closedloop import default_gains
     from .network import network_spec
-    from .robot import single_link_robot
     from .simulation import compute_metrics
-    model = single_link_robot()
-    gains = default_gains(model)
+    model = args.model
+    gains = default_gains(model) if args.gains_obj is None else args.gains_obj
     dt, note = args.dt, None
     if dt == 0:
         dt = 0.01
@@ -147,12 +205,47 @@ def _finite_or_none(obj):
     return obj
 
 
+def _network_rho(model, gains, net):
+    """Rho of the case's loop over its channel (None for the filter or 'last')."""
+    from .agechain import ChainTooLargeError
+    from .netanalysis import analyze_network
+    from .network import NetworkSpec
+    if not isinstance(net, NetworkSpec):
+        return None, 'the mean-value filter has no packets: no jump system'
+    try:
+        res = analyze_network(model, gains, net, certificate=False, cost=False,
+                              lyapunov=False)
+    except (ChainTooLargeError, ValueError) as exc:
+        return None, str(exc)
+    return res.rho, None
+
+
 def _cmd_montecarlo(args):
+    from .closedloop import default_gains
     from .montecarlo import Case, plot_bands, run_monte_carlo
     from .network import network_spec
+    from .robot import single_link_robot
+    problem = _json_path_problem(args.json)
+    if problem:
+        return _usage_error('montecarlo', problem)
+    if args.out:
+        import os
+        out = os.path.abspath(args.out)
+        if os.path.exists(out) and not os.path.isdir(out):
+            return _usage_error('montecarlo', "argument --out: expected a "
+                                f"folder; received the file {args.out!r}")
+        if not os.path.exists(out) and not os.access(os.path.dirname(out), os.W_OK):
+            return _usage_error('montecarlo', "argument --out: expected a folder "
+                                f"that exists or can be created; received {args.out!r}")
+    model, gains = single_link_robot(), None
+    if args.gains:
+        loaded = _load_design(args.gains, model)
+        if isinstance(loaded, str):
+            return _usage_error('montecarlo', loaded)
+        gains, model = loaded
     net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
     case = Case(name=f"{args.scenario}/{args.network}", scenario=args.scenario,
-                network=net)
+                network=net, gains=gains, model=model)
     try:
         res = run_monte_carlo([case], runs=args.runs, seed=args.seed,
                               duration=args.duration, dt=args.dt,
@@ -175,6 +268,12 @@ def _cmd_montecarlo(args):
               'simulated_s': res.simulated_s,
               'stable_fraction': summary['stable_fraction'],
               'metrics': metrics, 'failed': res.failed, 'per_run': per_run}
+    rho, why = _network_rho(model, gains if gains is not None
+                            else default_gains(model), net)
+    report['rho'] = rho
+    report['mean_square_stable'] = None if rho is None else bool(rho < 1)
+    if why:
+        report['rho_note'] = why
     report = _finite_or_none(report)
     _write_json(args.json, report)
     if args.out:
@@ -195,7 +294,8 @@ def _cmd_montecarlo(args):
                  track_err=b['track_err'], fhat=b['fhat'])
     print(json.dumps({k: report[k] for k in ('runs', 'seed', 'scenario',
                                              'network', 'wall_s',
-                                             'stable_fraction')}, indent=2))
+                                             'stable_fraction', 'rho')},
+                     indent=2))
     return 0 if not res.failed else 1
 
 
@@ -280,11 +380,97 @@ def _cmd_diagnose(args):
 
 
 def _cmd_design(args):
-    from .lmi import design_report
-    report = design_report()
+    problem = _json_path_problem(args.json)
+    if problem:
+        return _usage_error('design', problem)
+    if args.network is None:
+        from .lmi import design_report
+        report = design_report()
+    else:
+        if args.network == 'mean':
+            return _usage_error('design', "argument --network: a certified "
+                                "design needs a packet channel; received 'mean'")
+        if args.protocol != 'newest':
+            return _usage_error('design', "argument --protocol: certified "
+                                "designs support 'newest'; received "
+                                f"{args.protocol!r}")
+        from .netdesign import design_for_network, design_to_dict
+        from .network import network_spec
+        from .robot import single_link_robot
+        net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
+        say = None if args.no_progress else (
+            lambda msg: print(msg, file=sys.stderr, flush=True))
+        try:
+            des = design_for_network(single_link_robot(), net,
+                                     scenario=args.scenario,
+                                     rho_max=args.rho_max,
+                                     maxfev=args.maxfev, progress=say)
+        except Exception as exc:  # noqa: BLE001 - reported as one line
+            print(f"ncsftc design: failed: {exc}", file=sys.stderr)
+            return 1
+        report = design_to_dict(des.gains, des.model.lam, des.analysis)
+        report.update({'network': args.network, 'mean_delay_s': args.mean_delay,
+                       'protocol': args.protocol, 'scenario': args.scenario,
+                       'rho_max': args.rho_max, 'start': des.start,
+                       'design_wall_s': des.wall_s})
     if args.json:
         _write_json(args.json, report)
     print(json.dumps(report, indent=2, default=_json_default))
+    return 0
+
+
+def _cmd_analyze(args):
+    problem = _json_path_problem(args.json)
+    if problem:
+        return _usage_error('analyze', problem)
+    if args.network == 'mean':
+        return _usage_error('analyze', "argument --network: the analysis needs "
+                            "a packet channel; received 'mean'")
+    from .agechain import ChainTooLargeError
+    from .closedloop import default_gains
+    from .netanalysis import analyze_network
+    from .network import network_spec
+    from .robot import single_link_robot
+    model, gains = single_link_robot(), None
+    if args.gains:
+        loaded = _load_design(args.gains, model)
+        if isinstance(loaded, str):
+            return _usage_error('analyze', loaded)
+        gains, model = loaded
+    net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
+    if gains is None:
+        gains = default_gains(model)
+    try:
+        res = analyze_network(model, gains, net, scenario=args.scenario,
+                              variant=args.variant)
+        report = res.as_dict()
+    except ChainTooLargeError as exc:
+        # the exact chain is out of reach: say so and fall back to Monte Carlo
+        from .montecarlo import Case, run_monte_carlo
+        print(f"ncsftc analyze: {exc}; falling back to {args.fallback_runs} "
+              f"Monte Carlo runs of {args.fallback_duration:g} s",
+              file=sys.stderr)
+        mc = run_monte_carlo([Case('fallback', scenario=args.scenario,
+                                   network=net, gains=gains, model=model)],
+                             runs=args.fallback_runs,
+                             duration=args.fallback_duration, progress=False)
+        report = {k: None for k in (
+            'rho', 'ms_rate_per_s', 'mean_square_stable', 'K', 'tail_mass',
+            'mean_age_s', 'predicted_tracking_rms', 'lyapunov_exponent_per_s')}
+        report.update({'certificate': {'ok': False, 'min_margin': None},
+                       'wall_s': mc.wall_s, 'exact': False, 'note': str(exc),
+                       'monte_carlo': {'runs': args.fallback_runs,
+                                       'duration_s': args.fallback_duration,
+                                       'stable_fraction': mc.stable_fraction()}})
+    report.update({'network': args.network, 'mean_delay_s': args.mean_delay,
+                   'protocol': args.protocol, 'scenario': args.scenario,
+                   'gains': args.gains or 'default'})
+    report.setdefault('exact', True)
+    _write_json(args.json, report)
+    print(json.dumps({k: report[k] for k in (
+        'rho', 'ms_rate_per_s', 'mean_square_stable', 'certificate',
+        'predicted_tracking_rms', 'lyapunov_exponent_per_s', 'wall_s')},
+        indent=2, default=_json_default))
     return 0
 
 
@@ -341,11 +527,46 @@ def build_parser():
     sim.add_argument('--network', choices=NETWORKS, default='mean',
                      help="mean: the mean-value filter (default); else a "
                           "packet channel with that delay (mean 1 s)")
+    sim.add_argument('--gains', metavar='FILE',
+                     help='gains from a design JSON (ncsftc design --json)')
     sim.set_defaults(func=_cmd_simulate)
 
-    des = sub.add_parser('design', help='design the gains for the robot by LMIs')
+    des = sub.add_parser('design', help='design the gains for the robot by LMIs, '
+                                        'or certified for a packet channel')
     des.add_argument('--json', metavar='F', help='write the design to F')
+    des.add_argument('--network', choices=NETWORKS, default=None,
+                     help='design certified for this packet channel (mean '
+                          'square, exact analysis); default: the LMI design '
+                          'on the mean-value filter')
+    des.add_argument('--mean-delay', type=_positive_float, default=1.0,
+                     metavar='S', help='mean packet delay (s), default 1')
+    des.add_argument('--protocol', choices=PROTOCOLS, default='newest')
+    des.add_argument('--scenario', choices=SCENARIOS, default='case2-disturbed',
+                     help='signals of the tracking cost')
+    des.add_argument('--rho-max', type=_positive_float, default=0.99,
+                     help='certified bound on the spectral radius (default 0.99)')
+    des.add_argument('--maxfev', type=_nonneg_int, default=40,
+                     help='cost evaluations of the gain optimisation (default 40)')
+    des.add_argument('--no-progress', action='store_true')
     des.set_defaults(func=_cmd_design)
+
+    ana = sub.add_parser('analyze', help='exact mean-square analysis of the '
+                                         'loop over a packet channel')
+    ana.add_argument('--network', choices=NETWORKS, required=True)
+    ana.add_argument('--mean-delay', type=_positive_float, default=1.0,
+                     metavar='S', help='mean packet delay (s), default 1')
+    ana.add_argument('--protocol', choices=PROTOCOLS, default='newest')
+    ana.add_argument('--gains', metavar='FILE',
+                     help='gains from a design JSON (default: the LMI design)')
+    ana.add_argument('--scenario', choices=SCENARIOS, default='case2-disturbed',
+                     help='signals of the predicted tracking cost')
+    ana.add_argument('--variant', choices=('small-signal', 'large-signal'),
+                     default='small-signal')
+    ana.add_argument('--fallback-runs', type=_positive_int, default=100,
+                     help="Monte Carlo runs when the exact chain is out of reach")
+    ana.add_argument('--fallback-duration', type=_positive_float, default=30.0)
+    ana.add_argument('--json', metavar='F', required=True)
+    ana.set_defaults(func=_cmd_analyze)
 
     from .reproduce import CONFIGS
     rep = sub.add_parser(
@@ -386,6 +607,8 @@ def build_parser():
                     help='dask.distributed scheduler (default: in-process)')
     mc.add_argument('--duration', type=_positive_float, default=100.0)
     mc.add_argument('--dt', type=_positive_float, default=0.01)
+    mc.add_argument('--gains', metavar='FILE',
+                    help='gains from a design JSON (ncsftc design --json)')
     mc.add_argument('--json', metavar='F', required=True)
     mc.add_argument('--out', metavar='DIR', help='write band plots to DIR')
     mc.add_argument('--no-progress', action='store_true')
