@@ -13,6 +13,8 @@ python benchmarks/bench_diagnosis.py [--runs 1000] [--skip-accommodation] [--jso
 3. Two coupled pendulums (tests/plants.py): each single fault (0.5 N m step)
    isolated, confusion matrix.
 4. Accommodation on detection against always-on compensation (interconnect runs).
+5. With --packet-channel: the robot over an Exp(1) packet channel (newest), model and
+   pole-placement gains for the effective delay, 200 runs per set, Gumbel and GEV tails.
 """
 import argparse
 import json
@@ -85,6 +87,36 @@ def pendulums(cal_runs, faulty_runs):
             'wall_s': time.perf_counter() - t0}
 
 
+def packet_channel(runs):
+    """Exp(1) packet channel (newest), model and gains for its effective delay."""
+    from ncsftc_control.network import network_spec
+    model = nc.single_link_robot(lam=8.13)   # fitted effective rate, docs/network.md
+    gains = nc.design_pole_placement(model)
+    net = network_spec('exp', 1.0, protocol='newest')
+    out = {}
+    for tail in ('gumbel', 'gev'):
+        cal = calibrate_threshold(model, gains=gains, far_per_hour=0.01,
+                                  runs=runs, seed=0, network=net,
+                                  bootstrap=100, tail=tail)
+        st = diagnosis_study(model, threshold=cal, gains=gains, runs=runs,
+                             seed=runs, faulty_runs=runs, fault_sizes=(0.5,),
+                             network=net)
+        f = st.faults[0]
+        out[tail] = {'threshold': cal.threshold.tolist(),
+                     'threshold_ci95': cal.ci95.tolist(),
+                     'false_alarm_rate_per_hour': st.false_alarm_rate_per_hour,
+                     'false_alarm_ci95': list(st.false_alarm_ci95),
+                     'false_alarm_runs': st.false_alarm_runs,
+                     'detection_probability': f['detection_probability'],
+                     'detection_ci95': f['detection_ci95'],
+                     'early_alarms': f['early_alarms'],
+                     'detection_time_s': f['detection_time_s']}
+    mf = calibrate_threshold(model, gains=gains, far_per_hour=0.01, runs=runs,
+                             seed=0, bootstrap=0)
+    out['threshold_over_the_filter'] = mf.threshold.tolist()
+    return out
+
+
 def accommodation():
     import control as ct
 
@@ -129,6 +161,8 @@ def main():
     ap.add_argument('--runs', type=int, default=1000)
     ap.add_argument('--skip-accommodation', action='store_true')
     ap.add_argument('--skip-dask', action='store_true')
+    ap.add_argument('--packet-channel', action='store_true',
+                    help='also calibrate and measure over an Exp(1) channel')
     ap.add_argument('--json', default=None)
     args = ap.parse_args()
     out = {'load_average_start': os.getloadavg()}
@@ -167,6 +201,9 @@ def main():
     for f in out['pendulums']['faults']:
         print(f['channel'], f['size'], f['detection_probability'],
               f['correct_isolation'], f['detection_time_s'])
+    if args.packet_channel:
+        out['packet_channel'] = packet_channel(200)
+        print(json.dumps(out['packet_channel'], indent=1))
     if not args.skip_accommodation:
         out['accommodation'] = accommodation()
         for row in out['accommodation']:
