@@ -318,16 +318,61 @@ def _first_moment_matrix(op):
                               np.concatenate(cols))), shape=(S * nx, S * nx))
 
 
+def _renewal_phasors(op, jls, pi, c, beta):
+    r"""Mean phasors for a renewal chain by one exact sweep over the ages.
+
+    With :math:`P_{ij} = a_j` (:math:`i \ge j`) and the superdiagonal
+    :math:`s_i`, :math:`c\,q_j = a_j C_j + s_{j-1} y_{j-1} + \pi_j \beta`
+    where :math:`y_i = A_i q_i` and :math:`C_j = \sum_{i \ge j} y_i`.
+    Every quantity is affine in the unknown total :math:`C_1`; the sweep
+    carries the affine maps and :math:`C_{S+1} = 0` closes it.
+    """
+    a, sup = op._renewal
+    S, nx = op.S, op.nx
+    # affine maps stored as (nx, nx + 1): [linear part | constant]
+    C = np.zeros((nx, nx + 1), dtype=complex)
+    C[:, :nx] = np.eye(nx)
+    y_prev = None
+    for j in range(S):
+        q = a[j] * C
+        q[:, nx] += pi[j] * beta
+        if j:
+            q += sup[j - 1] * y_prev
+        q /= c
+        y = (jls.apply(q.real[None], op.age[j:j + 1])[0]
+             + 1j * jls.apply(q.imag[None], op.age[j:j + 1])[0])
+        if j == 0:
+            qs = np.empty((S, nx, nx + 1), dtype=complex)
+        qs[j] = q
+        C = C - y
+        y_prev = y
+    C1 = np.linalg.solve(C[:, :nx], -C[:, nx])
+    return qs[:, :, :nx] @ C1 + qs[:, :, nx]
+
+
 def _mean_phasors(op, jls, pi, omega, What, M=None):
-    r"""Mode-conditioned mean phasors :math:`q_j` of a sinusoid (sparse direct solve)."""
+    r"""Mode-conditioned mean phasors :math:`q_j` of a sinusoid.
+
+    An exact sweep for the renewal chains of 'newest' without burst loss,
+    else a sparse direct solve; the residual of the full system is checked
+    either way.
+    """
     from scipy import sparse
     from scipy.sparse.linalg import spsolve
     S, nx = op.S, op.nx
     M = _first_moment_matrix(op) if M is None else M
     c = np.exp(1j * omega * jls.dt)
-    rhs = (pi[:, None] * (jls.Bw @ What)[None, :]).ravel()
-    lhs = (c * sparse.identity(S * nx, format='csc') - M).astype(complex)
-    q = spsolve(lhs.tocsc(), rhs.astype(complex)).reshape(S, nx)
+    beta = jls.Bw @ What
+    rhs = (pi[:, None] * beta[None, :]).ravel()
+    q = None
+    if op._renewal is not None:
+        q = _renewal_phasors(op, jls, pi, c, beta)
+        resid = np.abs(c * q.ravel() - M @ q.ravel() - rhs).max()
+        if not np.isfinite(resid) or resid > 1e-10 * max(1.0, np.abs(rhs).max()):
+            q = None
+    if q is None:
+        lhs = (c * sparse.identity(S * nx, format='csc') - M).astype(complex)
+        q = spsolve(lhs.tocsc(), rhs.astype(complex)).reshape(S, nx)
     resid = np.abs(c * q.ravel() - M @ q.ravel() - rhs).max()
     if not np.isfinite(resid) or resid > 1e-8 * max(1.0, np.abs(rhs).max()):
         raise ArithmeticError(f"the mean phasors at omega={omega:g} are "

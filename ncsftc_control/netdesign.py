@@ -126,7 +126,7 @@ class _Evaluator:
         pi = np.asarray(self.chain.pi)
         v0 = self.vec if warm else None
         rho, info = spectral_radius(op, pi=pi, v0=v0, warm=40 if v0 is not None
-                                    else 150, tol=1e-6)
+                                    else 150, tol=1e-6, ncv=8)
         self.vec = info['eigvec']
         if rho >= 1 or rho_only:
             return rho, np.inf, None
