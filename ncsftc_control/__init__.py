@@ -12,6 +12,11 @@ The loop's data flow, one module per block family:
 * :mod:`~ncsftc_control.delay`: the mean-value network filter;
 * :mod:`~ncsftc_control.network` and :mod:`~ncsftc_control.delaymodels`: a
   random-delay packet channel and general delay models;
+* :mod:`~ncsftc_control.agechain`, :mod:`~ncsftc_control.jumpsystem`,
+  :mod:`~ncsftc_control.msanalysis`, :mod:`~ncsftc_control.netanalysis` and
+  :mod:`~ncsftc_control.netdesign`: the channel's age chain, the loop over it
+  as a jump linear system, its exact mean-square analysis, and designs
+  certified for the channel;
 * :mod:`~ncsftc_control.observers`: the learning observer (10) and the
   adaptive baseline observer;
 * :mod:`~ncsftc_control.controllers`: the FTC law (28) and the PI baseline;
@@ -115,4 +120,15 @@ __all__ += [
     'Decision', 'create_decision_iosystem', 'analytic_threshold',
     'create_accommodating_ftc_iosystem', 'Diagnoser', 'calibrate_threshold',
     'diagnosis_study', 'DiagnosisStudy', 'ThresholdResult',
+]
+
+# The loop over the packet channel: age chain, jump system, exact analysis,
+# certified designs.
+from .agechain import AgeChain, ChainTooLargeError, age_chain  # noqa: E402
+from .netanalysis import NetworkAnalysis, analyze_network  # noqa: E402
+from .netdesign import NetworkDesign, design_for_network  # noqa: E402
+
+__all__ += [
+    'AgeChain', 'ChainTooLargeError', 'age_chain', 'NetworkAnalysis',
+    'analyze_network', 'NetworkDesign', 'design_for_network',
 ]
