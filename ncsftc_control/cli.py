@@ -53,6 +53,19 @@ def _json_path_problem(path, option='--json'):
     return None
 
 
+def _model_and_gains(args):
+    """The robot and the gains of ``--gains FILE`` (None: default), or a str error."""
+    from .robot import single_link_robot
+    model = single_link_robot()
+    if not getattr(args, 'gains', None):
+        return model, None
+    loaded = _load_design(args.gains, model)
+    if isinstance(loaded, str):
+        return loaded
+    gains, model = loaded
+    return model, gains
+
+
 def _load_design(path, model):
     """(gains, model) from a design JSON (``ncsftc design --json``), or a str error."""
     from .netdesign import design_from_dict
@@ -116,13 +129,10 @@ def _cmd_simulate(args):
         problem = _json_path_problem(path, opt)
         if problem:
             return _usage_error('simulate', problem)
-    from .robot import single_link_robot
-    args.model, args.gains_obj = single_link_robot(), None
-    if getattr(args, 'gains', None):
-        loaded = _load_design(args.gains, args.model)
-        if isinstance(loaded, str):
-            return _usage_error('simulate', loaded)
-        args.gains_obj, args.model = loaded
+    loaded = _model_and_gains(args)
+    if isinstance(loaded, str):
+        return _usage_error('simulate', loaded)
+    args.model, args.gains_obj = loaded
     if (getattr(args, 'engine', 'interconnect') != 'interconnect'
             or getattr(args, 'network', 'mean') != 'mean'):
         return _cmd_simulate_engine(args)
@@ -224,7 +234,6 @@ def _cmd_montecarlo(args):
     from .closedloop import default_gains
     from .montecarlo import Case, plot_bands, run_monte_carlo
     from .network import network_spec
-    from .robot import single_link_robot
     problem = _json_path_problem(args.json)
     if problem:
         return _usage_error('montecarlo', problem)
@@ -237,12 +246,10 @@ def _cmd_montecarlo(args):
         if not os.path.exists(out) and not os.access(os.path.dirname(out), os.W_OK):
             return _usage_error('montecarlo', "argument --out: expected a folder "
                                 f"that exists or can be created; received {args.out!r}")
-    model, gains = single_link_robot(), None
-    if args.gains:
-        loaded = _load_design(args.gains, model)
-        if isinstance(loaded, str):
-            return _usage_error('montecarlo', loaded)
-        gains, model = loaded
+    loaded = _model_and_gains(args)
+    if isinstance(loaded, str):
+        return _usage_error('montecarlo', loaded)
+    model, gains = loaded
     net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
     case = Case(name=f"{args.scenario}/{args.network}", scenario=args.scenario,
                 network=net, gains=gains, model=model)
@@ -430,13 +437,10 @@ def _cmd_analyze(args):
     from .closedloop import default_gains
     from .netanalysis import analyze_network
     from .network import network_spec
-    from .robot import single_link_robot
-    model, gains = single_link_robot(), None
-    if args.gains:
-        loaded = _load_design(args.gains, model)
-        if isinstance(loaded, str):
-            return _usage_error('analyze', loaded)
-        gains, model = loaded
+    loaded = _model_and_gains(args)
+    if isinstance(loaded, str):
+        return _usage_error('analyze', loaded)
+    model, gains = loaded
     net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
     if gains is None:
         gains = default_gains(model)
