@@ -1,11 +1,13 @@
 """ncsftc reproduce: runs, JSON schema, table, targets, figures, CLI."""
 import json
 
+import control as ct
 import numpy as np
 import pytest
 
 import ncsftc_control as nc
 from ncsftc_control.cli import main
+from ncsftc_control.design import fault_matching_gain
 from ncsftc_control.reproduce import (
     CONFIGS,
     FIGURES,
@@ -159,3 +161,33 @@ def test_cli_reproduce(tmp_path, capsys):
     assert '| case1 | ftc |' in text and 'runs in' in text
     assert (out / 'fig06.png').exists() and (out / 'fig08.png').exists()
     assert not (out / 'fig10.png').exists()
+
+
+def test_printed_L3_over_compensates_the_printed_L2(robot):
+    """The DC-matching L3 for the printed L2, against the linear closed loop.
+
+    Independent reference: the closed loop of the linearised augmented model
+    (9) under u = -L2 x - L3 f, ``x' = (Abar_lin - Bbar L2) x + (Ebar - Bbar
+    L3) f``, built as a ``ct.ss`` with the fault as input; its DC gain from f
+    to Y is affine in L3, and the least-squares zero of it is the gain the
+    printed L2 needs.  docs/reproduction.md quotes 0.661 and the ratio 2.72.
+    """
+    aug = robot.augmented()
+    L2 = PAPER_GAINS['L2']['value']
+    Acl = aug.A_lin - aug.B @ L2
+
+    def dc(L3):
+        return ct.ss(Acl, aug.E - aug.B * L3, aug.C, 0).dcgain().ravel()
+
+    g0, g1 = dc(0.0), dc(1.0) - dc(0.0)
+    L3_needed = -(g1 @ g0) / (g1 @ g1)
+    L3 = fault_matching_gain(robot, L2)
+    np.testing.assert_allclose(L3, [[L3_needed]], rtol=1e-10)
+    np.testing.assert_allclose(L3, [[0.661]], atol=5e-4)
+    # the robot's fault is DC-matchable: the offset vanishes at L3_needed
+    np.testing.assert_allclose(dc(L3_needed), 0, atol=1e-12)
+    ratio = PAPER_GAINS['L3']['value'][0, 0] / L3[0, 0]
+    np.testing.assert_allclose(ratio, 2.72, atol=0.01)
+    # the printed L3 leaves a DC offset of -2.66 rad per unit fault on theta_m
+    np.testing.assert_allclose(dc(PAPER_GAINS['L3']['value'][0, 0]),
+                               [-2.66, 0], atol=5e-3)
