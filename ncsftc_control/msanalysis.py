@@ -382,7 +382,8 @@ def _mean_phasors(op, jls, pi, omega, What, M=None):
 
 
 def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
-                       tol=1e-9, maxiter=200000, Q0=None, rho=None):
+                       tol=1e-9, maxiter=200000, Q0=None, rho=None,
+                       outputs=None):
     r"""Stationary (time-averaged) second moment of the tracking error.
 
     Parameters
@@ -403,6 +404,9 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
     maxiter : int, optional
     Q0 : ndarray, shape (S, nx, nx), optional
         Start of the fixed point (e.g. the moment of a nearby design).
+    outputs : dict, optional
+        Further outputs ``name -> (C, D)`` (``C X + D w``) whose
+        time-averaged second moments are returned in ``output_covs``.
     rho : float, optional
         The operator's spectral radius.  If given, the iteration stops when
         the geometric tail of the error covariance, estimated from the last
@@ -416,6 +420,7 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
     dict
         ``error_cov`` (ne, ne) the time-averaged :math:`E[e e^T]`,
         ``error_mean_phasors`` (list of (omega, ne-vector)),
+        ``output_covs`` (those of `outputs`),
         ``state_moment`` :math:`\sum_j \bar Q_j`, ``moments`` (the stacked
         :math:`\bar Q_j`), ``iterations``.
 
@@ -481,7 +486,19 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
                               f"in {maxiter} iterations")
     Qtot = Qb.sum(axis=0)
     Ee = Ee + Cx @ Qtot @ Cx.T + tail
-    return {'error_cov': Ee, 'error_mean_phasors': phasors,
+    extra = {}
+    for name, (Co, Do) in (outputs or {}).items():
+        Co, Do = np.asarray(Co, dtype=float), np.asarray(Do, dtype=float)
+        cov = Co @ Qtot @ Co.T
+        for (omega, What), qtot in zip(sinusoids, cross, strict=True):
+            What = np.asarray(What, dtype=complex)
+            kappa = 1.0 if omega == 0 else 0.5
+            cx = kappa * np.real(np.outer(Co @ qtot, np.conj(Do @ What)))
+            cov += cx + cx.T + kappa * np.real(np.outer(Do @ What, np.conj(Do @ What)))
+        if noise_cov is not None:
+            cov += Do @ np.asarray(noise_cov, dtype=float) @ Do.T
+        extra[name] = cov
+    return {'error_cov': Ee, 'error_mean_phasors': phasors, 'output_covs': extra,
             'state_moment': Qtot, 'iterations': it, 'moments': Qb}
 
 

@@ -126,6 +126,7 @@ class NetworkAnalysis:
             'lyapunov_stderr_per_s': self.lyapunov_stderr_per_s,
             'wall_s': self.wall_s, 'variant': self.variant,
             'protocol': self.protocol, 'h_s': self.h,
+            'predicted_fault_estimate_rms': self.info.get('predicted_fault_rms'),
             'eigen_method': self.info.get('eigen_method'),
             'operator_applications': self.info.get('applications'),
         }
@@ -339,10 +340,20 @@ def analyze_network(model, gains, network, *, scenario='case2-disturbed',
     cost_info = {}
     if cost and rho < 1:
         sins, cov = stationary_inputs(model, gains, jls, scenario)
-        mom = stationary_moments(op, jls, pi, sinusoids=sins, noise_cov=cov)
+        # fault-estimation error fhat - f = Cf x - f
+        Cfx = np.zeros((model.l, jls.nx))
+        Cfx[:, :jls.nl] = jls.Cf
+        Df = np.zeros((model.l, jls.nw))
+        for j in range(model.l):
+            Df[j, jls.inputs.index(f'f[{j}]')] = -1.0
+        mom = stationary_moments(op, jls, pi, sinusoids=sins, noise_cov=cov,
+                                 outputs={'fault': (Cfx, Df)})
         rms = [float(v) for v in np.sqrt(np.maximum(np.diag(mom['error_cov']), 0))]
+        frms = [float(v) for v in
+                np.sqrt(np.maximum(np.diag(mom['output_covs']['fault']), 0))]
         cost_info = {'cost_iterations': mom['iterations'],
-                     'error_mean_phasors': mom['error_mean_phasors']}
+                     'error_mean_phasors': mom['error_mean_phasors'],
+                     'predicted_fault_rms': frms}
     lyap = (None, None)
     if lyapunov:
         le, se = top_lyapunov_exponent(jls, np.asarray(chain.P),

@@ -68,7 +68,7 @@ def test_predicted_tracking_rms_matches_monte_carlo_on_linear_robot(effective):
     runs = 200
     b = simulate_batch(lin, runs=runs, seed=0, scenario='case2-disturbed',
                        gains=gains, network=EXP1, duration=50.0,
-                       store=('y', 'yd'), metrics=False)
+                       store=('y', 'yd', 'f', 'fhat'), metrics=False)
     assert b.stable_fraction == 1.0
     T = b.t
     e = b.signals['y'] - b.signals['yd']
@@ -79,6 +79,13 @@ def test_predicted_tracking_rms_matches_monte_carlo_on_linear_robot(effective):
     mean, se = ms.mean(axis=0), ms.std(axis=0, ddof=1) / np.sqrt(runs)
     pred = np.square(res.predicted_tracking_rms)
     assert np.all(np.abs(mean - pred) < 4 * se + 1e-3 * pred), (mean, pred, se)
+    # the fault estimate's stationary error (the channel's jitter of the
+    # applied input enters like the fault, E being in span B)
+    ef = b.signals['fhat'] - b.signals['f']
+    msf = np.mean(ef[:, :, win] ** 2, axis=2)
+    mf, sf = msf.mean(axis=0), msf.std(axis=0, ddof=1) / np.sqrt(runs)
+    predf = np.square(res.info['predicted_fault_rms'])
+    assert np.all(np.abs(mf - predf) < 4 * sf + 1e-3 * predf), (mf, predf, sf)
 
 
 def test_constant_fault_leaves_no_tracking_offset(effective):
