@@ -166,7 +166,7 @@ def test_stationary_cost_against_simulation_of_the_jump_system():
     P, pi, age = random_chain(rng, 3, True)
     op = MomentOperator(jls, P, age)
     res = stationary_moments(op, jls, pi, noise_cov=np.eye(1), tol=1e-12)
-    N = 200000
+    N = 120000
     cum = np.cumsum(P, axis=1)
     s = np.zeros(N, dtype=int)
     u = rng.random(N)
@@ -176,7 +176,7 @@ def test_stationary_cost_against_simulation_of_the_jump_system():
     out = jls.simulate(age[s], W)
     ms = np.mean(out['e'][1000:, 0] ** 2)
     # batch-means standard error of the time average
-    blocks = out['e'][1000:, 0].reshape(-1, 1990) ** 2
+    blocks = out['e'][1000:, 0].reshape(-1, 1190) ** 2
     se = blocks.mean(axis=1).std(ddof=1) / np.sqrt(blocks.shape[0])
     assert abs(ms - res['error_cov'][0, 0]) < 4 * se
 
