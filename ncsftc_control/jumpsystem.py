@@ -297,13 +297,15 @@ class JumpLinearSystem:
         return self.nl + (np.maximum(age, 1) - 1)[:, None] * self.m \
             + np.arange(self.m)[None, :]
 
-    def congruence(self, Q, age):
+    def congruence(self, Q, age, out=None):
         r"""Stacked :math:`A_s Q_s A_s^T` (fused, for the second-moment operator).
 
         Parameters
         ----------
         Q : ndarray, shape (S, nx, nx)
         age : ndarray of int, shape (S,), entries 1 .. K
+        out : ndarray, shape (S, nx, nx), optional
+            Where to write the result (not `Q` itself).
 
         Returns
         -------
@@ -319,7 +321,9 @@ class JumpLinearSystem:
         G = np.empty((S, nn, nx))
         G[:, :nl] = np.matmul(self.Al, Q[:, :nl]) + np.matmul(self.Bz, Q[ar, rows])
         G[:, nl:] = np.matmul(self.Cu, Q[:, :nl])
-        Y = np.empty_like(Q)
+        if out is Q:
+            raise ValueError("out must not be the input Q")
+        Y = np.empty_like(Q) if out is None else out
         # new-new block: G R^T
         Gsel = np.take_along_axis(G, rows[:, None, :], axis=2)
         Y[:, :nn, :nl] = np.matmul(G[:, :, :nl], self.Al.T) + np.matmul(Gsel, self.Bz.T)
@@ -330,13 +334,15 @@ class JumpLinearSystem:
         Y[:, nn:, nn:] = Q[:, nl:nx - m, nl:nx - m]
         return Y
 
-    def congruence_transpose(self, V, age):
+    def congruence_transpose(self, V, age, out=None):
         r"""Stacked :math:`A_s^T V_s A_s` (fused, for the adjoint operator).
 
         Parameters
         ----------
         V : ndarray, shape (S, nx, nx)
         age : ndarray of int, shape (S,), entries 1 .. K
+        out : ndarray, shape (S, nx, nx), optional
+            Where to write the result (not `V` itself).
 
         Returns
         -------
@@ -350,7 +356,13 @@ class JumpLinearSystem:
         ar = np.arange(S)[:, None]
 
         U = slice(nl, nx - m)                        # old taps 1 .. K-1
-        Out = np.zeros_like(V)
+        if out is V:
+            raise ValueError("out must not be the input V")
+        if out is None:
+            Out = np.zeros_like(V)
+        else:
+            Out = out
+            Out.fill(0.0)
         Out[:, U, U] = V[:, nn:, nn:]
         # V_UN R and its transpose: R's nonzero columns are the loop and tap d
         VUN = V[:, nn:, :nn]

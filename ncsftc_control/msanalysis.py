@@ -91,50 +91,64 @@ class MomentOperator:
         self.S, self.nx = S, jls.nx
         self.applications = 0
         self._renewal = _renewal_form(P)
+        self._scratch = None
 
     def products(self, Q):
         r""":math:`A_s Q_s A_s^T` for every mode (Q of shape (S, nx, nx))."""
         return self.jls.congruence(Q, self.age)
 
-    def mix(self, Y):
+    def _buffer(self, like):
+        if self._scratch is None or self._scratch.shape != like.shape \
+                or self._scratch.dtype != like.dtype:
+            self._scratch = np.empty_like(like)
+        return self._scratch
+
+    def mix(self, Y, out=None):
         r""":math:`\sum_i P_{ij} Y_i` for every j (stacked on the first axis)."""
         S = self.S
+        Yf = Y.reshape(S, -1)
+        res = np.empty_like(Y) if out is None else out
         if self._renewal is None:
-            return (self.P.T @ Y.reshape(S, -1)).reshape(Y.shape)
+            np.matmul(self.P.T, Yf, out=res.reshape(S, -1))
+            return res
         a, sup = self._renewal
         # P_ij = a_j for i >= j, P_{j-1, j} = sup_{j-1}: a reverse running sum
-        Yf = Y.reshape(S, -1)
-        out = np.empty_like(Yf)
+        out = res.reshape(S, -1)
         acc = np.zeros(Yf.shape[1], dtype=Yf.dtype)
         for j in range(S - 1, -1, -1):
             acc += Yf[j]
             np.multiply(acc, a[j], out=out[j])
             if j:
                 out[j] += sup[j - 1] * Yf[j - 1]
-        return out.reshape(Y.shape)
+        return res
 
-    def mix_transpose(self, V):
+    def mix_transpose(self, V, out=None):
         r""":math:`\sum_j P_{ij} V_j` for every i (stacked on the first axis)."""
         S = self.S
-        if self._renewal is None:
-            return (self.P @ V.reshape(S, -1)).reshape(V.shape)
-        a, sup = self._renewal
         Vf = V.reshape(S, -1)
-        out = np.empty_like(Vf)
+        res = np.empty_like(V) if out is None else out
+        if self._renewal is None:
+            np.matmul(self.P, Vf, out=res.reshape(S, -1))
+            return res
+        a, sup = self._renewal
+        out = res.reshape(S, -1)
         acc = np.zeros(Vf.shape[1], dtype=Vf.dtype)
         for i in range(S):
             acc += a[i] * Vf[i]
             out[i] = acc
             if i < S - 1:
                 out[i] += sup[i] * Vf[i + 1]
-        return out.reshape(V.shape)
+        return res
 
-    def __call__(self, Q):
+    def __call__(self, Q, out=None):
         r"""Apply :math:`\mathcal T` to stacked matrices of shape (S, nx, nx).
 
         Parameters
         ----------
         Q : ndarray, shape (S, nx, nx)
+        out : ndarray, shape (S, nx, nx), optional
+            Where to write the result (not `Q`); reusing buffers avoids
+            allocating (and faulting in) large arrays at every application.
 
         Returns
         -------
@@ -142,14 +156,17 @@ class MomentOperator:
 
         """
         self.applications += 1
-        return self.mix(self.products(Q))
+        Y = self.jls.congruence(Q, self.age, out=self._buffer(Q))
+        return self.mix(Y, out=out)
 
-    def adjoint(self, V):
+    def adjoint(self, V, out=None):
         r"""Apply :math:`\mathcal T^*(V)_i = A_i^T (\sum_j P_{ij} V_j) A_i`.
 
         Parameters
         ----------
         V : ndarray, shape (S, nx, nx)
+        out : ndarray, shape (S, nx, nx), optional
+            Where to write the result (not `V`).
 
         Returns
         -------
@@ -157,12 +174,11 @@ class MomentOperator:
 
         """
         self.applications += 1
-        jls, age = self.jls, self.age
-        Vb = self.mix_transpose(V)
-        return jls.congruence_transpose(Vb, age)
+        Vb = self.mix_transpose(V, out=self._buffer(V))
+        return self.jls.congruence_transpose(Vb, self.age, out=out)
 
 
-def spectral_radius(op, *, pi=None, lift=25, warm=150, tol=1e-7, maxiter=400,
+def spectral_radius(op, *, pi=None, lift=25, warm=150, tol=1e-6, maxiter=400,
                     ncv=16, k=1, v0=None):
     r"""Perron root :math:`\rho(\mathcal T)` of a second-moment operator.
 
@@ -209,8 +225,9 @@ def spectral_radius(op, *, pi=None, lift=25, warm=150, tol=1e-7, maxiter=400,
         np.array(v0, dtype=float).reshape(S, nx, nx)
     start = op.applications
     log_growth = 0.0
+    spare = np.empty_like(Q)
     for _ in range(warm):
-        Q = op(Q)
+        Q, spare = op(Q, out=spare), Q
         nrm = np.abs(Q).max()
         log_growth += np.log(nrm)
         Q /= nrm
@@ -219,8 +236,9 @@ def spectral_radius(op, *, pi=None, lift=25, warm=150, tol=1e-7, maxiter=400,
     def matvec(v):
         M = v.reshape(shape).real
         M = (M + np.swapaxes(M, 1, 2)) / 2   # T on the symmetric matrices
+        buf = np.empty_like(M)
         for _ in range(lift):
-            M = op(M)
+            M, buf = op(M, out=buf), M
         return M.ravel()
 
     lin = LinearOperator((S * nx * nx,) * 2, matvec=matvec, dtype=float)
@@ -276,8 +294,9 @@ def lyapunov_certificate(op, *, check_every=25, maxiter=20000, target=0.5):
     V = eye.copy()
     Tk = eye.copy()
     it = 0
+    spare = np.empty_like(Tk)
     while it < maxiter:
-        Tk = op.adjoint(Tk)
+        Tk, spare = op.adjoint(Tk, out=spare), Tk
         V += Tk
         it += 1
         if it % check_every == 0:
@@ -457,16 +476,17 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
     it = 0
     scale = max(np.abs(R).max(), 1e-300)
     tail = 0.0
+    spare = np.empty_like(Qb)
     for it in range(1, maxiter + 1):
-        Qn = op(Qb)
+        Qn = op(Qb, out=spare)
         Qn += R
         if it % 10:
-            Qb = Qn
+            Qb, spare = Qn, Qb
             continue
         if rho is not None:
             dE = Cx @ (Qn - Qb).sum(axis=0) @ Cx.T
             tail = dE * (rho / (1.0 - rho))
-            Qb = Qn
+            Qb, spare = Qn, Qb
             if not np.all(np.isfinite(dE)):
                 raise ArithmeticError("the stationary second moment diverges: "
                                       "the loop is not mean-square stable")
@@ -475,7 +495,7 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
                 break
             continue
         delta = np.abs(Qn - Qb).max()
-        Qb = Qn
+        Qb, spare = Qn, Qb
         if not np.isfinite(delta):
             raise ArithmeticError("the stationary second moment diverges: the "
                                   "loop is not mean-square stable")
