@@ -251,19 +251,8 @@ class JumpLinearSystem:
         ndarray, shape (S, r, nx)
 
         """
-        nl, m, K = self.nl, self.m, self.K
-        S, r, _ = M.shape
-        out = np.empty_like(M)
-        Ml = M[:, :, :nl]
-        Mt = M[:, :, nl:].reshape(S, r, K, m)
-        sel = Mt[np.arange(S), :, np.maximum(age, 1) - 1]
-        if np.any(age == 0):
-            sel = np.where((age == 0)[:, None, None], 0.0, sel)
-        out[:, :, :nl] = np.matmul(Ml, self.Al.T) + np.matmul(sel, self.Bz.T)
-        ot = out[:, :, nl:].reshape(S, r, K, m)
-        ot[:, :, 0] = np.matmul(Ml, self.Cu.T)
-        ot[:, :, 1:] = Mt[:, :, :-1]
-        return out
+        # M A^T = (A M^T)^T: the structure lives in :meth:`apply` alone
+        return np.swapaxes(self.apply(np.swapaxes(M, 1, 2), age), 1, 2)
 
     def apply_right_transpose(self, M, age):
         r"""Right-multiply stacked matrices by their modes: :math:`M_s A_s`.
@@ -278,19 +267,8 @@ class JumpLinearSystem:
         ndarray, shape (S, r, nx)
 
         """
-        nl, m, K = self.nl, self.m, self.K
-        S, r, _ = M.shape
-        out = np.empty_like(M)
-        Ml = M[:, :, :nl]
-        Mt = M[:, :, nl:].reshape(S, r, K, m)
-        out[:, :, :nl] = np.matmul(Ml, self.Al) + np.matmul(Mt[:, :, 0], self.Cu)
-        ot = out[:, :, nl:].reshape(S, r, K, m)
-        ot[:, :, :-1] = Mt[:, :, 1:]
-        ot[:, :, -1] = 0.0
-        add = np.matmul(Ml, self.Bz)
-        rows = np.nonzero(age > 0)[0]
-        ot[rows, :, age[rows] - 1] += add[rows]
-        return out
+        # M A = (A^T M^T)^T: the structure lives in :meth:`apply_transpose`
+        return np.swapaxes(self.apply_transpose(np.swapaxes(M, 1, 2), age), 1, 2)
 
     def _tap_rows(self, age):
         """Index (S, m) of the rows of tap ``age`` in the state, per slice."""
