@@ -49,7 +49,8 @@ from .faults import Constant, FaultProfile
 
 __all__ = ['ActuatorLimits', 'ActuatorFault', 'LossOfEffectiveness',
            'LockInPlace', 'StuckAt', 'Float', 'ActuatorFaultSet',
-           'estimate_effectiveness', 'create_effectiveness_estimator_iosystem']
+           'estimate_effectiveness', 'create_effectiveness_estimator_iosystem',
+           'create_actuator_iosystem']
 
 
 def _per_input(value, name, m, default):
@@ -652,3 +653,120 @@ def create_effectiveness_estimator_iosystem(
     sys._ncs_feedthrough = []
     return sys
 
+
+
+def create_actuator_iosystem(m, *, limits=None, faults=None, inputs=None,
+                             outputs=None, states=None, name='actuator', dt=0,
+                             params=None, **kwargs):
+    r"""Create the actuator block: limits, then the actuator faults.
+
+    The block receives the signal ``z[k]`` the network delivers, limits it
+    to :math:`u_a` (``ua[k]``, the applied command: magnitude clip, then the
+    rate window around the previous :math:`u_a`) and outputs what the faulty
+    actuators deliver, ``za[k]`` (:meth:`ActuatorFaultSet.deliver`), which
+    drives the plant (build the plant with ``inputs=['za[0]', ..., 'f[0]',
+    ...]``).  :math:`u_a` is an output so observers can use it.
+
+    Parameters
+    ----------
+    m : int or NCSModel
+        Number of actuators (or the plant, for its ``m``).
+    limits : ActuatorLimits, optional
+        Default: none.
+    faults : ActuatorFaultSet or list of ActuatorFault, optional
+        Default: none.
+    inputs, outputs, states : str or list of str, optional
+        Labels.  Defaults: inputs ``z[k]``; outputs ``ua[k]`` then ``za[k]``;
+        states ``uaprev[k]`` (with a rate limit) then ``ualock[k]`` (with a
+        lock-in-place fault).
+    name : str, optional
+        Default ``'actuator'``.
+    dt : float, optional
+        0 (continuous) or a sample time.  A rate limit and a lock-in-place
+        fault need memory of the previous sample, so they need ``dt > 0``
+        (a continuous-time rate limiter is a different, stiff system; sample
+        the loop instead).
+    params : dict, optional
+        Default parameters (none used at run time).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        With ``_ncs_feedthrough`` (every input) and ``limits``,
+        ``actuator_faults``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ncsftc_control.actuators import (ActuatorLimits, StuckAt,
+    ...                                       create_actuator_iosystem)
+    >>> act = create_actuator_iosystem(2, limits=ActuatorLimits(2, umax=1.0),
+    ...                                faults=[StuckAt(1, 5.0, 0.2)])
+    >>> act.output(6.0, [], [3.0, -0.5]).tolist()    # ua, then za
+    [1.0, -0.5, 1.0, 0.2]
+
+    """
+    reject_kwargs(kwargs)
+    from .model import NCSModel
+    if isinstance(m, NCSModel):
+        m = m.m
+    m = as_scalar(m, 'm', integer=True, positive=True)
+    dt = check_dt(dt)
+    if dt is True or dt is None:
+        raise ValueError(f"dt must be 0 or a positive sample time; received {dt!r}")
+    limits = ActuatorLimits(m) if limits is None else limits
+    if not isinstance(limits, ActuatorLimits):
+        raise TypeError(f"limits must be an ActuatorLimits; received "
+                        f"{type(limits).__name__}")
+    if limits.m != m:
+        raise ValueError(f"limits must be for m = {m} inputs; received limits "
+                         f"for {limits.m}")
+    if faults is None:
+        faults = ActuatorFaultSet(m)
+    elif not isinstance(faults, ActuatorFaultSet):
+        faults = ActuatorFaultSet(m, faults)
+    if faults.m != m:
+        raise ValueError(f"faults must be for m = {m} inputs; received {faults.m}")
+    rate, lock = limits.has_rate, faults.needs_memory
+    if dt == 0 and (rate or lock):
+        raise ValueError(
+            "a rate limit or a lock-in-place fault needs the previous sample "
+            f"(a state): use dt > 0; received dt=0 with rate limit={rate}, "
+            f"lock-in-place={lock}")
+    nr = m if rate else 0
+    nl = m if lock else 0
+
+    def received(x, u):
+        if rate:
+            return limits.apply(u[:m], uprev=x[:nr], dt=dt)
+        return limits.apply(u[:m])
+
+    def outfcn(t, x, u, params):
+        ua = received(x, u)
+        held = x[nr:nr + nl] if lock else ua
+        return np.concatenate([ua, faults.deliver(t, ua, held)])
+
+    def updfcn(t, x, u, params):
+        ua = received(x, u)
+        parts = [ua] if rate else []
+        if lock:
+            parts.append(faults.update_memory(t, ua, x[nr:nr + nl], dt))
+        return np.concatenate(parts)
+
+    inputs = signal_labels(inputs, 'inputs', [f'z[{k}]' for k in range(m)])
+    outputs = signal_labels(outputs, 'outputs', [f'ua[{k}]' for k in range(m)]
+                            + [f'za[{k}]' for k in range(m)])
+    state_labels = ([f'uaprev[{k}]' for k in range(nr)]
+                    + [f'ualock[{k}]' for k in range(nl)])
+    defaults = dict(params or {})
+    if state_labels:
+        sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
+                    states=signal_labels(states, 'states', state_labels),
+                    name=name, dt=dt, params=defaults)
+    else:
+        sys = nlsys(None, outfcn, inputs=inputs, outputs=outputs, name=name,
+                    dt=None, params=defaults)
+    sys._ncs_feedthrough = list(range(m))
+    sys.limits = limits
+    sys.actuator_faults = faults
+    return sys

@@ -353,7 +353,7 @@ def _effectiveness_matrix(B):
 
 def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
                                method='qp', effectiveness=None,
-                               subtract_loe=False, solver_options=None,
+                               virtual_input=False, subtract_loe=False, solver_options=None,
                                inputs=None, outputs=None, states=None,
                                name='allocation', dt=None, params=None,
                                **kwargs):
@@ -387,9 +387,15 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
         ``alloc_khat`` (default zeros).  ``'input'``: the block has the
         inputs ``khat[k]`` (for instance from
         :func:`ncsftc_control.actuators.create_effectiveness_estimator_iosystem`).
+    virtual_input : bool, optional
+        If True the block's first inputs are the virtual control itself,
+        ``v[i]`` (nv of them), instead of :math:`u_{nom}`: the controller
+        computes a generalised force and the allocation distributes it (the
+        usual architecture of an over-actuated vehicle).
     subtract_loe : bool, optional
         Sampled time only.  If True the virtual control is
-        :math:`v = B (u_{nom} - \mathrm{diag}(\hat k) u_{prev})`: use it when
+        :math:`v = B (u_{nom} - \mathrm{diag}(\hat k) u_{prev})` (with
+        `virtual_input`, :math:`v - B\,\mathrm{diag}(\hat k) u_{prev}`): use it when
         :math:`u_{nom}` already compensates the additive equivalent
         :math:`-B\,\mathrm{diag}(k) u` of the loss of effectiveness (the FTC
         law's :math:`-L_3 \hat f` with :math:`B L_3 = E`), so that the
@@ -401,7 +407,7 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
         ``verbose=False``).
     inputs, outputs, states : str or list of str, optional
         Labels (a list or a format string).  Defaults: inputs ``unom[k]``
-        (then ``khat[k]``); outputs ``u[k]``; states ``uprev[k]`` (sampled
+        (``v[i]`` with `virtual_input`; then ``khat[k]``); outputs ``u[k]``; states ``uprev[k]`` (sampled
         time only).
     name : str, optional
         System name (default ``'allocation'``).
@@ -478,14 +484,16 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
     stats = AllocationStats()
     solver = _OSQPAllocator(m, settings, stats)
     k_in = effectiveness == 'input'
+    nin = nv if virtual_input else m
     zeros_m = np.zeros(m)
     last = {}
 
     def allocate(x, u, params):
         """The allocated input for state x (uprev) and input u: (m,) or (m, R)."""
-        unom = u[:m]
+        vin = u[:nin]
+        unom = vin if not virtual_input else np.zeros((m,) + vin.shape[1:])
         if k_in:
-            khat = u[m:2 * m]
+            khat = u[nin:nin + m]
         else:
             khat = np.asarray(params.get('alloc_khat', zeros_m), dtype=float)
             if unom.ndim == 2:
@@ -495,10 +503,9 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
         uprev = x if sampled else np.zeros_like(unom)
         lo, hi = limits.bounds(uprev if sampled else None, dt if sampled else None,
                                like=unom)
+        v = vin if virtual_input else Bm @ unom
         if subtract_loe:
-            v = Bm @ (unom - khat * uprev)
-        else:
-            v = Bm @ unom
+            v = v - Bm @ (khat * uprev)
         if method == 'pinv':
             return pinv_allocation(Bm, v, khat, lo, hi)
         if unom.ndim == 2:
@@ -531,7 +538,8 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
             last['val'] = allocate(x, u, params)
         return last['val'].copy()
 
-    in_labels = [f'unom[{k}]' for k in range(m)]
+    in_labels = ([f'v[{i}]' for i in range(nv)] if virtual_input
+                 else [f'unom[{k}]' for k in range(m)])
     if k_in:
         in_labels += [f'khat[{k}]' for k in range(m)]
     inputs = signal_labels(inputs, 'inputs', in_labels)

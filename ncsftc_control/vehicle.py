@@ -43,7 +43,7 @@ import numpy as np
 
 from .model import NCSModel
 
-__all__ = ['hovercraft', 'HOVERCRAFT', 'hovercraft_limits', 'thruster_matrix']
+__all__ = ['hovercraft', 'hovercraft_virtual', 'HOVERCRAFT', 'hovercraft_limits', 'thruster_matrix']
 
 #: Physical data of the hovercraft (SI units).
 HOVERCRAFT = {
@@ -131,6 +131,37 @@ def hovercraft(lam=20.0):
     model = NCSModel(A, B, C, E, g=g, gamma=fric / v0, lam=lam,
                      g_jacobian=g_jacobian, name='hovercraft')
     model.thrusters = T
+    return model
+
+
+def hovercraft_virtual(lam=20.0):
+    r"""The hovercraft with the generalised force as its input (m = 3).
+
+    The four-thruster model has an unobservable mode: the part of the
+    network filter's state in the null space of T never reaches the hull.
+    The state/fault observer and the FTC law are therefore designed on this
+    model, whose input is the generalised force :math:`\tau = T u`
+    (``B = E``); the filter commutes with T (the same rate on every
+    channel), so its filter state is :math:`T z`.  A control allocation
+    (:mod:`ncsftc_control.allocation`) maps the law's :math:`\tau` to the
+    four thrusters.
+
+    Parameters
+    ----------
+    lam : float, optional
+        Network rate (default 20 /s).
+
+    Returns
+    -------
+    NCSModel
+        n = 6, m = 3, p = 3, l = 3.
+
+    """
+    full = hovercraft(lam)
+    model = NCSModel(full.A, full.E, full.C, full.E, g=full._g, gamma=full.gamma,
+                     lam=lam, g_jacobian=full._g_jacobian,
+                     name='hovercraft-virtual')
+    model.thrusters = full.thrusters
     return model
 
 
