@@ -1,26 +1,26 @@
-# batch.py - the standard sampled loop simulated for many runs at once
-r"""A batched engine: N runs of the standard sampled loop, vectorised over runs.
+# batch.py - many runs of any loop of the package's blocks, simulated at once
+r"""A batched engine: R runs of a sampled loop, vectorised over runs.
 
 :func:`simulate_batch` runs the loop :func:`~ncsftc_control.create_ncs_iosystem`
-builds (plant, network, learning observer, FTC law, reference, fault,
-disturbance and noise), in sampled time, for many runs at once.  Each run
-``r`` of a batch with base seed ``S`` uses the scenario seed ``S + r`` (the
-disturbance phases and the noise) and, with a packet channel, the channel
-realisation ``(S, r)`` (:func:`run_seeds`).  It repeats the arithmetic of
-the blocks step by step, so its trajectories equal those of
-:func:`simulate_interconnect` (the same run through
-:func:`control.input_output_response`) to rounding:
+builds (plant, network, observer, controller, reference, fault, disturbance
+and noise, any of them replaced by another of the package's blocks), in
+sampled time, for many runs at once.  Each run ``r`` of a batch with base
+seed ``S`` uses the scenario seed ``S + r`` (the disturbance phases and the
+noise) and, with a packet channel, the channel realisation ``(S, r)``
+(:func:`run_seeds`).
 
-.. math::
+The engine has no dynamics of its own.  It builds the same interconnection
+as the one-run path :func:`simulate_interconnect`, with the per-run signals
+(disturbance, noise, channel) held for R runs at once, and steps it with
+:class:`~ncsftc_control.evaluator.LoopEvaluator`, which calls every block's
+own update and output functions on states with a trailing runs axis
+(:mod:`~ncsftc_control._batching`), in the order the interconnection's
+direct feedthroughs define.  Its trajectories therefore equal those of
+:func:`simulate_interconnect` (python-control's
+:func:`~control.input_output_response` on the same blocks) to rounding.
 
-    x_{k+1} = \mathrm{RK4}_{dt}(x_k; z_k, f_k, d_k), \quad
-    z_{k+1} = \mathcal N(z_k, u_k), \quad
-    \hat x_{k+1} = \mathrm{RK4}_{dt}(\hat x_k; u_k, y^m_k, Z_k), \quad
-    u_k = -L_2 \hat x_k - L_3 \hat f_k + D (y^m_k - y_{d,k}) + N w_k,
-
-where :math:`\mathcal N` is the mean-value filter or the packet channel.
-A run diverges at the first :math:`t_k` with :math:`|x_k| > ` bound (or not
-finite), exactly where the plant block raises
+A run diverges at the first :math:`t_k` with :math:`|x_k| >` bound (or a
+state that is not finite), exactly where the plant block raises
 :class:`~ncsftc_control.SimulationDivergedError`; it stops there and the
 others continue.
 """
@@ -29,17 +29,17 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from control import InputOutputSystem
 
-from ._integrate import exp_filter_coefficients
-from ._validation import as_scalar, multiple_of, reject_kwargs
-from .closedloop import _is_default_sine, create_ncs_iosystem, default_gains
-from .design import LoopGains, default_exosystem
+from ._batching import stack_runs
+from ._validation import as_scalar, multiple_of
+from .closedloop import create_ncs_iosystem
+from .design import LoopGains
 from .errors import SimulationDivergedError
+from .evaluator import LoopEvaluator
 from .faults import SCENARIOS, _as_profiles, fault_change_times, scenario_exogenous
 from .model import check_model
 from .network import FilterSpec, NetworkSpec
-from .reference import create_reference_iosystem
-from .robot import single_link_robot
 from .simulation import compute_metrics, signal_block, simulate, time_vector
 
 __all__ = ['simulate_batch', 'simulate_interconnect', 'BatchResult',
@@ -48,13 +48,21 @@ __all__ = ['simulate_batch', 'simulate_interconnect', 'BatchResult',
 #: Signals a batch can store, each of shape (runs, signals, samples).
 SIGNALS = ('y', 'yd', 'f', 'fhat', 'u', 'z')
 
+#: Blocks of the loop that :func:`simulate_batch` and
+#: :func:`simulate_interconnect` let a caller replace (as in
+#: :func:`~ncsftc_control.create_ncs_iosystem`).
+BLOCKS = ('plant', 'delay', 'observer', 'controller', 'reference', 'exogenous')
+
 
 def run_seeds(seed, run):
     """Seeds of run `run` in a batch with base seed `seed`.
 
     Parameters
     ----------
-    seed, run : int
+    seed : int
+        Base seed of the batch.
+    run : int
+        Run index.
 
     Returns
     -------
@@ -68,18 +76,29 @@ def run_seeds(seed, run):
     return seed + run, (seed, run)
 
 
-def _check_common(model, gains, scenario, network, dt):
-    model = single_link_robot() if model is None else model
+def _check_common(model, gains, scenario, network, dt, blocks):
+    if model is None:
+        raise TypeError("model is required: pass the NCSModel to simulate "
+                        "(for the paper's example, nc.single_link_robot())")
     check_model(model)
     if scenario not in SCENARIOS:
         raise ValueError(f"scenario must be one of {list(SCENARIOS)}; "
                          f"received {scenario!r}")
-    gains = default_gains(model) if gains is None else gains
-    if not isinstance(gains, LoopGains):
-        raise TypeError(f"gains must be a LoopGains; received "
+    if gains is not None and not isinstance(gains, LoopGains):
+        raise TypeError(f"gains must be a LoopGains or None; received "
                         f"{type(gains).__name__}")
+    for key, blk in blocks.items():
+        if key not in BLOCKS:
+            raise TypeError(f"unrecognized keywords: {key} (blocks that "
+                            f"can be replaced: {list(BLOCKS)})")
+        if blk is not None and not isinstance(blk, InputOutputSystem):
+            raise TypeError(f"{key} must be a python-control system; "
+                            f"received {type(blk).__name__}")
     if isinstance(network, str) and network == 'mean':
         network = None
+    if network is not None and blocks.get('delay') is not None:
+        raise ValueError("network and delay exclude each other: give the "
+                         "network as a spec or the delay block, not both")
     if network is None:
         network = FilterSpec()
     if not isinstance(network, (NetworkSpec, FilterSpec)):
@@ -92,34 +111,67 @@ def _check_common(model, gains, scenario, network, dt):
     return model, gains, network, dt
 
 
-def simulate_interconnect(model=None, *, gains=None, scenario='case2-disturbed',
+def _loop(model, gains, scenario, network, dt, compensation, fault, seed,
+          runs, blocks, outputs=None):
+    """The loop of one run (`runs` an int) or of a batch (a 1-D int array).
+
+    The one place both engines build their interconnection: the same
+    blocks, with the disturbance, noise and channel of the given runs.
+    """
+    if np.ndim(runs) == 0:
+        sseed, (cseed, crun) = run_seeds(seed, runs)
+        exo = scenario_exogenous(model, scenario, sseed)
+        dist, noise, run_arg = exo['disturbance'], exo['noise'], crun
+    else:
+        exos = [scenario_exogenous(model, scenario, run_seeds(seed, r)[0])
+                for r in runs]
+        dist = stack_runs(e['disturbance'] for e in exos)
+        noise = stack_runs(e['noise'] for e in exos)
+        run_arg = [int(r) for r in runs]
+    blocks = dict(blocks)
+    if blocks.get('delay') is None:
+        blocks['delay'] = network.iosystem(model, seed, run_arg, dt)
+    return create_ncs_iosystem(model, gains=gains, scenario=scenario,
+                               fault=fault, disturbance=dist, noise=noise,
+                               dt=dt, compensation=compensation,
+                               outputs=outputs, **blocks)
+
+
+def simulate_interconnect(model, *, gains=None, scenario='case2-disturbed',
                           seed=0, run=0, network=None, duration=100.0,
                           dt=0.01, compensation=True, divergence_bound=1e6,
-                          fault=None):
+                          fault=None, **blocks):
     """Simulate one run of a batch through :func:`control.interconnect`.
 
-    The reference path of :func:`simulate_batch`: the loop of
-    :func:`create_ncs_iosystem` with the run's seeds (:func:`run_seeds`).
+    The reference path of :func:`simulate_batch`: the same loop, with the
+    run's seeds (:func:`run_seeds`), stepped by :func:`simulate`.
 
     Parameters
     ----------
-    model : NCSModel, optional
-        Default :func:`single_link_robot`.
+    model : NCSModel
+        The plant.
     gains : LoopGains, optional
-        Default :func:`default_gains`.
+        Default :func:`~ncsftc_control.closedloop.default_gains`.
     scenario : str, optional
+        One of :data:`~ncsftc_control.SCENARIOS`.
     seed, run : int, optional
         Base seed and run index.
     network : None, 'mean', FilterSpec or NetworkSpec, optional
         The mean-value filter (default: rate ``model.lam``) or a packet
         channel.
     duration, dt : float, optional
+        Length of the run and sample time (s).
     compensation : bool, optional
         False sets ``L3 = 0``.
     divergence_bound : float, optional
+        State-norm bound of the plant.
     fault : str, FaultProfile or list of FaultProfile, optional
         Overrides the scenario's fault (as in :func:`create_ncs_iosystem`);
         the scenario's disturbance and noise are kept.
+    **blocks : InputOutputSystem, optional
+        Replacements of the loop's ``plant``, ``delay``, ``observer``,
+        ``controller``, ``reference`` or ``exogenous`` block (as in
+        :func:`create_ncs_iosystem`), sampled at `dt`.
 
     Returns
     -------
@@ -129,12 +181,9 @@ def simulate_interconnect(model=None, *, gains=None, scenario='case2-disturbed',
         ``diverged`` and ``diverged_at``.
     """
     model, gains, network, dt = _check_common(model, gains, scenario,
-                                              network, dt)
-    sseed, (cseed, crun) = run_seeds(seed, run)
-    delay = network.iosystem(model, cseed, crun, dt)
-    clsys = create_ncs_iosystem(model, gains=gains, scenario=scenario,
-                                seed=sseed, dt=dt, compensation=compensation,
-                                delay=delay, fault=fault)
+                                              network, dt, blocks)
+    clsys = _loop(model, gains, scenario, network, dt, compensation, fault,
+                  seed, run, blocks)
     T = time_vector(duration, dt)
     params = {'plant_divergence_bound': float(divergence_bound)}
     try:
@@ -200,44 +249,17 @@ class BatchResult:
         raise AttributeError(name)
 
 
-def _batched_g(model):
-    """Vectorised ``g``: ``(cols, fn)`` with ``fn(t, X)`` the g-columns `cols`.
-
-    ``X`` has shape (R, n); None if the model has no ``g``.
-    """
-    if model._g is None:
-        return None
-    from . import robot
-    if model._g is robot._robot_g:
-        gam = robot.ROBOT_GAMMA
-        return [3], lambda t, X: -gam * np.sin(X[:, 2:3])
-    n = model.n
-    rng = np.random.default_rng(0)
-    Xt = rng.standard_normal((3, n))
-    try:
-        trial = np.asarray(model._g(0.0, Xt.T), dtype=float)
-        ref = np.stack([model.g(0.0, x) for x in Xt], axis=1)
-        vectorised = trial.shape == (n, 3) and np.allclose(trial, ref,
-                                                           rtol=0, atol=0)
-    except Exception:  # noqa: BLE001 - any failure means "not vectorised"
-        vectorised = False
-    cols = list(range(n))
-    if vectorised:
-        return cols, lambda t, X: np.asarray(model._g(t, X.T), dtype=float).T
-    return cols, lambda t, X: np.stack([model.g(t, x) for x in X])
-
-
-def simulate_batch(model=None, *, runs=1, seed=0, scenario='case2-disturbed',
+def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
                    gains=None, network=None, duration=100.0, dt=0.01,
                    compensation=True, divergence_bound=1e6,
                    store=('y', 'fhat', 'u'), metrics=True, chunk_size=256,
-                   progress=None, fault=None, **kwargs):
-    r"""Simulate many runs of the standard sampled loop at once.
+                   progress=None, fault=None, **blocks):
+    r"""Simulate many runs of a sampled loop at once.
 
     Parameters
     ----------
-    model : NCSModel, optional
-        Default :func:`single_link_robot`.
+    model : NCSModel
+        The plant.
     runs : int or sequence of int, optional
         Number of runs (indices ``0 .. runs-1``) or the run indices.
     seed : int, optional
@@ -246,7 +268,7 @@ def simulate_batch(model=None, *, runs=1, seed=0, scenario='case2-disturbed',
         One of :data:`~ncsftc_control.SCENARIOS` (default
         ``'case2-disturbed'``).
     gains : LoopGains, optional
-        Default :func:`default_gains`.
+        Default :func:`~ncsftc_control.closedloop.default_gains`.
     network : None, 'mean', FilterSpec or NetworkSpec, optional
         The mean-value filter (default: rate ``model.lam``) or a packet
         channel.
@@ -263,16 +285,24 @@ def simulate_batch(model=None, *, runs=1, seed=0, scenario='case2-disturbed',
     metrics : bool, optional
         Compute each run's metrics (as :func:`run_scenario` does).
     chunk_size : int, optional
-        Runs simulated together (memory ~ 40 kB per run and 10 s).
+        Runs simulated together (memory about 50 kB per run and 10 s).
     progress : callable, optional
         Called with the number of runs finished after each chunk.
     fault : str, FaultProfile or list of FaultProfile, optional
         Overrides the scenario's fault (as in :func:`create_ncs_iosystem`);
         the scenario's disturbance and noise are kept.
+    **blocks : InputOutputSystem, optional
+        Replacements of the loop's ``plant``, ``delay``, ``observer``,
+        ``controller``, ``reference`` or ``exogenous`` block, as in
+        :func:`create_ncs_iosystem` (for example the adaptive observer, the
+        PI law, or the learning observer with ``innovation='continuous'``),
+        sampled at `dt`.  The package's blocks are evaluated for all runs
+        at once; any other block one run at a time.
 
     Returns
     -------
     BatchResult
+        Times, divergence, stored signals and metrics of every run.
 
     Examples
     --------
@@ -284,10 +314,9 @@ def simulate_batch(model=None, *, runs=1, seed=0, scenario='case2-disturbed',
     >>> res.y.shape
     (2, 2, 101)
     """
-    reject_kwargs(kwargs)
     t_start = time.perf_counter()
     model, gains, network, dt = _check_common(model, gains, scenario,
-                                              network, dt)
+                                              network, dt, blocks)
     if isinstance(runs, (int, np.integer)) and not isinstance(runs, bool):
         runs = np.arange(as_scalar(runs, 'runs', integer=True, positive=True))
     else:
@@ -312,25 +341,34 @@ def simulate_batch(model=None, *, runs=1, seed=0, scenario='case2-disturbed',
                       diverged=np.zeros(R, dtype=bool),
                       diverged_at=np.full(R, np.nan),
                       simulated_s=np.zeros(R))
-    loop = _Loop(model, gains, scenario, network, T, dt, compensation, bound,
-                 fault)
+    profiles = (scenario_exogenous(model, scenario, 0)['fault'] if fault is None
+                else _as_profiles(fault, model.l))
+    changes = fault_change_times(profiles)
     sizes = {'y': model.p, 'yd': model.p, 'f': model.l, 'fhat': model.l,
              'u': model.m, 'z': model.m}
+    kept = tuple(dict.fromkeys(store + (('y', 'yd', 'f', 'fhat', 'u')
+                                        if metrics else ())))
+    labels = [f'{s}[{i}]' for s in kept for i in range(sizes[s])]
     for name in store:
         res.signals[name] = np.full((R, sizes[name], T.size), np.nan)
     for start in range(0, R, chunk_size):
         sel = slice(start, min(R, start + chunk_size))
-        out, kdiv = loop.run(runs[sel], seed, store)
+        clsys = _loop(model, gains, scenario, network, dt, compensation, fault,
+                      seed, runs[sel], blocks, outputs=labels)
+        rec, kdiv = _step_batch(clsys, T, sel.stop - sel.start, bound)
         res.diverged[sel] = kdiv >= 0
         res.diverged_at[sel] = np.where(kdiv >= 0, T[np.maximum(kdiv, 0)],
                                         np.nan)
         res.simulated_s[sel] = np.where(kdiv >= 0, T[np.maximum(kdiv, 0)],
                                         T[-1])
+        out, row = {}, 0
+        for name in kept:
+            out[name] = rec[:, row:row + sizes[name]]
+            row += sizes[name]
         for name in store:
             res.signals[name][sel] = out[name]
         if metrics:
-            changes = loop.change_times
-            for j in range(out['y'].shape[0]):
+            for j in range(rec.shape[0]):
                 k = kdiv[j]
                 if k >= 0:
                     nk = int(np.sum(T < T[k])) if np.any(T < T[k]) else 2
@@ -347,198 +385,36 @@ def simulate_batch(model=None, *, runs=1, seed=0, scenario='case2-disturbed',
     return res
 
 
-def _fresh(a):
-    return np.array(a, dtype=float, order='C', copy=True)
+def _step_batch(clsys, T, R, bound):
+    """Step the loop `clsys` (built for R runs) over `T`.
 
-
-class _Loop:
-    """The standard loop's matrices and exogenous signals, ready to batch."""
-
-    def __init__(self, model, gains, scenario, network, T, dt, compensation,
-                 bound, fault=None):
-        self.model, self.scenario, self.network = model, scenario, network
-        self.T, self.dt, self.bound = T, dt, bound
-        aug = model.augmented()
-        n, m, p, l = model.n, model.m, model.p, model.l
-        self.sizes = (n, m, p, l, aug.nbar)
-        # Fresh, aligned copies: matrices unpickled on a cluster worker may
-        # be unaligned views, and numpy/BLAS kernels then round differently.
-        self.A, self.B, self.C, self.E = (_fresh(model.A), _fresh(model.B),
-                                          _fresh(model.C), _fresh(model.E))
-        self.Ab, self.Bb, self.Cb, self.Eb = (_fresh(aug.A), _fresh(aug.B),
-                                              _fresh(aug.C), _fresh(aug.E))
-        tau1 = float(gains.tau1)
-        self.K1 = _fresh(gains.K1)
-        self.K2 = _fresh(gains.K2 * (tau1 / gains.tau1) if np.allclose(
-            gains.K1, np.eye(l)) else gains.K2)
-        self.Nl = multiple_of(tau1, dt, 'tau1', 'dt')
-        self.L = _fresh(gains.L)
-        self.L2 = _fresh(gains.L2)
-        self.L3 = _fresh(gains.L3) if compensation else np.zeros(
-            np.shape(gains.L3))
-        self.D = _fresh(gains.D)
-        self.Nff = _fresh(gains.feedforward)
-        self.Bstar = _fresh(aug.B_pinv)
-        self.g = _batched_g(model)
-        self.use_g = self.g is not None
-        # Reference: the same block the loop uses, evaluated on the grid.
-        S, Q = default_exosystem(model, gains.S, gains.Q)
-        if _is_default_sine(S, Q):
-            ref = create_reference_iosystem()
-        else:
-            w0 = np.array([0.0, 1.0]) if S.shape == (2, 2) else None
-            ref = create_reference_iosystem(S, Q, w0)
-        rows = np.array([ref.output(t, [], []) for t in T])
-        self.yd = rows[:, :p]
-        self.w = rows[:, p:]
-        if self.Nff.shape[1] == 0:
-            self.w = np.zeros((T.size, 0))
-        exo = scenario_exogenous(model, scenario, 0)
-        profiles = exo['fault'] if fault is None else _as_profiles(fault,
-                                                                     l)
-        self.change_times = fault_change_times(profiles)
-        self.f = np.array([[float(prof(t)) for prof in profiles] for t in T])
-        self.has_d = exo['disturbance'] is not None
-        self.has_v = exo['noise'] is not None
-        if isinstance(network, FilterSpec):
-            self.a, self.b = exp_filter_coefficients(network.rate(model), dt)
-
-    def _exogenous(self, runs, seed):
-        T = self.T
-        R = runs.size
-        n, p = self.model.n, self.model.p
-        dist = np.zeros((R, T.size, n)) if self.has_d else None
-        noise = np.zeros((R, T.size, p)) if self.has_v else None
-        for j, r in enumerate(runs):
-            exo = scenario_exogenous(self.model, self.scenario, int(seed + r))
-            if self.has_d:
-                dd = exo['disturbance']
-                s = np.sin(dd.omegas * T[:, None, None] + dd.phases[None]) \
-                    @ dd.amplitudes
-                dist[j] = s @ dd.Ed.T
-            if self.has_v:
-                nz = exo['noise']
-                k = np.maximum(np.floor(T / nz.period + 1e-9), 0).astype(int)
-                noise[j] = nz.samples(k)
-        return dist, noise
-
-    def run(self, runs, seed, store=SIGNALS):
-        n, m, p, l, nb = self.sizes
-        T, dt, bound = self.T, self.dt, self.bound
-        Nt, R = T.size, runs.size
-        dist, noise = self._exogenous(runs, seed)
-        ns = n + nb
-        # Plant and observer integrated together: s = [x, xhat],
-        # s' = M s + c(held inputs) + [g(x); g(xhat); 0].
-        M = np.zeros((ns, ns))
-        M[:n, :n] = self.A
-        # observer: the B zhat coupling and the innovation L eps_k are held
-        # over the step (the sampled learning observer, innovation='held')
-        A_z = np.zeros_like(self.Ab)
-        A_z[:n, n:] = self.Ab[:n, n:]
-        M[n:, n:] = self.Ab - A_z
-        Az_T = A_z.T
-        M_T = M.T
-        C_T, Cb_T = self.C.T, self.Cb.T
-        B_T, E_T, Bb_T, Eb_T, L_T = (self.B.T, self.E.T, self.Bb.T,
-                                     self.Eb.T, self.L.T)
-        K1_T, K2_T = self.K1.T, self.K2.T
-        L2_T, L3_T, D_T, N_T = self.L2.T, self.L3.T, self.D.T, self.Nff.T
-        Bs_T = self.Bstar.T
-        use_g = self.g is not None
-        if use_g:
-            gcols, gfun = self.g
-            gcols = np.asarray(gcols)
-            cols_s = np.concatenate([gcols, n + gcols])
-        chan = isinstance(self.network, NetworkSpec)
-        if chan:
-            chans = [self.network.channel(self.model, seed, int(r), dt)
-                     for r in runs]
-            K, Np = chans[0].K, chans[0].N
-            sched = np.stack([c.schedule(Nt + 1) for c in chans])
-            buf = np.zeros((R, K, m))
-        S = np.zeros((R, ns))
-        zst = np.zeros((R, m))
-        Zs = np.zeros((R, l))
-        Zn = np.zeros((R, l))
-        keep_sig = {'y': p, 'fhat': l, 'u': m, 'z': m}
-        out = {s: np.full((Nt, R, k), np.nan) for s, k in keep_sig.items()
-               if s in store or s in ('y', 'fhat', 'u')}
-        kdiv = np.full(R, -1, dtype=np.int64)
-        act = np.arange(R)
-        full = True
-        h2, h6 = dt / 2, dt / 6
-
-        def rhs(t, X, c):
-            r = X @ M_T + c
-            if use_g:
-                r[:, cols_s] += np.concatenate(
-                    [gfun(t, X[:, :n]), gfun(t, X[:, n:n + n])], axis=1)
-            return r
-
-        for k in range(Nt):
-            t = T[k]
-            ix = slice(None) if full else act
-            x, xh = S[:, :n], S[:, n:]
-            y = x @ C_T
-            ym = y + noise[ix, k] if self.has_v else y
-            u = -(xh @ L2_T) - Zs @ L3_T + (ym - self.yd[k]) @ D_T \
-                + self.w[k] @ N_T
-            if use_g:
-                gx = np.zeros((xh.shape[0], nb))
-                gx[:, gcols] = gfun(t, xh[:, :n])
-                u = u - gx @ Bs_T
-            out['y'][k, ix] = y
-            out['fhat'][k, ix] = Zs
-            out['u'][k, ix] = u
-            if 'z' in out:
-                out['z'][k, ix] = zst
-            # Divergence check of the plant, before its update.
-            nrm = np.sqrt(np.einsum('ij,ij->i', x, x))
-            bad = ~(nrm <= bound)
+    Returns the outputs, shape (R, noutputs, N), nan at and after a run's
+    divergence, and the divergence step of each run (-1: none).  A run
+    diverges where the plant's own test (``state_norm``, the test the plant
+    block applies to one run) fails, or where any state is not finite; its
+    state is then held at zero so it cannot overflow while the others run.
+    """
+    clsys._update_params({'plant_divergence_bound': float(bound)})
+    ev = LoopEvaluator(clsys, runs=R)
+    X = np.zeros((ev.nstates, R))
+    rec = np.empty((T.size, clsys.noutputs, R))
+    kdiv = np.full(R, -1, dtype=np.int64)
+    alive = np.ones(R, dtype=bool)
+    with np.errstate(over='ignore', invalid='ignore'):
+        for k, t in enumerate(T):
+            bad = ~np.all(np.isfinite(X), axis=0)
+            for _, nrm, bnd in ev.state_norms(t, X):
+                bad |= ~(nrm <= bnd)
+            bad &= alive
             if bad.any():
-                kdiv[act[bad]] = k
-                keep = ~bad
-                act = act[keep]
-                full = False
-                S, zst, Zs, Zn = S[keep], zst[keep], Zs[keep], Zn[keep]
-                u, ym = u[keep], ym[keep]
-                if chan:
-                    buf = buf[keep]
-                if act.size == 0:
+                kdiv[bad] = k
+                alive &= ~bad
+                if not alive.any():
                     break
-                ix = act
-                xh = S[:, n:]
-            # Learning law (uses the pre-update xhat).
-            eps = ym - xh @ Cb_T
-            if k % self.Nl == 0:
-                Zn = Zs @ K1_T + eps @ K2_T
-            # Held inputs of the plant (z, f, d) and observer (u, Z, ym).
-            c = np.empty((S.shape[0], ns))
-            c[:, :n] = zst @ B_T + self.f[k] @ E_T
-            if self.has_d:
-                c[:, :n] += dist[ix, k]
-            c[:, n:] = u @ Bb_T + Zs @ Eb_T + eps @ L_T + xh @ Az_T
-            k1 = rhs(t, S, c)
-            k2 = rhs(t + h2, S + h2 * k1, c)
-            k3 = rhs(t + h2, S + h2 * k2, c)
-            k4 = rhs(t + dt, S + dt * k3, c)
-            S = S + h6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            # Network / delay filter.
-            if chan:
-                if k % Np == 0:
-                    buf[:, (k // Np) % K] = u
-                pk = sched[ix, k + 1]
-                new = pk >= 0
-                if new.any():
-                    rows = np.nonzero(new)[0]
-                    zst = zst.copy()
-                    zst[rows] = buf[rows, pk[rows] % K]
-            else:
-                zst = self.a * zst + self.b * u
-            if (k + 1) % self.Nl == 0:
-                Zs = Zn
-        res = {s: np.transpose(v, (1, 2, 0)) for s, v in out.items()}
-        res['yd'] = np.broadcast_to(self.yd.T, (R,) + self.yd.T.shape)
-        res['f'] = np.broadcast_to(self.f.T, (R,) + self.f.T.shape)
-        return res, kdiv
+            if not alive.all():
+                X[:, ~alive] = 0.0
+            rec[k], X = ev.step(t, X)
+    rec = np.transpose(rec, (2, 1, 0))
+    for j in np.flatnonzero(kdiv >= 0):
+        rec[j, :, kdiv[j]:] = np.nan
+    return rec, kdiv

@@ -19,6 +19,7 @@ import difflib
 import numpy as np
 from control import InputOutputSystem, interconnect, nlsys
 
+from ._batching import mark_batched
 from ._validation import as_scalar, check_dt, reject_kwargs
 from .controllers import create_ftc_iosystem
 from .delay import create_delay_iosystem
@@ -433,8 +434,9 @@ def _exposed_reference(model, gains, controller):
     q = sum(1 for lab in controller.input_labels if lab.startswith('w['))
     yd = [f'yd[{i}]' for i in range(model.p)]
     if q == 0:
-        return nlsys(None, lambda t, x, u, params: np.zeros(0), inputs=yd,
-                     outputs=0, name='reference', dt=None)
+        return mark_batched(nlsys(None, lambda t, x, u, params: np.zeros(0),
+                                  inputs=yd, outputs=0, name='reference',
+                                  dt=None), feedthrough=())
     _, Q = default_exosystem(model, gains.S, gains.Q)
     if Q.shape[1] != q or np.linalg.matrix_rank(Q) < q:
         raise ValueError(
@@ -448,8 +450,10 @@ def _exposed_reference(model, gains, controller):
     else:
         def outfcn(t, x, u, params):
             return Qp @ u
-    return nlsys(None, outfcn, inputs=yd, outputs=[f'w[{i}]' for i in range(q)],
-                 name='reference', dt=None)
+    return mark_batched(nlsys(None, outfcn, inputs=yd,
+                              outputs=[f'w[{i}]' for i in range(q)],
+                              name='reference', dt=None),
+                        feedthrough=range(len(yd)))
 
 
 def _without_outputs(blk, external):
@@ -459,9 +463,12 @@ def _without_outputs(blk, external):
     if not hit:
         return blk
     new = blk.copy(name=blk.name)
-    for attr in ('fault_profiles', 'disturbance', 'noise'):
+    for attr in ('fault_profiles', 'disturbance', 'noise', 'channel'):
         if hasattr(blk, attr):
             setattr(new, attr, getattr(blk, attr))
+    for attr, value in vars(blk).items():
+        if attr.startswith('_ncs_'):        # the batch marks (_batching)
+            setattr(new, attr, value)
     new.set_outputs([f'{lab}_internal' if lab in external else lab
                      for lab in blk.output_labels])
     return new

@@ -21,6 +21,7 @@ the paper compares against ([24]), with the same signal names as
 import numpy as np
 from control import nlsys
 
+from ._batching import mark_batched
 from ._validation import as_matrix, as_vector, bind_params, check_dt, reject_kwargs, signal_labels
 from .model import check_model
 
@@ -115,8 +116,9 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
     outputs = signal_labels(outputs, 'outputs', [f'u[{k}]' for k in range(m)])
     defaults = {'ftc_L2': L20, 'ftc_L3': L30, 'ftc_D': D0, 'ftc_N': N0}
     defaults.update(params or {})
-    return nlsys(None, outfcn, inputs=inputs, outputs=outputs,
-                 name=name, dt=dt, params=defaults)
+    sys = nlsys(None, outfcn, inputs=inputs, outputs=outputs,
+                name=name, dt=dt, params=defaults)
+    return mark_batched(sys, feedthrough=range(sys.ninputs))
 
 
 def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
@@ -223,12 +225,14 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
     inputs = signal_labels(inputs, 'inputs', _controller_inputs(nb, l, p, q))
     defaults = {'pi_Kp': Kp0, 'pi_Ki': Ki0, 'pi_L3': L30, 'pi_N': N0}
     defaults.update(params or {})
-    return nlsys(updfcn, outfcn, inputs=inputs,
-                 outputs=signal_labels(outputs, 'outputs',
-                                       [f'u[{k}]' for k in range(m)]),
-                 states=signal_labels(states, 'states',
-                                      [f'q[{i}]' for i in range(r)]),
-                 name=name, dt=dt, params=defaults)
+    sys = nlsys(updfcn, outfcn, inputs=inputs,
+                outputs=signal_labels(outputs, 'outputs',
+                                      [f'u[{k}]' for k in range(m)]),
+                states=signal_labels(states, 'states',
+                                     [f'q[{i}]' for i in range(r)]),
+                name=name, dt=dt, params=defaults)
+    # u depends directly on xhat, fhat and w; ym and yd enter only q
+    return mark_batched(sys, feedthrough=[*range(nb + l), *range(i_w, i_w + q)])
 
 
 def _controller_inputs(nb, l, p, q):

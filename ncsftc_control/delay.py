@@ -8,6 +8,7 @@ signal :math:`z = E[u(t-\tau)]` obeys :math:`\dot z = -\lambda z +
 
 from control import nlsys
 
+from ._batching import mark_batched
 from ._integrate import exp_filter_coefficients
 from ._validation import as_scalar, bind_params, check_dt, reject_kwargs, signal_labels
 from .model import check_model
@@ -79,9 +80,10 @@ def create_delay_iosystem(model, *, lam=None, inputs=None, outputs=None,
     labels = [f'z[{k}]' for k in range(m)]
     defaults = {'delay_lam': lam0}
     defaults.update(params or {})
-    return nlsys(updfcn, outfcn,
-                 inputs=signal_labels(inputs, 'inputs',
-                                      [f'u[{k}]' for k in range(m)]),
-                 outputs=signal_labels(outputs, 'outputs', labels),
-                 states=signal_labels(states, 'states', labels),
-                 name=name, dt=dt, params=defaults)
+    sys = nlsys(updfcn, outfcn,
+                inputs=signal_labels(inputs, 'inputs',
+                                     [f'u[{k}]' for k in range(m)]),
+                outputs=signal_labels(outputs, 'outputs', labels),
+                states=signal_labels(states, 'states', labels),
+                name=name, dt=dt, params=defaults)
+    return mark_batched(sys, feedthrough=())

@@ -17,6 +17,7 @@ import numbers
 import numpy as np
 from control import nlsys
 
+from ._batching import mark_batched
 from ._validation import (
     as_matrix,
     as_scalar,
@@ -406,8 +407,42 @@ class SinusoidalDisturbance:
         """State dimension the disturbance enters."""
         return self.Ed.shape[0]
 
+    #: None for one realisation; R for a batch made by :meth:`stack`.
+    runs = None
+
+    @classmethod
+    def stack(cls, disturbances):
+        """One disturbance holding the realisations of R runs.
+
+        Parameters
+        ----------
+        disturbances : sequence of SinusoidalDisturbance
+            The runs' disturbances: the same `Ed`, amplitudes and
+            frequencies, their own phases.
+
+        Returns
+        -------
+        SinusoidalDisturbance
+            Calling it at `t` gives an (n, R) array, column r equal to run
+            r's disturbance.
+
+        """
+        first = disturbances[0]
+        for d in disturbances[1:]:
+            if not (np.array_equal(d.Ed, first.Ed)
+                    and np.array_equal(d.amplitudes, first.amplitudes)
+                    and np.array_equal(d.omegas, first.omegas)):
+                raise ValueError("disturbances to stack must share Ed, "
+                                 "amplitudes and omegas")
+        out = cls.__new__(cls)
+        out.Ed, out.amplitudes, out.omegas = first.Ed, first.amplitudes, first.omegas
+        out.seed = [d.seed for d in disturbances]
+        out.phases = np.stack([d.phases for d in disturbances], axis=-1)
+        out.runs = len(disturbances)
+        return out
+
     def __call__(self, t):
-        """Disturbance at time `t` (scalar): ndarray of shape (n,).
+        """Disturbance at time `t` (scalar).
 
         Parameters
         ----------
@@ -415,10 +450,14 @@ class SinusoidalDisturbance:
 
         Returns
         -------
-        ndarray, shape (n,)
+        ndarray, shape (n,) or (n, R)
+            One realisation, or R of them as columns (:meth:`stack`).
 
         """
-        s = np.sin(self.omegas * t + self.phases) @ self.amplitudes
+        if self.runs is None:
+            s = np.sin(self.omegas * t + self.phases) @ self.amplitudes
+        else:                             # phases (r, K, R)
+            s = self.amplitudes @ np.sin(self.omegas[:, None] * t + self.phases)
         return self.Ed @ s
 
 
@@ -455,8 +494,47 @@ class GaussianNoise:
         """Number of channels."""
         return self.std.size
 
+    #: None for one realisation; R for a batch made by :meth:`stack`.
+    runs = None
+
+    @classmethod
+    def stack(cls, noises):
+        """One noise holding the realisations of R runs.
+
+        Parameters
+        ----------
+        noises : sequence of GaussianNoise
+            The runs' noises: the same `std` and period, their own seeds.
+
+        Returns
+        -------
+        GaussianNoise
+            Calling it at `t` gives a (p, R) array, column r equal to run
+            r's noise.
+
+        """
+        first = noises[0]
+        for v in noises[1:]:
+            if not (np.array_equal(v.std, first.std) and v.period == first.period):
+                raise ValueError("noises to stack must share std and period")
+        out = cls(first.std, first.period, 0)
+        out.seed = [v.seed for v in noises]
+        out.runs = len(noises)
+        return out
+
+    def _chunk(self, c):
+        block = self._chunks.get(c)
+        if block is None:
+            seeds = [self.seed] if self.runs is None else self.seed
+            block = np.stack([np.random.default_rng([s, 1, c]).standard_normal(
+                (self._CHUNK, self.p)) * self.std for s in seeds], axis=-1)
+            if self.runs is None:
+                block = block[..., 0]
+            self._chunks[c] = block
+        return block
+
     def samples(self, k):
-        """Noise samples of indices `k` (int array): shape ``k.shape + (p,)``.
+        """Noise samples of indices `k` (int array).
 
         Parameters
         ----------
@@ -465,23 +543,20 @@ class GaussianNoise:
         Returns
         -------
         ndarray
+            Shape ``k.shape + (p,)``, or ``k.shape + (p, R)`` for R runs.
 
         """
         k = np.asarray(k, dtype=np.int64)
         chunk, off = np.divmod(k, self._CHUNK)
-        out = np.empty(k.shape + (self.p,))
+        tail = (self.p,) if self.runs is None else (self.p, self.runs)
+        out = np.empty(k.shape + tail)
         for c in np.unique(chunk):
-            block = self._chunks.get(int(c))
-            if block is None:
-                rng = np.random.default_rng([self.seed, 1, int(c)])
-                block = rng.standard_normal((self._CHUNK, self.p)) * self.std
-                self._chunks[int(c)] = block
             sel = chunk == c
-            out[sel] = block[off[sel]]
+            out[sel] = self._chunk(int(c))[off[sel]]
         return out
 
     def __call__(self, t):
-        """Noise at time `t` (scalar): ndarray of shape (p,).
+        """Noise at time `t` (scalar).
 
         Parameters
         ----------
@@ -489,11 +564,13 @@ class GaussianNoise:
 
         Returns
         -------
-        ndarray, shape (p,)
+        ndarray, shape (p,) or (p, R)
+            One realisation, or R of them as columns (:meth:`stack`).
 
         """
-        k = int(np.floor(t / self.period + 1e-9))
-        return self.samples(np.array([max(k, 0)]))[0]
+        k = max(int(np.floor(t / self.period + 1e-9)), 0)
+        c, off = divmod(k, self._CHUNK)
+        return self._chunk(c)[off]
 
 
 def fault_change_times(profiles):
@@ -584,16 +661,22 @@ def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
     dt = check_dt(dt)
     profiles = _as_profiles(fault, l)
     nd = nv = 0
+    runs = {getattr(sig, 'runs', None) for sig in (disturbance, noise)
+            if sig is not None} - {None}
+    if len(runs) > 1:
+        raise ValueError("disturbance and noise hold different numbers of "
+                         f"runs: {sorted(runs)}")
+    R = runs.pop() if runs else None
     if disturbance is not None:
         if not callable(disturbance):
             raise TypeError("disturbance must be callable d(t) -> ndarray; "
                             f"received {type(disturbance).__name__}")
-        nd = np.asarray(disturbance(0.0)).size
+        nd = np.asarray(disturbance(0.0)).shape[0]
     if noise is not None:
         if not callable(noise):
             raise TypeError("noise must be callable v(t) -> ndarray; received "
                             f"{type(noise).__name__}")
-        nv = np.asarray(noise(0.0)).size
+        nv = np.asarray(noise(0.0)).shape[0]
 
     evals = [prof.at for prof in profiles]
 
@@ -602,6 +685,8 @@ def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
         f = np.array([scale * ev(t) for ev in evals])
         if not (nd or nv):
             return f
+        if R is not None:                 # a batch: f is the same in every run
+            f = np.broadcast_to(f[:, None], (l, R))
         parts = [f]
         if nd:
             parts.append(np.asarray(disturbance(t), dtype=float))
@@ -620,7 +705,7 @@ def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
     sys.fault_profiles = profiles
     sys.disturbance = disturbance
     sys.noise = noise
-    return sys
+    return mark_batched(sys, feedthrough=(), runs=R)
 
 
 #: Scenario names accepted by the command line and :func:`scenario_exogenous`.

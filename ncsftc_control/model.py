@@ -96,6 +96,7 @@ class NCSModel:
         if not isinstance(name, str):
             raise TypeError(f"name must be a str; received {name!r}")
         self._g = g
+        self._g_columns = None      # does g accept an (n, R) batch? (probed once)
         self._g_jacobian = g_jacobian
         self.name = name
         if g is not None:
@@ -219,17 +220,31 @@ class NCSModel:
         ----------
         t : float
             Time.
-        x : ndarray, shape (n,)
-            Plant state.
+        x : ndarray, shape (n,) or (n, R)
+            Plant state, or R states as the columns of an array (a batch of
+            runs).
 
         Returns
         -------
-        ndarray, shape (n,)
+        ndarray, shape (n,) or (n, R)
+            :math:`g(t, x)`, column by column for a batch.  A user's `g` that
+            accepts an (n, R) array and returns (n, R) (numpy broadcasting)
+            is called once per batch; any other `g` once per column.
 
         """
+        x = np.asarray(x, dtype=float)
         if self._g is None:
-            return np.zeros(self.n)
-        return np.asarray(self._g(t, x), dtype=float)
+            return np.zeros(x.shape)
+        if x.ndim == 1:
+            return np.asarray(self._g(t, x), dtype=float)
+        if self._g_columns is None:
+            self._g_columns = _accepts_columns(self._g, self.n)
+        if self._g_columns:
+            return np.asarray(self._g(t, x), dtype=float)
+        out = np.empty(x.shape)
+        for r in range(x.shape[1]):
+            out[:, r] = self._g(t, x[:, r])
+        return out
 
     def g_jacobian(self, t=0.0, x=None):
         """Jacobian of `g` at ``(t, x)`` (default ``x = 0``).
@@ -322,16 +337,18 @@ class AugmentedModel:
         ----------
         t : float
             Time.
-        xbar : ndarray, shape (n+m,)
-            Augmented state.
+        xbar : ndarray, shape (n+m,) or (n+m, R)
+            Augmented state, or a batch of them as columns.
 
         Returns
         -------
-        ndarray, shape (n+m,)
+        ndarray, shape (n+m,) or (n+m, R)
+            :math:`\bar g(t, \bar x)`.
 
         """
         n = self.model.n
-        out = np.zeros(self.nbar)
+        xbar = np.asarray(xbar, dtype=float)
+        out = np.zeros(xbar.shape)
         out[:n] = self.model.g(t, xbar[:n])
         return out
 
@@ -445,6 +462,20 @@ def pbh_observable(A, C, tol=1e-9):
         if sv[-1] < tol * scale:
             return False
     return True
+
+
+def _accepts_columns(g, n):
+    """True if ``g(t, X)`` on an (n, R) array equals g column by column."""
+    rng = np.random.default_rng(0)
+    X = rng.standard_normal((n, 3))
+    try:
+        with np.errstate(all='ignore'):
+            trial = np.asarray(g(0.37, X), dtype=float)
+            ref = np.stack([np.asarray(g(0.37, X[:, r]), dtype=float)
+                            for r in range(3)], axis=1)
+    except Exception:  # noqa: BLE001 - any failure means "one column at a time"
+        return False
+    return trial.shape == (n, 3) and np.array_equal(trial, ref)
 
 
 def check_model(model, name='model'):

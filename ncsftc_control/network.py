@@ -31,6 +31,7 @@ import numpy as np
 from control import nlsys
 from scipy import special, stats
 
+from ._batching import mark_batched
 from ._validation import as_scalar, multiple_of, reject_kwargs
 from .model import check_model
 
@@ -863,8 +864,12 @@ def create_network_iosystem(model, *, h=0.01, delay=None, loss=None,
         Packet loss; a float is a Bernoulli loss probability.  Default none.
     protocol : {'newest', 'last'}, optional
         Actuator rule (default ``'newest'``).
-    seed, run : int, optional
+    seed : int, optional
         The realisation is a function of ``(seed, run)`` alone.
+    run : int or sequence of int, optional
+        The run; a sequence builds the channels of R runs at once, a block
+        whose states and outputs have a trailing runs axis (the batch
+        convention, :mod:`~ncsftc_control._batching`).
     dt : float, optional
         Simulation step (default `h`); the block is sampled-time.
     max_age : float, optional
@@ -881,7 +886,8 @@ def create_network_iosystem(model, *, h=0.01, delay=None, loss=None,
     Returns
     -------
     control.NonlinearIOSystem
-        With attribute ``channel`` (:class:`NetworkChannel`).
+        With attribute ``channel`` (:class:`NetworkChannel`, or the list of
+        the runs' channels).
 
     Examples
     --------
@@ -898,20 +904,43 @@ def create_network_iosystem(model, *, h=0.01, delay=None, loss=None,
     dt = h if dt is None else as_scalar(dt, 'dt', positive=True)
     multiple_of(h, dt, 'h', 'dt')
     delay = Exponential(model.lam) if delay is None else delay
-    chan = NetworkChannel(delay, loss, protocol, h, dt, seed, run, max_age)
-    m, K, N = model.m, chan.K, chan.N
+    batch = not isinstance(run, numbers.Integral)
+    runs = [run] if not batch else list(run)
+    if batch and (not runs or not all(isinstance(r, numbers.Integral)
+                                      and not isinstance(r, bool) for r in runs)):
+        raise ValueError("run must be an int or a non-empty sequence of ints "
+                         f"(one channel per run); received {run!r}")
+    chans = [NetworkChannel(delay, loss, protocol, h, dt, seed, int(r), max_age)
+             for r in runs]
+    chan = chans[0]
+    m, K, N, R = model.m, chan.K, chan.N, len(chans)
+    cols = np.arange(R)
+    sched = np.zeros((0, R), dtype=np.int64)
 
+    def applied(k):
+        # packet applied at step k in every run (-1: hold), shape (R,)
+        nonlocal sched
+        if k >= sched.shape[0]:
+            steps = max(2 * sched.shape[0], k + 1, 16384)
+            sched = np.stack([c.schedule(steps) for c in chans], axis=1)
+        return sched[k]
+
+    # x = [z; buf] with buf the last K packets sent, slot (i mod K) holding
+    # packet i; one run (m + K m,) or R runs as columns (m + K m, R).
     def updfcn(t, x, u, params):
         k = int(round(t / dt))
         z = x[:m]
-        buf = x[m:].reshape(K, m)
+        buf = x[m:].reshape((K, m) + x.shape[1:])
         if k % N == 0:
             buf = buf.copy()
             buf[(k // N) % K] = u
-        pk = chan.applied(k + 1)
-        if pk >= 0:
-            z = buf[pk % K]
-        return np.concatenate([z, buf.ravel()])
+        pk = applied(k + 1)
+        if x.ndim == 1:
+            if pk[0] >= 0:
+                z = buf[pk[0] % K]
+        elif np.any(pk >= 0):
+            z = np.where(pk >= 0, buf[pk % K, :, cols].T, z)
+        return np.concatenate([z, buf.reshape((K * m,) + x.shape[1:])])
 
     def outfcn(t, x, u, params):
         return np.array(x[:m], dtype=float)
@@ -923,8 +952,8 @@ def create_network_iosystem(model, *, h=0.01, delay=None, loss=None,
                 inputs=inputs or [f'u[{k}]' for k in range(m)],
                 outputs=outputs or [f'z[{k}]' for k in range(m)],
                 states=states, name=name, dt=dt, params=dict(params or {}))
-    sys.channel = chan
-    return sys
+    sys.channel = chans if batch else chan
+    return mark_batched(sys, feedthrough=(), runs=R if batch else None)
 
 
 #: Network names accepted by :func:`delay_distribution` and the command line.

@@ -26,6 +26,7 @@ learning observer in the standard loop.
 import numpy as np
 from control import nlsys
 
+from ._batching import mark_batched
 from ._integrate import rk4_step
 from ._validation import (
     as_matrix,
@@ -165,7 +166,7 @@ def create_learning_observer_iosystem(
             Mu = np.block([[Lg, Bb], [Gam, np.zeros((l, m))]])
             return Mx, Mu
         joint_of = bind_params(joint)
-        g, n = model._g, model.n
+        g, n = (model.g if model._g is not None else None), model.n
 
         def updfcn(t, x, u, params):
             Mx, Mu = joint_of(params)
@@ -218,9 +219,10 @@ def create_learning_observer_iosystem(
         return x[:nb + l].copy()
 
     inputs, outputs = _observer_labels(inputs, outputs, nb, m, p, l)
-    return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
-                 states=signal_labels(states, 'states', state_labels),
-                 name=name, dt=dt, params=defaults)
+    sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
+                states=signal_labels(states, 'states', state_labels),
+                name=name, dt=dt, params=defaults)
+    return mark_batched(sys, feedthrough=())
 
 
 def create_adaptive_observer_iosystem(
@@ -330,8 +332,9 @@ def create_adaptive_observer_iosystem(
                            + [f'eta[{j}]' for j in range(l)])
     defaults = {'aobs_L': L0, 'aobs_Gamma': G0, 'aobs_F': F0, 'aobs_sigma': s0}
     defaults.update(params or {})
-    return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
-                 states=states, name=name, dt=dt, params=defaults)
+    sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
+                states=states, name=name, dt=dt, params=defaults)
+    return mark_batched(sys, feedthrough=range(p))    # fhat <- ym directly
 
 
 def _observer_labels(inputs, outputs, nb, m, p, l):

@@ -11,6 +11,7 @@ It outputs the true output ``y[i]`` and the measurement ``ym[i] = y + v``.
 import numpy as np
 from control import nlsys
 
+from ._batching import mark_batched
 from ._integrate import rk4_step
 from ._validation import as_scalar, bind_params, check_dt, reject_kwargs, signal_labels
 from .errors import SimulationDivergedError
@@ -67,7 +68,7 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
     bound0 = as_scalar(divergence_bound, 'divergence_bound', positive=True)
     n, m, p, l = model.n, model.m, model.p, model.l
     A, C = model.A, model.C
-    g = model._g                  # None: no nonlinear term (nothing to add)
+    g = model.g if model._g is not None else None   # None: nothing to add
     nd = n if disturbance else 0
     nv = p if noise else 0
     i_v = m + l + nd
@@ -76,6 +77,8 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
     CC = np.vstack([C, C])        # [y; ym] = [C; C] x (+ [0; v])
     plant_name = model.name if name is None else name
 
+    # Every function below takes one state (n,) or a batch of runs as the
+    # columns of an (n, R) array, with inputs (ninputs,) or (ninputs, R).
     def deriv(t, x, u):
         xdot = A @ x + BE @ u[:i_v]
         if g is not None:
@@ -85,12 +88,17 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
     bound_of = bind_params(lambda params: params.get('plant_divergence_bound',
                                                      bound0))
 
+    def state_norm(t, x, params):
+        """State norm(s) and the divergence bound in force."""
+        return np.sqrt(np.einsum('i...,i...->...', x, x)), bound_of(params)
+
     def check(t, x, params):
-        bound = bound_of(params)
-        nrm2 = float(x @ x)
-        if not nrm2 <= bound * bound:
-            raise SimulationDivergedError(t, float(np.sqrt(nrm2)), bound,
-                                          plant_name)
+        # One run raises here; a batch is checked by the engine (the same
+        # state_norm, before the update) so the other runs continue.
+        if x.ndim == 1:
+            nrm, bound = state_norm(t, x, params)
+            if not nrm <= bound:
+                raise SimulationDivergedError(t, float(nrm), bound, plant_name)
 
     if dt == 0:
         def updfcn(t, x, u, params):
@@ -120,5 +128,7 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
     states = signal_labels(states, 'states', [f'x[{i}]' for i in range(n)])
     defaults = {'plant_divergence_bound': bound0}
     defaults.update(params or {})
-    return nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
-                 states=states, name=plant_name, dt=dt, params=defaults)
+    sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
+                states=states, name=plant_name, dt=dt, params=defaults)
+    return mark_batched(sys, feedthrough=range(i_v, i_v + nv),
+                        state_norm=state_norm)

@@ -14,6 +14,7 @@ import numpy as np
 import scipy.linalg
 from control import nlsys
 
+from ._batching import mark_batched
 from ._validation import as_matrix, as_vector, check_dt, no_inputs, reject_kwargs, signal_labels
 
 __all__ = ['create_reference_iosystem']
@@ -97,6 +98,7 @@ def create_reference_iosystem(S=None, Q=None, w0=None, *, inputs=None,
     outputs = signal_labels(outputs, 'outputs',
                             [f'yd[{i}]' for i in range(p)]
                             + [f'w[{i}]' for i in range(q)])
-    return nlsys(None, outfcn, inputs=0, outputs=outputs,
-                 name=name, dt=dt, params=dict(params or {}))
+    sys = nlsys(None, outfcn, inputs=0, outputs=outputs,
+                name=name, dt=dt, params=dict(params or {}))
+    return mark_batched(sys, feedthrough=())
 

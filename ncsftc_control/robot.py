@@ -76,7 +76,8 @@ PAPER_FAULT_CASES = {
 
 
 def _robot_g(t, x):
-    out = np.zeros(4)
+    # x of shape (4,) or (4, R): one state or a batch of them as columns
+    out = np.zeros(np.shape(x))
     out[3] = -ROBOT_GAMMA * np.sin(x[2])
     return out
 

@@ -61,7 +61,8 @@ def test_local_study(local, cases, gains):
     assert local.stable_fraction(cases[1].name) == 0.0
     assert len(local.per_run) == 12 and not local.failed
     # Per-run results equal a direct batch of the same runs.
-    direct = simulate_batch(runs=6, seed=11, gains=gains, duration=4.0)
+    direct = simulate_batch(nc.single_link_robot(), runs=6, seed=11, gains=gains,
+                            duration=4.0)
     rows = local.rows(cases[0].name)
     for j, row in enumerate(sorted(rows, key=lambda r: r['run'])):
         assert row['seed'] == 11 + j
