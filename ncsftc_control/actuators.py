@@ -44,6 +44,7 @@ import numbers
 import numpy as np
 from control import nlsys
 
+from ._batching import mark_batched
 from ._validation import as_matrix, as_scalar, check_dt, reject_kwargs, signal_labels
 from .faults import Constant, FaultProfile
 
@@ -650,8 +651,7 @@ def create_effectiveness_estimator_iosystem(
                            + [f'b[{i}]' for i in range(q)])
     sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs, states=states,
                 name=name, dt=dt, params=dict(params or {}))
-    sys._ncs_feedthrough = []
-    return sys
+    return mark_batched(sys, feedthrough=())
 
 
 
@@ -766,7 +766,7 @@ def create_actuator_iosystem(m, *, limits=None, faults=None, inputs=None,
     else:
         sys = nlsys(None, outfcn, inputs=inputs, outputs=outputs, name=name,
                     dt=None, params=defaults)
-    sys._ncs_feedthrough = list(range(m))
+    mark_batched(sys, feedthrough=range(m))
     sys.limits = limits
     sys.actuator_faults = faults
     return sys

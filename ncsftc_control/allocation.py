@@ -47,6 +47,7 @@ import numpy as np
 from control import nlsys
 from scipy import sparse
 
+from ._batching import mark_batched
 from ._validation import as_matrix, as_scalar, check_dt, reject_kwargs, signal_labels
 from .actuators import ActuatorLimits
 from .model import NCSModel
@@ -126,25 +127,65 @@ def allocation_qp_terms(B, W2, v, khat, uprev, eps):
 
     """
     m = B.shape[1]
+    # B_e^T W^T W B_e = diag(s) G diag(s) with G = B^T W^T W B, s = 1 - khat
+    G = B.T @ W2 @ B
+    s_ = 1.0 - khat
+    Bv = B.T @ (W2 @ v)
     if np.ndim(v) == 1:
-        Be = B * (1.0 - khat)
-        BtW = Be.T @ W2
-        return (2.0 * (BtW @ Be + eps * np.eye(m)),
-                -2.0 * (BtW @ v + eps * uprev))
-    Be = B[None, :, :] * (1.0 - khat.T)[:, None, :]            # (R, nv, m)
-    BtW = np.einsum('rim,ij->rmj', Be, W2)                     # (R, m, nv)
-    H = 2.0 * (np.einsum('rmj,rjk->rmk', BtW, Be) + eps * np.eye(m))
-    c = -2.0 * (np.einsum('rmj,jr->rm', BtW, v) + eps * uprev.T)
+        return (2.0 * (G * np.outer(s_, s_) + eps * np.eye(m)),
+                -2.0 * (s_ * Bv + eps * uprev))
+    sT = s_.T                                                  # (R, m)
+    H = 2.0 * (G[None] * sT[:, :, None] * sT[:, None, :] + eps * np.eye(m))
+    c = -2.0 * (sT * Bv.T + eps * uprev.T)
     return H, c
 
 
+def _spd_solve(M, r):
+    # Cholesky solve of R symmetric positive definite systems at once: the
+    # loops run over the (small) matrix size, every operation is on a
+    # contiguous vector of the R runs
+    m = M.shape[-1]
+    A = np.ascontiguousarray(np.moveaxis(M, 0, -1))          # (m, m, R)
+    L = [[None] * m for _ in range(m)]
+    for j in range(m):
+        d = A[j, j].copy()
+        for k in range(j):
+            d -= L[j][k] * L[j][k]
+        L[j][j] = np.sqrt(d)
+        inv = 1.0 / L[j][j]
+        for i in range(j + 1, m):
+            acc = A[i, j].copy()
+            for k in range(j):
+                acc -= L[i][k] * L[j][k]
+            L[i][j] = acc * inv
+    rr = np.ascontiguousarray(r.T)                            # (m, R)
+    y = [None] * m
+    for i in range(m):
+        acc = rr[i].copy()
+        for k in range(i):
+            acc -= L[i][k] * y[k]
+        y[i] = acc / L[i][i]
+    x = [None] * m
+    for i in range(m - 1, -1, -1):
+        acc = y[i].copy()
+        for k in range(i + 1, m):
+            acc -= L[k][i] * x[k]
+        x[i] = acc / L[i][i]
+    return np.stack(x, axis=1)
+
+
 def _masked_solve(H, c, lo, hi, at_lo, at_hi):
-    # Rows of free variables: (H u + c)_i = 0; rows of bound ones: u_i = bound.
+    # Bound variables take their bound; the free ones solve
+    # H_FF u_F = -c_F - H_FA u_A (an SPD system, block-diagonal with I here)
     m = H.shape[-1]
     fixed = at_lo | at_hi
-    M = np.where(fixed[:, :, None], np.eye(m)[None], H)
-    r = np.where(at_lo, lo, np.where(at_hi, hi, -c))
-    return np.linalg.solve(M, r[:, :, None])[:, :, 0]
+    b = np.where(at_lo, lo, np.where(at_hi, hi, 0.0))
+    free = ~fixed
+    both = free[:, :, None] & free[:, None, :]
+    M = np.where(both, H, np.eye(m)[None])
+    rhs = -c - np.einsum('rij,rj->ri', H, b)
+    r = np.where(free, rhs, b)
+    return _spd_solve(M, r)
 
 
 def _kkt_ok(H, c, lo, hi, u, at_lo, at_hi, tol):
@@ -159,7 +200,7 @@ def _kkt_ok(H, c, lo, hi, u, at_lo, at_hi, tol):
     return np.all(ok_free & ok_lo & ok_hi, axis=1)
 
 
-def solve_box_qp(H, c, lo, hi, *, max_iter=None, tol=1e-9):
+def solve_box_qp(H, c, lo, hi, *, max_iter=None, tol=1e-9, enumerate_max=4):
     r"""Exact minimisers of R box-constrained strictly convex QPs at once.
 
     Solves :math:`\min_u \tfrac12 u^T H_r u + c_r^T u` subject to
@@ -169,11 +210,17 @@ def solve_box_qp(H, c, lo, hi, *, max_iter=None, tol=1e-9):
     `max_iter` steps; every run's answer is then checked against the KKT
     conditions (free variables inside the box with zero gradient, variables at
     a lower bound with a non-negative gradient, at an upper bound with a
-    non-positive one).  The runs that fail the check are solved by
-    enumerating all :math:`3^m` active sets (each variable free, at its lower
-    or at its upper bound) and taking the one whose solution satisfies the
-    KKT conditions; a strictly convex QP has exactly one minimiser, so the
-    method always terminates with it.
+    non-positive one).  The runs that fail the check (the iteration can
+    cycle when H is not an M-matrix) are solved exactly: for
+    ``m <= enumerate_max`` by enumerating all :math:`3^m` active sets (each
+    variable free, at its lower or at its upper bound) and taking the one
+    whose solution satisfies the KKT conditions (a strictly convex QP has
+    exactly one minimiser); otherwise, one run at a time, as the bounded
+    least-squares problem :math:`\min \tfrac12\|L^T u + L^{-1} c\|^2`
+    (:math:`H = L L^T`) by BVLS, an active-set method with finite
+    termination.  So the method always terminates with the minimiser.  The
+    linear systems are solved by a Cholesky factorisation vectorised over
+    the runs.
 
     Parameters
     ----------
@@ -187,6 +234,8 @@ def solve_box_qp(H, c, lo, hi, *, max_iter=None, tol=1e-9):
         Active-set steps before the check (default ``2 m + 2``).
     tol : float, optional
         Relative tolerance of the KKT check.
+    enumerate_max : int, optional
+        Largest m solved by enumeration after a failed check (default 4).
 
     Returns
     -------
@@ -194,7 +243,7 @@ def solve_box_qp(H, c, lo, hi, *, max_iter=None, tol=1e-9):
         The minimisers.
     info : dict
         ``iterations`` (active-set steps taken) and ``enumerated`` (number of
-        runs solved by enumeration).
+        runs that failed the check and were solved by enumeration or BVLS).
 
     Raises
     ------
@@ -244,8 +293,21 @@ def solve_box_qp(H, c, lo, hi, *, max_iter=None, tol=1e-9):
     bad = np.flatnonzero(~ok)
     if bad.size:
         u = u.copy()
-        u[bad] = _enumerate(H[bad], c[bad], lo[bad], hi[bad], tol)
+        if m <= enumerate_max:
+            u[bad] = _enumerate(H[bad], c[bad], lo[bad], hi[bad], tol)
+        else:
+            u[bad] = [_bvls(H[r], c[r], lo[r], hi[r]) for r in bad]
     return u, {'iterations': it, 'enumerated': int(bad.size)}
+
+
+def _bvls(H, c, lo, hi):
+    # min 1/2 u'Hu + c'u = 1/2 |L'u + L^-1 c|^2 + const (H = L L'): the
+    # bounded least-squares problem, solved by BVLS (Stark and Parker 1995,
+    # an active-set method with finite termination)
+    from scipy.optimize import lsq_linear
+    L = np.linalg.cholesky(H)
+    b = -np.linalg.solve(L, c)
+    return lsq_linear(L.T, b, bounds=(lo, hi), method='bvls', tol=1e-14).x
 
 
 def _enumerate(H, c, lo, hi, tol):
@@ -402,9 +464,10 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
         allocation, which compensates it through :math:`B_e`, does not
         count it twice.
     solver_options : dict, optional
-        OSQP settings passed straight through (defaults ``eps_abs=1e-7``,
-        ``eps_rel=1e-7``, ``polish=True``, ``warm_starting=True``,
-        ``verbose=False``).
+        OSQP settings passed straight through (defaults ``eps_abs=1e-8``,
+        ``eps_rel=1e-8``, ``polish=False``, ``warm_starting=True``,
+        ``verbose=False``, ``max_iter=20000``; OSQP 1.x prints a line per
+        solve when polishing finds no active set, so polishing is off).
     inputs, outputs, states : str or list of str, optional
         Labels (a list or a format string).  Defaults: inputs ``unom[k]``
         (``v[i]`` with `virtual_input`; then ``khat[k]``); outputs ``u[k]``; states ``uprev[k]`` (sampled
@@ -478,8 +541,8 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
             f"eps must be > 0 when W B is rank deficient (rank "
             f"{np.linalg.matrix_rank(W0 @ Bm)} < m = {m}): the QP has no "
             "unique minimiser; received eps=0")
-    settings = {'eps_abs': 1e-7, 'eps_rel': 1e-7, 'polish': True,
-                'warm_starting': True, 'verbose': False}
+    settings = {'eps_abs': 1e-8, 'eps_rel': 1e-8, 'polish': False,
+                'warm_starting': True, 'verbose': False, 'max_iter': 20000}
     settings.update(solver_options or {})
     stats = AllocationStats()
     solver = _OSQPAllocator(m, settings, stats)
@@ -557,7 +620,7 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
         sys = nlsys(None, cached, inputs=inputs, outputs=outputs, name=name,
                     dt=dt, params=defaults)
     sys.allocation_stats = stats
-    sys._ncs_feedthrough = list(range(len(inputs)))
+    mark_batched(sys, feedthrough=range(len(inputs)))
     sys.effectiveness_matrix = Bm
     sys.limits = limits
     return sys

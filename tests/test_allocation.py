@@ -79,7 +79,7 @@ def test_batched_block_matches_osqp(m, nv):
     assert batched.shape == (m, R)
     for r in range(R):
         one = alloc.updfcn(0.0, x[:, r].copy(), u[:, r].copy(), params)
-        # OSQP's tolerance: eps_abs = eps_rel = 1e-7, then polished
+        # OSQP's tolerance: eps_abs = eps_rel = 1e-8 (residuals), so 1e-6 on u
         np.testing.assert_allclose(one, batched[:, r], atol=1e-6)
     assert alloc.allocation_stats.solves == R
     assert alloc.allocation_stats.fallbacks == 0
