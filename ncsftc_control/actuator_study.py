@@ -73,7 +73,7 @@ __all__ = ['hovercraft_gains', 'hovercraft_faults', 'hovercraft_loop',
 VARIANTS = ('none', 'pinv', 'qp')
 
 #: Onsets of the study's faults (s): 60 % loss on thruster 0, then thruster 2
-#: stuck at 0.5 N.
+#: stuck at 0.3 N.
 FAULT_TIMES = (30.0, 60.0)
 
 
@@ -125,7 +125,7 @@ def hovercraft_faults(faulty=True):
     if not faulty:
         return ActuatorFaultSet(4)
     return ActuatorFaultSet(4, [LossOfEffectiveness(0, FAULT_TIMES[0], 0.6),
-                                StuckAt(2, FAULT_TIMES[1], 0.5)])
+                                StuckAt(2, FAULT_TIMES[1], 0.3)])
 
 
 def _static(fn, inputs, outputs, name, feedthrough):

@@ -51,7 +51,7 @@ from .faults import Constant, FaultProfile
 __all__ = ['ActuatorLimits', 'ActuatorFault', 'LossOfEffectiveness',
            'LockInPlace', 'StuckAt', 'Float', 'ActuatorFaultSet',
            'estimate_effectiveness', 'create_effectiveness_estimator_iosystem',
-           'create_actuator_iosystem']
+           'create_actuator_iosystem', 'ActuatorStage', 'actuator_stage']
 
 
 def _per_input(value, name, m, default):
@@ -655,6 +655,145 @@ def create_effectiveness_estimator_iosystem(
 
 
 
+class ActuatorStage:
+    r"""Limits then faults, with their memory: what the plant block and the actuator block share.
+
+    The memory (states) is ``[uaprev (m, with a rate limit); ualock (m, with
+    a lock-in-place fault)]``; every method takes arrays of shape ``(., )``
+    or ``(., R)``.
+
+    Parameters
+    ----------
+    m : int
+        Number of inputs.
+    limits : ActuatorLimits
+        Limits.
+    faults : ActuatorFaultSet
+        Faults.
+    dt : float
+        0 (continuous: no memory allowed) or the sample time.
+
+    """
+
+    def __init__(self, m, limits, faults, dt):
+        self.m, self.limits, self.faults, self.dt = m, limits, faults, dt
+        self.rate, self.lock = limits.has_rate, faults.needs_memory
+        if dt == 0 and (self.rate or self.lock):
+            raise ValueError(
+                "a rate limit or a lock-in-place fault needs the previous "
+                f"sample (a state): use dt > 0; received dt=0 with rate "
+                f"limit={self.rate}, lock-in-place={self.lock}")
+        self.nr = m if self.rate else 0
+        self.nl = m if self.lock else 0
+        self.nstates = self.nr + self.nl
+        self.state_labels = ([f'uaprev[{k}]' for k in range(self.nr)]
+                             + [f'ualock[{k}]' for k in range(self.nl)])
+
+    def received(self, xa, z):
+        """The applied command :math:`u_a`: `z` limited (rate window around ``uaprev``).
+
+        Parameters
+        ----------
+        xa : ndarray
+            Memory.
+        z : ndarray, shape (m,) or (m, R)
+            Signal the actuators receive.
+
+        Returns
+        -------
+        ndarray, shape of `z`
+
+        """
+        if self.rate:
+            return self.limits.apply(z, uprev=xa[:self.nr], dt=self.dt)
+        return self.limits.apply(z)
+
+    def deliver(self, t, ua, xa):
+        """What the (faulty) actuators deliver for the command `ua`.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        ua : ndarray, shape (m,) or (m, R)
+            Applied command.
+        xa : ndarray
+            Memory.
+
+        Returns
+        -------
+        ndarray, shape of `ua`
+
+        """
+        held = xa[self.nr:self.nr + self.nl] if self.lock else ua
+        return self.faults.deliver(t, ua, held)
+
+    def advance(self, t, ua, xa):
+        """The memory at the next sample.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        ua : ndarray, shape (m,) or (m, R)
+            Applied command at `t`.
+        xa : ndarray
+            Memory.
+
+        Returns
+        -------
+        ndarray
+
+        """
+        parts = [ua] if self.rate else []
+        if self.lock:
+            parts.append(self.faults.update_memory(
+                t, ua, xa[self.nr:self.nr + self.nl], self.dt))
+        if not parts:
+            return xa[:0]
+        return np.concatenate(parts)
+
+
+def actuator_stage(m, limits=None, faults=None, dt=0):
+    """Validate limits and faults for `m` inputs and return their :class:`ActuatorStage`.
+
+    Parameters
+    ----------
+    m : int
+        Number of inputs.
+    limits : ActuatorLimits, optional
+        Default none.
+    faults : ActuatorFaultSet or list of ActuatorFault, optional
+        Default none.
+    dt : float, optional
+        Sample time, 0 for continuous time.
+
+    Returns
+    -------
+    ActuatorStage
+
+    Raises
+    ------
+    TypeError, ValueError
+        For a wrong kind, a size other than `m`, or memory in continuous time.
+
+    """
+    limits = ActuatorLimits(m) if limits is None else limits
+    if not isinstance(limits, ActuatorLimits):
+        raise TypeError(f"limits must be an ActuatorLimits; received "
+                        f"{type(limits).__name__}")
+    if limits.m != m:
+        raise ValueError(f"limits must be for m = {m} inputs; received limits "
+                         f"for {limits.m}")
+    if faults is None:
+        faults = ActuatorFaultSet(m)
+    elif not isinstance(faults, ActuatorFaultSet):
+        faults = ActuatorFaultSet(m, faults)
+    if faults.m != m:
+        raise ValueError(f"faults must be for m = {m} inputs; received {faults.m}")
+    return ActuatorStage(m, limits, faults, dt)
+
+
 def create_actuator_iosystem(m, *, limits=None, faults=None, inputs=None,
                              outputs=None, states=None, name='actuator', dt=0,
                              params=None, **kwargs):
@@ -714,50 +853,19 @@ def create_actuator_iosystem(m, *, limits=None, faults=None, inputs=None,
     dt = check_dt(dt)
     if dt is True or dt is None:
         raise ValueError(f"dt must be 0 or a positive sample time; received {dt!r}")
-    limits = ActuatorLimits(m) if limits is None else limits
-    if not isinstance(limits, ActuatorLimits):
-        raise TypeError(f"limits must be an ActuatorLimits; received "
-                        f"{type(limits).__name__}")
-    if limits.m != m:
-        raise ValueError(f"limits must be for m = {m} inputs; received limits "
-                         f"for {limits.m}")
-    if faults is None:
-        faults = ActuatorFaultSet(m)
-    elif not isinstance(faults, ActuatorFaultSet):
-        faults = ActuatorFaultSet(m, faults)
-    if faults.m != m:
-        raise ValueError(f"faults must be for m = {m} inputs; received {faults.m}")
-    rate, lock = limits.has_rate, faults.needs_memory
-    if dt == 0 and (rate or lock):
-        raise ValueError(
-            "a rate limit or a lock-in-place fault needs the previous sample "
-            f"(a state): use dt > 0; received dt=0 with rate limit={rate}, "
-            f"lock-in-place={lock}")
-    nr = m if rate else 0
-    nl = m if lock else 0
-
-    def received(x, u):
-        if rate:
-            return limits.apply(u[:m], uprev=x[:nr], dt=dt)
-        return limits.apply(u[:m])
+    stage = actuator_stage(m, limits, faults, dt)
 
     def outfcn(t, x, u, params):
-        ua = received(x, u)
-        held = x[nr:nr + nl] if lock else ua
-        return np.concatenate([ua, faults.deliver(t, ua, held)])
+        ua = stage.received(x, u[:m])
+        return np.concatenate([ua, stage.deliver(t, ua, x)])
 
     def updfcn(t, x, u, params):
-        ua = received(x, u)
-        parts = [ua] if rate else []
-        if lock:
-            parts.append(faults.update_memory(t, ua, x[nr:nr + nl], dt))
-        return np.concatenate(parts)
+        return stage.advance(t, stage.received(x, u[:m]), x)
 
     inputs = signal_labels(inputs, 'inputs', [f'z[{k}]' for k in range(m)])
     outputs = signal_labels(outputs, 'outputs', [f'ua[{k}]' for k in range(m)]
                             + [f'za[{k}]' for k in range(m)])
-    state_labels = ([f'uaprev[{k}]' for k in range(nr)]
-                    + [f'ualock[{k}]' for k in range(nl)])
+    state_labels = stage.state_labels
     defaults = dict(params or {})
     if state_labels:
         sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
@@ -767,6 +875,6 @@ def create_actuator_iosystem(m, *, limits=None, faults=None, inputs=None,
         sys = nlsys(None, outfcn, inputs=inputs, outputs=outputs, name=name,
                     dt=None, params=defaults)
     mark_batched(sys, feedthrough=range(m))
-    sys.limits = limits
-    sys.actuator_faults = faults
+    sys.limits = stage.limits
+    sys.actuator_faults = stage.faults
     return sys

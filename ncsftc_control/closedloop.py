@@ -278,7 +278,7 @@ INPUT_GROUPS = {'reference': 'yd', 'fault': 'f', 'disturbance': 'd',
                 'noise': 'v'}
 
 #: Signal families of the standard loop (label prefixes).
-LOOP_SIGNALS = ('y', 'ym', 'u', 'z', 'xhat', 'fhat', 'f', 'd', 'v', 'yd', 'w')
+LOOP_SIGNALS = ('y', 'ym', 'u', 'z', 'xhat', 'fhat', 'f', 'd', 'v', 'yd', 'w', 'ua')
 
 
 def exposed_inputs(model, inputs):

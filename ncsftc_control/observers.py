@@ -46,6 +46,7 @@ __all__ = ['create_learning_observer_iosystem',
 
 def create_learning_observer_iosystem(
         model, L, K1, K2, tau1, *, innovation='held', xhat0=None,
+        applied_input=False,
         inputs=None, outputs=None, states=None, name='observer', dt=0,
         params=None, **kwargs):
     r"""Create the learning observer of eq. (10).
@@ -81,6 +82,14 @@ def create_learning_observer_iosystem(
         Unused offset kept at zero; present for symmetry with
         python-control estimators (initial states are passed to the
         simulation).
+    applied_input : bool, optional
+        If True the block has the further inputs ``ua[k]``, the command the
+        actuators apply (the plant's output with limits,
+        :func:`~ncsftc_control.plant.create_plant_iosystem`), and the plant
+        rows use :math:`B u_a` in place of :math:`B \hat z`: a saturating
+        input is then not mistaken for a fault, so a constant fault is
+        estimated without bias and the fault compensation does not wind up.
+        :math:`\hat z` still follows the filter of ``u``.
     inputs, outputs, states : str or list of str, optional
         Labels: a list (one per signal) or a format string expanded over
         all signals (``'xhat[{i}]'``).  Defaults: inputs ``ym[i]``,
@@ -148,6 +157,10 @@ def create_learning_observer_iosystem(
 
     defaults = {'obs_L': L0, 'obs_K1': K10, 'obs_K2': K20}
     defaults.update(params or {})
+    n = model.n
+    A_z = np.zeros_like(Ab)       # the B z coupling of the plant rows
+    A_z[:n, n:] = Ab[:n, n:]
+    A_0 = Ab - A_z
 
     if dt == 0:
         if not np.allclose(K10, np.eye(l), rtol=0, atol=1e-12):
@@ -162,8 +175,11 @@ def create_learning_observer_iosystem(
         def joint(params):
             Lg = params.get('obs_L', L0)
             Gam = params.get('obs_K2', K20) / tau1
-            Mx = np.block([[Ab - Lg @ Cb, Eb], [-Gam @ Cb, np.zeros((l, l))]])
+            Mx = np.block([[Ab - Lg @ Cb - (A_z if applied_input else 0), Eb],
+                           [-Gam @ Cb, np.zeros((l, l))]])
             Mu = np.block([[Lg, Bb], [Gam, np.zeros((l, m))]])
+            if applied_input:     # + [[B_z], [0]] ua
+                Mu = np.hstack([Mu, np.vstack([A_z[:, n:], np.zeros((l, m))])])
             return Mx, Mu
         joint_of = bind_params(joint)
         g, n = (model.g if model._g is not None else None), model.n
@@ -181,16 +197,14 @@ def create_learning_observer_iosystem(
             raise ValueError("dt must be a number (0 or > 0) for the learning "
                              "observer; received dt=True")
         N = multiple_of(tau1, dt, 'tau1', 'dt')
-        n = model.n
-        A_z = np.zeros_like(Ab)       # the B z coupling, applied held
-        A_z[:n, n:] = Ab[:n, n:]
-        A_0 = Ab - A_z
 
         def updfcn(t, x, u, params):
             Lg = params.get('obs_L', L0)
             K1g, K2g = params.get('obs_K1', K10), params.get('obs_K2', K20)
             xh, Z, Zn = x[:nb], x[nb:nb + l], x[nb + l:]
-            ym, uu = u[:p], u[p:]
+            ym, uu = u[:p], u[p:p + m]
+            # B zhat, or B ua (applied_input), in the plant rows, held
+            Bz = A_z @ xh if not applied_input else A_z[:, n:] @ u[p + m:]
             k = int(round(t / dt))
             eps = ym - Cb @ xh          # residual sampled at t_k, held
             if k % N == 0:              # learning instant t_j = k dt
@@ -198,13 +212,13 @@ def create_learning_observer_iosystem(
             # innovation='held': the actuator signal zhat (plant rows) and the
             # residual are held over the step, as the sampled plant holds z
             if held_innovation:
-                held = A_z @ xh + Bb @ uu + Eb @ Z + Lg @ eps
+                held = Bz + Bb @ uu + Eb @ Z + Lg @ eps
 
                 def rhs(s, xs):
                     return A_0 @ xs + gb(s, xs) + held
             else:
-                held = Bb @ uu + Eb @ Z + Lg @ ym
-                A_L = Ab - Lg @ Cb
+                held = Bb @ uu + Eb @ Z + Lg @ ym + (Bz if applied_input else 0)
+                A_L = (A_0 if applied_input else Ab) - Lg @ Cb
 
                 def rhs(s, xs):
                     return A_L @ xs + gb(s, xs) + held
@@ -218,7 +232,8 @@ def create_learning_observer_iosystem(
     def outfcn(t, x, u, params):
         return x[:nb + l].copy()
 
-    inputs, outputs = _observer_labels(inputs, outputs, nb, m, p, l)
+    inputs, outputs = _observer_labels(inputs, outputs, nb, m, p, l,
+                                       applied=applied_input)
     sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
                 states=signal_labels(states, 'states', state_labels),
                 name=name, dt=dt, params=defaults)
@@ -337,11 +352,12 @@ def create_adaptive_observer_iosystem(
     return mark_batched(sys, feedthrough=range(p))    # fhat <- ym directly
 
 
-def _observer_labels(inputs, outputs, nb, m, p, l):
-    """Default signal labels of an observer block (ym, u -> xhat, fhat)."""
+def _observer_labels(inputs, outputs, nb, m, p, l, applied=False):
+    """Default signal labels of an observer block (ym, u (, ua) -> xhat, fhat)."""
     inputs = signal_labels(inputs, 'inputs',
                            [f'ym[{i}]' for i in range(p)]
-                           + [f'u[{k}]' for k in range(m)])
+                           + [f'u[{k}]' for k in range(m)]
+                           + ([f'ua[{k}]' for k in range(m)] if applied else []))
     outputs = signal_labels(outputs, 'outputs',
                             [f'xhat[{i}]' for i in range(nb)]
                             + [f'fhat[{j}]' for j in range(l)])

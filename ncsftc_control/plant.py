@@ -21,7 +21,8 @@ __all__ = ['create_plant_iosystem']
 
 
 def create_plant_iosystem(model, *, disturbance=False, noise=False,
-                          divergence_bound=1e6, inputs=None, outputs=None,
+                          divergence_bound=1e6, limits=None,
+                          actuator_faults=None, inputs=None, outputs=None,
                           states=None, name=None, dt=0, params=None,
                           **kwargs):
     r"""Create the plant :math:`\dot x = Ax + g(t,x) + B z + E f (+ d)`.
@@ -38,6 +39,16 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
         If the state norm exceeds this value (or is not finite) the block
         raises :class:`SimulationDivergedError` with the time and norm.
         Parameter ``plant_divergence_bound`` overrides it at run time.
+    limits : ActuatorLimits, optional
+        Magnitude and rate limits of the actuators, applied to ``z``: the
+        applied command :math:`u_a` is then the output ``ua[k]`` (after
+        ``ym``).  A rate limit needs ``dt > 0`` (state ``uaprev[k]``, the
+        previous applied command).  See :mod:`ncsftc_control.actuators`.
+    actuator_faults : ActuatorFaultSet or list of ActuatorFault, optional
+        Loss of effectiveness, lock-in-place, stuck and float faults acting
+        on :math:`u_a`; the plant is driven by what the actuators deliver.
+        Lock-in-place needs ``dt > 0`` (state ``ualock[k]``).  With
+        `limits` or `actuator_faults` the block outputs ``ua[k]``.
     inputs, outputs, states : str or list of str, optional
         Signal labels: a list (one label per signal) or a format string
         expanded over all signals (``'x[{i}]'``).  Defaults ``z[k]``,
@@ -66,6 +77,10 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
     check_model(model)
     dt = check_dt(dt)
     bound0 = as_scalar(divergence_bound, 'divergence_bound', positive=True)
+    stage = None
+    if limits is not None or actuator_faults is not None:
+        from .actuators import actuator_stage
+        stage = actuator_stage(model.m, limits, actuator_faults, dt)
     n, m, p, l = model.n, model.m, model.p, model.l
     A, C = model.A, model.C
     g = model.g if model._g is not None else None   # None: nothing to add
@@ -118,17 +133,44 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
         def outfcn(t, x, u, params):
             return CC @ x
 
+    ft = range(i_v, i_v + nv)
+    if stage is not None:
+        updfcn, outfcn = _with_actuators(stage, updfcn, outfcn, n, m)
+        ft = [*range(m), *ft]      # ua[k] <- z[k] directly
     inputs = signal_labels(
         inputs, 'inputs',
         [f'z[{k}]' for k in range(m)] + [f'f[{j}]' for j in range(l)]
         + [f'd[{i}]' for i in range(nd)] + [f'v[{i}]' for i in range(nv)])
     outputs = signal_labels(
         outputs, 'outputs',
-        [f'y[{i}]' for i in range(p)] + [f'ym[{i}]' for i in range(p)])
-    states = signal_labels(states, 'states', [f'x[{i}]' for i in range(n)])
+        [f'y[{i}]' for i in range(p)] + [f'ym[{i}]' for i in range(p)]
+        + ([f'ua[{k}]' for k in range(m)] if stage is not None else []))
+    states = signal_labels(states, 'states', [f'x[{i}]' for i in range(n)]
+                           + (stage.state_labels if stage is not None else []))
     defaults = {'plant_divergence_bound': bound0}
     defaults.update(params or {})
     sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
                 states=states, name=plant_name, dt=dt, params=defaults)
-    return mark_batched(sys, feedthrough=range(i_v, i_v + nv),
-                        state_norm=state_norm)
+    return mark_batched(sys, feedthrough=ft, state_norm=state_norm)
+
+
+def _with_actuators(stage, updfcn, outfcn, n, m):
+    # The plant driven by what the actuators deliver (limits, then faults);
+    # the stage's memory follows the plant state, ua is appended to the outputs.
+    def delivered(t, x, u):
+        ua = stage.received(x[n:], u[:m])
+        ud = np.array(u, dtype=float, copy=True)
+        ud[:m] = stage.deliver(t, ua, x[n:])
+        return ua, ud
+
+    def upd(t, x, u, params):
+        ua, ud = delivered(t, x, u)
+        xn = updfcn(t, x[:n], ud, params)
+        if stage.nstates == 0:
+            return xn
+        return np.concatenate([xn, stage.advance(t, ua, x[n:])])
+
+    def out(t, x, u, params):
+        ua, _ = delivered(t, x, u)
+        return np.concatenate([outfcn(t, x[:n], u, params), ua])
+    return upd, out

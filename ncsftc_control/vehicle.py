@@ -56,7 +56,7 @@ HOVERCRAFT = {
     'gravity': 9.81,          # m/s^2
     'd': 0.12,                # m, lateral offset of thrusters 0 and 1
     'a': 0.15,                # m, longitudinal offset of thrusters 2 and 3
-    'thrust_max': 1.5,        # N, magnitude limit per thruster
+    'thrust_max': 2.5,        # N, magnitude limit per thruster
     'thrust_rate': 6.0,       # N/s, rate limit per thruster
 }
 
