@@ -67,7 +67,8 @@ from .reference import create_reference_iosystem
 from .vehicle import hovercraft, hovercraft_limits, hovercraft_virtual
 
 __all__ = ['hovercraft_gains', 'hovercraft_faults', 'hovercraft_loop',
-           'simulate_loop', 'run_hovercraft_study', 'VARIANTS', 'FAULT_TIMES']
+           'simulate_loop', 'run_hovercraft_study', 'robot_limit_study', 'VARIANTS',
+           'FAULT_TIMES']
 
 #: Ways from the law's generalised force to the thrusters.
 VARIANTS = ('none', 'pinv', 'qp')
@@ -134,7 +135,7 @@ def _static(fn, inputs, outputs, name, feedthrough):
 
 
 def hovercraft_loop(variant='qp', *, faults=None, limits=None, gains=None,
-                    dt=0.01, eps=1e-3, forgetting=0.998):
+                    dt=0.01, eps=1e-3, forgetting=0.998, effectiveness='estimated'):
     r"""Build the study's loop for one `variant` (see the module docstring).
 
     Parameters
@@ -153,6 +154,10 @@ def hovercraft_loop(variant='qp', *, faults=None, limits=None, gains=None,
         Weight of the allocation's rate term.
     forgetting : float, optional
         Forgetting factor of the effectiveness estimator.
+    effectiveness : {'estimated', 'true'}, optional
+        Where :math:`\hat k` comes from: the recursive estimator (default)
+        or the true faults (a stuck or floating actuator counts as a total
+        loss; a perfect isolation, the best the allocation can do).
 
     Returns
     -------
@@ -182,8 +187,16 @@ def hovercraft_loop(variant='qp', *, faults=None, limits=None, gains=None,
         inputs=[f'ym[{i}]' for i in range(3)] + [f'tauc[{i}]' for i in range(3)])
     tauc = ss([], [], [], T, inputs=[f'u[{k}]' for k in range(4)],
               outputs=[f'tauc[{i}]' for i in range(3)], name='thrust', dt=None)
-    estimator = create_effectiveness_estimator_iosystem(full, forgetting=forgetting,
-                                                        dt=dt)
+    if effectiveness == 'estimated':
+        estimator = create_effectiveness_estimator_iosystem(
+            full, forgetting=forgetting, dt=dt)
+    elif effectiveness == 'true':
+        estimator = _static(lambda t, x, u, params: _true_loss(faults, t, u),
+                            [f'ua[{k}]' for k in range(4)],
+                            [f'khat[{k}]' for k in range(4)], 'effectiveness', ())
+    else:
+        raise ValueError("effectiveness must be 'estimated' or 'true'; received "
+                         f"{effectiveness!r}")
     with_khat = variant in ('pinv', 'qp')
     fin = 'fres' if with_khat else 'fhat'
     ftc = create_ftc_iosystem(
@@ -217,6 +230,14 @@ def hovercraft_loop(variant='qp', *, faults=None, limits=None, gains=None,
                        name=f'hovercraft-{variant}', check_unused=False)
     sys.allocation = blocks[-2] if with_khat else blocks[-1]
     return sys
+
+
+def _true_loss(faults, t, ua):
+    k = np.zeros_like(ua)
+    for flt in faults.faults:
+        if flt.active(t):
+            k[flt.actuator] = getattr(getattr(flt, 'k', None), 'at', lambda t: 1.0)(t)
+    return k
 
 
 def simulate_loop(sys, duration=100.0, runs=None):
@@ -278,8 +299,9 @@ def _metrics(T, Y, limits, ref_rms=None):
     return out
 
 
-def run_hovercraft_study(duration=100.0, variants=VARIANTS, dt=0.01):
-    """Run the study: fault-free QP loop, then each variant with the faults.
+def run_hovercraft_study(duration=100.0, variants=VARIANTS, dt=0.01,
+                         effectiveness=('estimated', 'true')):
+    r"""Run the study: fault-free QP loop, then each variant with the faults.
 
     Parameters
     ----------
@@ -289,16 +311,19 @@ def run_hovercraft_study(duration=100.0, variants=VARIANTS, dt=0.01):
         Subset of :data:`VARIANTS`.
     dt : float, optional
         Sample time (s).
+    effectiveness : sequence of str, optional
+        Sources of :math:`\hat k` for ``'pinv'`` and ``'qp'`` (see
+        :func:`hovercraft_loop`).
 
     Returns
     -------
     dict
-        ``'fault-free'`` and one entry per variant: the metrics (tracking RMS
+        ``'fault-free'`` and one entry per variant (``'pinv/true'`` ...): the metrics (tracking RMS
         of the position error in the windows 10-30 s, 30-60 s and 60-end,
         recovery times (the last time the error exceeds 3x the fault-free
         loop's RMS, after the onset; None if it never stays below), peak
         thrusts, limit usage, the fraction of samples where the actuator
-        clipped the delivered signal, and the final :math:`\\hat k`), plus
+        clipped the delivered signal, and the final :math:`\hat k`), plus
         ``'seconds'`` (wall time of each run).
 
     """
@@ -312,8 +337,70 @@ def run_hovercraft_study(duration=100.0, variants=VARIANTS, dt=0.01):
     res['fault-free']['seconds'] = _time.perf_counter() - t0
     base = res['fault-free']['rms fault-free']
     for variant in variants:
-        t0 = _time.perf_counter()
-        T, Y = simulate_loop(hovercraft_loop(variant, gains=gains, dt=dt), duration)
-        res[variant] = _metrics(T, Y, limits, ref_rms=base)
-        res[variant]['seconds'] = _time.perf_counter() - t0
+        for src in (('estimated',) if variant == 'none' else effectiveness):
+            key = variant if variant == 'none' else f'{variant}/{src}'
+            t0 = _time.perf_counter()
+            T, Y = simulate_loop(hovercraft_loop(variant, gains=gains, dt=dt,
+                                                 effectiveness=src), duration)
+            res[key] = _metrics(T, Y, limits, ref_rms=base)
+            res[key]['seconds'] = _time.perf_counter() - t0
     return res
+
+
+def robot_limit_study(umax=1.0, duration=100.0, dt=0.01, gains=None):
+    r"""The robot on Case 1 with a torque limit, with and without the limit-aware observer.
+
+    Three sampled loops (:func:`~ncsftc_control.closedloop.create_ncs_iosystem`
+    with the plant's `limits` and the observer's `applied_input`): no limit;
+    :math:`|u_a| \le` `umax` with the observer fed the commanded input; the
+    same limit with the observer fed the applied input ``ua``.
+
+    Parameters
+    ----------
+    umax : float, optional
+        Torque limit (the plant's input units).
+    duration : float, optional
+        Length (s).
+    dt : float, optional
+        Sample time (s).
+    gains : LoopGains, optional
+        Default: pole placement (:func:`~ncsftc_control.design.design_pole_placement`).
+
+    Returns
+    -------
+    dict
+        Per loop (``'no limit'``, ``'limit, commanded u'``, ``'limit, applied ua'``):
+        tracking RMS of :math:`y_0 - \sin t` over 60 s to the end, the mean
+        fault-estimate error over the same window (the fault is 1.5), the
+        fraction of samples where the actuator saturates, and the peak
+        commanded :math:`|u|`.
+
+    """
+    from .actuators import ActuatorLimits
+    from .closedloop import create_ncs_iosystem
+    from .robot import single_link_robot
+    robot = single_link_robot()
+    gains = design_pole_placement(robot) if gains is None else gains
+    out = {}
+    for key, lim, applied in (('no limit', None, False),
+                              ('limit, commanded u', umax, False),
+                              ('limit, applied ua', umax, True)):
+        limits = None if lim is None else ActuatorLimits(1, umax=lim)
+        plant = (create_plant_iosystem(robot, dt=dt, limits=limits)
+                 if limits else None)
+        obs = (create_learning_observer_iosystem(
+            robot, gains.L, gains.K1, gains.K2, gains.tau1, dt=dt,
+            applied_input=True) if applied else None)
+        sys = create_ncs_iosystem(robot, gains=gains, dt=dt, scenario='case1',
+                                  plant=plant, observer=obs,
+                                  outputs=['y[0]', 'fhat[0]', 'u[0]', 'z[0]'])
+        T, Y = simulate_loop(sys, duration)
+        sel = T >= 60.0
+        out[key] = {
+            'rms 60-end': float(np.sqrt(np.mean((Y[0, sel] - np.sin(T[sel])) ** 2))),
+            'fhat error 60-end': float(np.mean(Y[1, sel]) - 1.5),
+            'saturated fraction': (0.0 if lim is None else
+                                   float(np.mean(np.abs(Y[3]) > lim))),
+            'peak |u|': float(np.max(np.abs(Y[2]))),
+        }
+    return out

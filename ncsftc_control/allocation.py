@@ -470,8 +470,8 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
         solve when polishing finds no active set, so polishing is off).
     inputs, outputs, states : str or list of str, optional
         Labels (a list or a format string).  Defaults: inputs ``unom[k]``
-        (``v[i]`` with `virtual_input`; then ``khat[k]``); outputs ``u[k]``; states ``uprev[k]`` (sampled
-        time only).
+        (``v[i]`` with `virtual_input`; then ``khat[k]``); outputs
+        ``u[k]``; states ``uprev[k]`` (sampled time only).
     name : str, optional
         System name (default ``'allocation'``).
     dt : None, 0 or float, optional
