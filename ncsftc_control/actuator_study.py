@@ -68,7 +68,8 @@ from .vehicle import hovercraft, hovercraft_limits, hovercraft_virtual
 
 __all__ = ['hovercraft_gains', 'hovercraft_faults', 'hovercraft_loop',
            'simulate_loop', 'run_hovercraft_study', 'robot_limit_study', 'VARIANTS',
-           'FAULT_TIMES']
+           'FAULT_TIMES', 'ACTUATOR_SCENARIOS', 'actuator_scenario_faults',
+           'run_actuator_scenario']
 
 #: Ways from the law's generalised force to the thrusters.
 VARIANTS = ('none', 'pinv', 'qp')
@@ -404,3 +405,130 @@ def robot_limit_study(umax=1.0, duration=100.0, dt=0.01, gains=None):
             'peak |u|': float(np.max(np.abs(Y[2]))),
         }
     return out
+
+
+#: Actuator-fault scenarios of the command line: 60 % loss of effectiveness
+#: on input 0 from 20 s; input 0 locked in place from 50 s.
+ACTUATOR_SCENARIOS = ('loe', 'stuck')
+
+
+def actuator_scenario_faults(model, scenario):
+    """The actuator faults of a named scenario (:data:`ACTUATOR_SCENARIOS`), else none.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    scenario : str
+        Scenario name.
+
+    Returns
+    -------
+    list of ActuatorFault
+
+    """
+    from .actuators import LockInPlace
+    if scenario == 'loe':
+        return [LossOfEffectiveness(0, 20.0, 0.6)]
+    if scenario == 'stuck':
+        return [LockInPlace(0, 50.0)]
+    return []
+
+
+def run_actuator_scenario(model, scenario, *, gains=None, umax=None, rate=None,
+                          duration=100.0, dt=0.0, seed=0):
+    r"""One run of the standard loop with actuator limits and/or actuator faults.
+
+    The plant gets the limits (``|u_a| <= umax``, rate ``rate``) and the
+    scenario's actuator faults (:func:`actuator_scenario_faults`); the
+    learning observer is fed the applied command ``ua``.  For ``'loe'`` and
+    ``'stuck'`` there is no additive fault; other scenario names keep their
+    additive fault, disturbance and noise.  Lock-in-place and a rate limit
+    need a sampled loop: ``dt = 0`` then becomes 0.01 (reported in
+    ``note``).
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    scenario : str
+        :data:`ACTUATOR_SCENARIOS` or :data:`~ncsftc_control.faults.SCENARIOS`.
+    gains : LoopGains, optional
+        Default :func:`~ncsftc_control.closedloop.default_gains`.
+    umax, rate : float, optional
+        Magnitude and rate limit of every input (default none).
+    duration : float, optional
+        Length (s).
+    dt : float, optional
+        0 (continuous) or the sample time.
+    seed : int, optional
+        Seed of the scenario's disturbance and noise.
+
+    Returns
+    -------
+    dict
+        ``metrics`` (:func:`~ncsftc_control.simulation.compute_metrics` plus
+        ``saturated_fraction``, ``peak_ua`` and, for ``'loe'``/``'stuck'``,
+        ``effectiveness_estimate``: :func:`~ncsftc_control.actuators.estimate_effectiveness`
+        over the last 20 s) and the signals ``t``, ``y``, ``yd``, ``fhat``,
+        ``u``, ``ua``.
+
+    """
+    from .actuators import ActuatorLimits, estimate_effectiveness
+    from .closedloop import create_ncs_iosystem, default_gains
+    from .faults import SCENARIOS, fault_change_times, scenario_exogenous
+    from .simulation import compute_metrics, simulate
+    if scenario not in ACTUATOR_SCENARIOS + tuple(SCENARIOS):
+        raise ValueError(f"scenario must be one of "
+                         f"{list(ACTUATOR_SCENARIOS) + list(SCENARIOS)}; received "
+                         f"{scenario!r}")
+    gains = default_gains(model) if gains is None else gains
+    faults = actuator_scenario_faults(model, scenario)
+    limits = (ActuatorLimits(model.m, umax=umax, rate=rate)
+              if umax is not None or rate is not None else None)
+    note = None
+    if dt == 0 and (scenario == 'stuck' or rate is not None):
+        dt, note = 0.01, ("a lock-in-place fault or a rate limit needs a sampled "
+                          "loop: dt=0 was replaced by dt=0.01")
+    base = 'nofault' if scenario in ACTUATOR_SCENARIOS else scenario
+    exo = scenario_exogenous(model, base, seed)
+    plant = create_plant_iosystem(model, dt=dt, limits=limits,
+                                  actuator_faults=faults or None,
+                                  disturbance=exo['disturbance'] is not None,
+                                  noise=exo['noise'] is not None)
+    tau1 = gains.tau1
+    K2 = gains.K2
+    obs = create_learning_observer_iosystem(model, gains.L, gains.K1, K2, tau1,
+                                            dt=dt, applied_input=True)
+    m, p, l = model.m, model.p, model.l
+    outs = ([f'y[{i}]' for i in range(p)] + [f'yd[{i}]' for i in range(p)]
+            + [f'f[{j}]' for j in range(l)] + [f'fhat[{j}]' for j in range(l)]
+            + [f'u[{k}]' for k in range(m)] + [f'ua[{k}]' for k in range(m)]
+            + [f'z[{k}]' for k in range(m)])
+    sys = create_ncs_iosystem(model, gains=gains, scenario=base, seed=seed, dt=dt,
+                              plant=plant, observer=obs, outputs=outs)
+    T = (np.arange(int(round(duration / dt)) + 1) * dt if dt else
+         np.linspace(0.0, duration, int(round(duration / 0.01)) + 1))
+    resp = simulate(sys, T)
+    Y = resp.outputs
+    t = resp.time
+    o = np.cumsum([0, p, p, l, l, m, m, m])
+    sig = {k: Y[o[i]:o[i + 1]] for i, k in enumerate(
+        ('y', 'yd', 'f', 'fhat', 'u', 'ua', 'z'))}
+    changes = sorted(set(fault_change_times(exo['fault']))
+                     | {f.time for f in faults})
+    metrics = compute_metrics(t, sig['y'], sig['yd'], sig['f'], sig['fhat'],
+                              sig['u'], changes, False)
+    metrics['saturated_fraction'] = (
+        0.0 if limits is None else
+        float(np.mean(np.any(np.abs(sig['z'] - sig['ua']) > 1e-9, axis=0))))
+    metrics['peak_ua'] = float(np.max(np.abs(sig['ua'])))
+    if faults:
+        sel = t >= t[-1] - 20.0
+        est = estimate_effectiveness(sig['fhat'][:, sel].T, sig['ua'][:, sel].T,
+                                     model.B, model.E)
+        metrics['effectiveness_estimate'] = est['k'].tolist()
+    if note:
+        metrics['note'] = note
+    sig['t'] = t
+    return {'metrics': metrics, **sig}

@@ -133,6 +133,8 @@ def _cmd_simulate(args):
     if isinstance(loaded, str):
         return _usage_error('simulate', loaded)
     args.model, args.gains_obj = loaded
+    if args.scenario in ('loe', 'stuck') or args.limits is not None:
+        return _cmd_simulate_actuators(args)
     if (getattr(args, 'engine', 'interconnect') != 'interconnect'
             or getattr(args, 'network', 'mean') != 'mean'):
         return _cmd_simulate_engine(args)
@@ -151,6 +153,30 @@ def _cmd_simulate(args):
                  f=res.f, yd=res.yd)
     print(json.dumps(metrics, indent=2, default=_json_default))
     return 1 if res.diverged else 0
+
+
+def _cmd_simulate_actuators(args):
+    # simulate --scenario loe|stuck and/or --limits UMAX: the plant with
+    # actuator limits and faults, the observer fed the applied command ua
+    from .actuator_study import run_actuator_scenario
+    if args.engine != 'interconnect' or args.network != 'mean':
+        return _usage_error('simulate', "--scenario loe/stuck and --limits run "
+                            "the interconnect engine on the mean-value filter; "
+                            f"received --engine {args.engine} --network "
+                            f"{args.network}")
+    res = run_actuator_scenario(args.model, args.scenario, gains=args.gains_obj,
+                                umax=args.limits, duration=args.duration,
+                                dt=args.dt, seed=args.seed)
+    metrics = dict(res['metrics'])
+    metrics.update({'scenario': args.scenario, 'duration_s': args.duration,
+                    'seed': args.seed, 'dt': args.dt, 'limits': args.limits})
+    if args.json:
+        _write_json(args.json, metrics)
+    if args.npz:
+        np.savez(args.npz, **{k: res[k] for k in ('t', 'y', 'yd', 'fhat', 'u',
+                                                  'ua')})
+    print(json.dumps(metrics, indent=2, default=_json_default))
+    return 0
 
 
 def _cmd_simulate_engine(args):
@@ -514,7 +540,14 @@ def build_parser():
     sub = parser.add_subparsers(dest='command', required=True)
 
     sim = sub.add_parser('simulate', help="run the robot's loop on a scenario")
-    sim.add_argument('--scenario', choices=SCENARIOS, default='case1')
+    sim.add_argument('--scenario', choices=SCENARIOS + ('loe', 'stuck'),
+                     default='case1',
+                     help="loe: 60 %% loss of effectiveness from 20 s; stuck: "
+                          "the actuator locked in place from 50 s")
+    sim.add_argument('--limits', type=_positive_float, default=None,
+                     metavar='UMAX',
+                     help='actuator magnitude limit |ua| <= UMAX (the observer '
+                          'then uses the applied command ua)')
     sim.add_argument('--duration', type=_positive_float, default=100.0,
                      help='length of the run in seconds (default 100)')
     sim.add_argument('--seed', type=_nonneg_int, default=0,
