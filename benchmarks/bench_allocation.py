@@ -5,8 +5,11 @@ actuators and nv = min(m - 1, 4) virtual controls, a random effectiveness
 matrix, limits |u| <= 1 and a rate limit; the virtual control follows a slow
 sinusoid plus noise (as in a loop: consecutive samples are close, so the warm
 start helps) and the estimated loss changes every 100 samples (a P update).
-Reports the median and 90th percentile of one block output evaluation (QP
-terms, OSQP update, solve, clip) and of the batched exact method per run.
+Reports the median and 90th percentile of one block evaluation (QP terms,
+OSQP update, solve, clip: what the loop pays per sample), the median of
+OSQP's own solve + update time, and the batched exact method's time per run
+(R = 1000 random, heavily constrained problems: the worst case, where many
+runs need the enumeration or BVLS fallback).
 """
 
 import os
@@ -28,6 +31,7 @@ def bench_osqp(m, samples=2000, seed=0):
     par = alloc.params
     x = np.zeros(m)
     times = np.empty(samples)
+    solver_times = np.empty(samples)
     khat = np.zeros(m)
     for k in range(samples):
         if k % 100 == 0:
@@ -37,8 +41,11 @@ def bench_osqp(m, samples=2000, seed=0):
         t0 = time.perf_counter()
         x = alloc.updfcn(k * 0.01, x, u, par)
         times[k] = time.perf_counter() - t0
+        info = alloc._osqp.last_info
+        solver_times[k] = info.solve_time + getattr(info, 'update_time', 0.0)
     st = alloc.allocation_stats
-    return np.median(times[100:]) * 1e6, np.percentile(times[100:], 90) * 1e6, st
+    return (np.median(times[100:]) * 1e6, np.percentile(times[100:], 90) * 1e6, st,
+            np.median(solver_times[100:]) * 1e6)
 
 
 def bench_batched(m, R=1000, reps=20, seed=0):
@@ -62,11 +69,11 @@ def bench_batched(m, R=1000, reps=20, seed=0):
 
 if __name__ == '__main__':
     print(f"load average at start: {os.getloadavg()}")
-    print("m  osqp median (us)  osqp p90 (us)  fallbacks  batched per run (us)  "
-          "batched R=1000 (ms)")
+    print("m  block median (us)  block p90 (us)  OSQP solve+update median (us)  "
+          "fallbacks  batched per run (us)")
     for m in (2, 3, 4, 6, 8):
-        med, p90, st = bench_osqp(m)
-        per_run, per_step = bench_batched(m)
-        print(f"{m}  {med:16.1f}  {p90:13.1f}  {st.fallbacks:9d}  {per_run:20.2f}  "
-              f"{per_step:19.2f}")
+        med, p90, st, solver = bench_osqp(m)
+        per_run, _ = bench_batched(m)
+        print(f"{m}  {med:17.1f}  {p90:14.1f}  {solver:29.1f}  {st.fallbacks:9d}  "
+              f"{per_run:20.2f}")
     print(f"load average at end: {os.getloadavg()}")

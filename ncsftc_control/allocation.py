@@ -399,6 +399,7 @@ class _OSQPAllocator:
                 self.H = H.copy()
             self.prob.update(q=c, l=lo, u=hi)
         res = self.prob.solve(**self.solve_kwargs)
+        self.last_info = res.info
         self.stats.solves += 1
         status = str(res.info.status)
         if status == 'solved':
@@ -620,6 +621,7 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
         sys = nlsys(None, cached, inputs=inputs, outputs=outputs, name=name,
                     dt=dt, params=defaults)
     sys.allocation_stats = stats
+    sys._osqp = solver
     mark_batched(sys, feedthrough=range(len(inputs)))
     sys.effectiveness_matrix = Bm
     sys.limits = limits

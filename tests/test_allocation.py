@@ -189,3 +189,15 @@ def test_errors():
     with pytest.raises(ValueError, match="lo must be <= hi"):
         solve_box_qp(np.eye(2)[None], np.zeros((1, 2)), np.ones((1, 2)),
                      np.zeros((1, 2)))
+
+
+def test_batched_loop_matches_osqp_loop():
+    # the hovercraft loop with QP allocation: R runs through the exact batched
+    # method equal one run through OSQP to OSQP's tolerance (eps 1e-8)
+    from ncsftc_control.actuator_study import hovercraft_loop, simulate_loop
+    sys = hovercraft_loop('qp', effectiveness='true')
+    _, Y1 = simulate_loop(sys, 0.5)
+    _, YR = simulate_loop(sys, 0.5, runs=2)
+    for r in range(2):
+        np.testing.assert_allclose(YR[..., r], Y1, atol=1e-5)
+    assert sys.allocation.allocation_stats.fallbacks == 0
