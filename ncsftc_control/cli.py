@@ -277,6 +277,8 @@ def _cmd_montecarlo(args):
         return _usage_error('montecarlo', loaded)
     model, gains = loaded
     net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
+    if args.scenario in ('loe', 'stuck') or args.limits is not None:
+        return _cmd_montecarlo_actuators(args, model, gains, net)
     case = Case(name=f"{args.scenario}/{args.network}", scenario=args.scenario,
                 network=net, gains=gains, model=model)
     try:
@@ -330,6 +332,54 @@ def _cmd_montecarlo(args):
                                              'stable_fraction', 'rho')},
                      indent=2))
     return 0 if not res.failed else 1
+
+
+def _cmd_montecarlo_actuators(args, model, gains, net):
+    # montecarlo --scenario loe|stuck and/or --limits UMAX: the batch engine
+    # with the plant's actuator limits and faults and the observer on ua
+    from .actuator_study import actuator_scenario_faults
+    from .actuators import ActuatorLimits
+    from .batch import simulate_batch
+    from .closedloop import default_gains
+    from .observers import create_learning_observer_iosystem
+    from .plant import create_plant_iosystem
+    gains = default_gains(model) if gains is None else gains
+    faults = actuator_scenario_faults(model, args.scenario)
+    limits = (None if args.limits is None
+              else ActuatorLimits(model.m, umax=args.limits))
+    base = 'nofault' if args.scenario in ('loe', 'stuck') else args.scenario
+    plant = create_plant_iosystem(
+        model, dt=args.dt, limits=limits, actuator_faults=faults or None,
+        disturbance=base == 'case2-disturbed', noise=base == 'case2-disturbed')
+    obs = create_learning_observer_iosystem(model, gains.L, gains.K1, gains.K2,
+                                            gains.tau1, dt=args.dt,
+                                            applied_input=True)
+    res = simulate_batch(model, runs=args.runs, seed=args.seed, scenario=base,
+                         gains=gains, network=net, duration=args.duration,
+                         dt=args.dt, plant=plant, observer=obs, store=())
+    names = ('track_rms_5_20', 'track_rms_60_100', 'peak_u')
+    metrics = {}
+    for name in names:
+        vals = np.array([np.nan if v is None else v for v in
+                         (np.ravel(row[name])[0] for row in res.metrics)],
+                        dtype=float)
+        ok = vals[np.isfinite(vals)]
+        metrics[name] = ({'mean': float(ok.mean()),
+                          **{f'p{q:02d}': float(np.percentile(ok, q))
+                             for q in (5, 50, 95)}} if ok.size else None)
+    report = _finite_or_none({
+        'runs': args.runs, 'seed': args.seed, 'scenario': args.scenario,
+        'limits': args.limits, 'network': args.network,
+        'mean_delay_s': args.mean_delay, 'duration_s': args.duration,
+        'dt': args.dt, 'engine': 'batch', 'wall_s': res.wall_s,
+        'stable_fraction': float(1.0 - np.mean(res.diverged)),
+        'metrics': metrics,
+        'per_run': [{k: row[k] for k in names} for row in res.metrics]})
+    _write_json(args.json, report)
+    print(json.dumps({k: report[k] for k in ('runs', 'seed', 'scenario', 'limits',
+                                             'network', 'wall_s',
+                                             'stable_fraction')}, indent=2))
+    return 0
 
 
 def _cmd_diagnose(args):
@@ -631,7 +681,14 @@ def build_parser():
     rep.set_defaults(func=_cmd_reproduce)
     mc = sub.add_parser('montecarlo',
                         help='Monte Carlo runs of the loop over seeds')
-    mc.add_argument('--scenario', choices=SCENARIOS, default='case2-disturbed')
+    mc.add_argument('--scenario', choices=SCENARIOS + ('loe', 'stuck'),
+                    default='case2-disturbed',
+                    help="loe: 60 %% loss of effectiveness from 20 s; stuck: "
+                         "the actuator locked in place from 50 s")
+    mc.add_argument('--limits', type=_positive_float, default=None,
+                    metavar='UMAX',
+                    help='actuator magnitude limit |ua| <= UMAX (the observer '
+                         'then uses the applied command ua)')
     mc.add_argument('--runs', type=_positive_int, default=100)
     mc.add_argument('--seed', type=_nonneg_int, default=0,
                     help='base seed: run r uses seed + r (default 0)')

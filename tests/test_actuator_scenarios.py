@@ -60,3 +60,15 @@ def test_cli_rejects_batch_engine_with_limits(capsys):
     code = main(['simulate', '--limits', '1', '--engine', 'batch', '--duration', '1'])
     assert code != 0
     assert 'run the interconnect engine' in capsys.readouterr().err
+
+
+def test_cli_montecarlo_stuck_with_limits(tmp_path):
+    js = tmp_path / 'mc.json'
+    code = main(['montecarlo', '--scenario', 'stuck', '--limits', '2', '--runs', '3',
+                 '--duration', '5', '--network', 'mean', '--json', str(js),
+                 '--no-progress'])
+    assert code == 0
+    rep = json.loads(js.read_text())
+    assert rep['scenario'] == 'stuck' and rep['limits'] == 2.0 and rep['runs'] == 3
+    assert rep['engine'] == 'batch' and len(rep['per_run']) == 3
+    assert rep['stable_fraction'] == 1.0
