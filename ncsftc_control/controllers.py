@@ -6,8 +6,13 @@ an optional reference feedforward on the exosystem state :math:`w`:
 
 .. math::
 
-    u = -L_2 \hat x - L_3 \hat f - \bar B^* \bar g(t, \hat x)
-        + D (Y - Y_d) + N w .
+    u = -L_2 \hat x - L_3 \hat f + D (Y - Y_d) + N w .
+
+The paper's (28) also subtracts :math:`\bar B^* \bar g(t, \hat x)`.  That
+term is identically zero for every plant: the augmented model (9) has
+:math:`\bar B = [0; \lambda I_m]`, so :math:`\bar B^* = [0, I_m/\lambda]`
+vanishes on the first n rows, where :math:`\bar g = [g; 0]` lives.  The
+block omits it (docs/deviations.md).
 
 No finite :math:`D` makes :math:`Y` track :math:`\sin t` exactly; the
 feedforward :math:`N` from the regulator equations does
@@ -29,8 +34,7 @@ __all__ = ['create_ftc_iosystem', 'create_pi_ftc_iosystem']
 
 
 def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
-                        nonlinear_compensation=True, inputs=None,
-                        outputs=None, name='ftc', dt=None, params=None,
+                        inputs=None, outputs=None, name='ftc', dt=None, params=None,
                         **kwargs):
     r"""Create the FTC law of eq. (28) as a static python-control block.
 
@@ -47,9 +51,6 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
     feedforward : array_like, shape (m, q), optional
         Reference feedforward :math:`N`; if given the block has the
         exosystem inputs ``w[i]`` (q of them).
-    nonlinear_compensation : bool, optional
-        Include :math:`-\bar B^* \bar g(t, \hat x)` (default True).  It is
-        identically zero for the robot (audit).
     inputs, outputs : str or list of str, optional
         Labels: a list (one per signal) or a format string expanded over
         all signals (``'u[{i}]'``).  Defaults: inputs ``xhat[i]``,
@@ -91,13 +92,6 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
     else:
         N0 = as_matrix(feedforward, 'feedforward', (m, None))
         q = N0.shape[1]
-    n = model.n
-    # Bbar^* gbar(xhat) = Bbar^*[:, :n] g(xhat[:n]): identically zero when
-    # those columns are (the robot, and every model with the filter (9))
-    Bg = aug.B_pinv[:, :n]
-    g = model._g
-    use_g = (bool(nonlinear_compensation) and g is not None
-             and bool(np.any(Bg != 0)))
 
     # u = K [xhat; fhat; ym; yd; w] with K = [-L2, -L3, D, -D, N]
     def law(params):
@@ -107,10 +101,7 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
     law_of = bind_params(law)
 
     def outfcn(t, x, u, params):
-        out = law_of(params) @ u
-        if use_g:
-            out -= Bg @ g(t, u[:n])
-        return out
+        return law_of(params) @ u
 
     inputs = signal_labels(inputs, 'inputs', _controller_inputs(nb, l, p, q))
     outputs = signal_labels(outputs, 'outputs', [f'u[{k}]' for k in range(m)])

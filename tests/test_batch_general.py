@@ -117,7 +117,7 @@ def test_packet_channel_with_loss_on_random_models(size):
 def test_block_swaps_on_random_models(size):
     model = random_model(*size, seed=11 + sum(size))
     gains = random_gains(model, 5)
-    nb, m, p, l = model.n + model.m, model.m, model.p, model.l
+    m, p, l = model.m, model.p, model.l
     rng = np.random.default_rng(1)
     flt = faults(l)
     # learning observer with the continuous innovation

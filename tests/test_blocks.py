@@ -150,15 +150,21 @@ def test_ftc_linearization(robot, pp_gains):
     assert ftc.output_labels == ['u[0]']
 
 
-def test_ftc_nonlinear_compensation_general():
-    """-Bbar* gbar(xhat) is applied when Bbar* spans g (matched nonlinearity)."""
-    g = (lambda t, x: np.array([0.0, np.sin(x[0])]))
-    model = nc.NCSModel([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], [[0], [1]],
-                        g=g, gamma=1.0)
-    ftc = nc.create_ftc_iosystem(model, np.zeros((1, 3)), np.zeros((1, 1)))
-    # Bbar = [0; 0; 1]: Bbar* gbar = 0 here (g enters x, not z)
-    out = ftc.output(0, [], np.concatenate([[0.5, 0, 0], [0], [0], [0]]))
-    np.testing.assert_allclose(out, 0.0)
+@pytest.mark.parametrize('n,m', [(2, 1), (4, 2), (6, 3)])
+def test_bbar_pinv_vanishes_where_gbar_lives(n, m):
+    """Why the FTC law has no -Bbar* gbar term (eq. (28), controllers.py).
+
+    Bbar = [0; lam I] (eq. (9)) gives Bbar* = [0, I/lam] analytically, so
+    Bbar* gbar = Bbar*[:, :n] g = 0 for any g.
+    """
+    rng = np.random.default_rng(n)
+    lam = float(rng.uniform(0.5, 5))
+    model = nc.NCSModel(rng.standard_normal((n, n)), rng.standard_normal((n, m)),
+                        rng.standard_normal((2, n)), rng.standard_normal((n, 1)),
+                        lam=lam)
+    expected = np.hstack([np.zeros((m, n)), np.eye(m) / lam])
+    np.testing.assert_allclose(np.linalg.pinv(model.augmented().B), expected,
+                               atol=1e-12)
 
 
 def test_ftc_errors(robot, pp_gains):
