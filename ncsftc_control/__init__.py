@@ -10,8 +10,11 @@ The loop's data flow, one module per block family:
 * :mod:`~ncsftc_control.reference`: the reference generator;
 * :mod:`~ncsftc_control.plant`: the nonlinear plant block;
 * :mod:`~ncsftc_control.delay`: the mean-value network filter;
-* :mod:`~ncsftc_control.network` and :mod:`~ncsftc_control.delaymodels`: a
-  random-delay packet channel and general delay models;
+* :mod:`~ncsftc_control.distributions`, :mod:`~ncsftc_control.loss`,
+  :mod:`~ncsftc_control.channel`, :mod:`~ncsftc_control.network` and
+  :mod:`~ncsftc_control.delaymodels`: the real network (delay
+  distributions, packet loss, the packet channel block, network specs) and
+  general delay models;
 * :mod:`~ncsftc_control.agechain`, :mod:`~ncsftc_control.jumpsystem`,
   :mod:`~ncsftc_control.msanalysis`, :mod:`~ncsftc_control.netanalysis` and
   :mod:`~ncsftc_control.netdesign`: the channel's age chain, the loop over it
@@ -23,9 +26,11 @@ The loop's data flow, one module per block family:
 * :mod:`~ncsftc_control.closedloop`: the loop, via ``control.interconnect``;
 * :mod:`~ncsftc_control.design`, :mod:`~ncsftc_control.lmi` and
   :mod:`~ncsftc_control.baseline_design`: the gains;
-* :mod:`~ncsftc_control.simulation`, :mod:`~ncsftc_control.metrics`,
-  :mod:`~ncsftc_control.batch`, :mod:`~ncsftc_control.montecarlo`: running
-  scenarios, one at a time, batched, or as Monte Carlo studies;
+* :mod:`~ncsftc_control.evaluator`, :mod:`~ncsftc_control.simulation`,
+  :mod:`~ncsftc_control.metrics`, :mod:`~ncsftc_control.batch`,
+  :mod:`~ncsftc_control.montecarlo`: evaluating a loop's blocks (one run or
+  a batch), running scenarios one at a time, batched, or as Monte Carlo
+  studies;
 * :mod:`~ncsftc_control.reproduce`, :mod:`~ncsftc_control.plotting`,
   :mod:`~ncsftc_control.cli`: the paper's figures and the command line.
 """
@@ -63,7 +68,7 @@ from .faults import (
     no_fault,
 )
 from .model import AugmentedModel, NCSModel
-from .network import create_network_iosystem
+from .channel import create_network_iosystem
 from .observers import create_adaptive_observer_iosystem, create_learning_observer_iosystem
 from .plant import create_plant_iosystem
 from .reference import create_reference_iosystem

@@ -125,18 +125,11 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ._validation import as_scalar, multiple_of
+from .channel import PROTOCOLS
+from .distributions import ConstantDelay, DelayDistribution, Empirical, Exponential
+from .loss import BernoulliLoss, GilbertElliottLoss, NoLoss
 from .model import check_model
-from .network import (
-    PROTOCOLS,
-    BernoulliLoss,
-    ConstantDelay,
-    DelayDistribution,
-    Empirical,
-    Exponential,
-    GilbertElliottLoss,
-    NetworkSpec,
-    NoLoss,
-)
+from .network import NetworkSpec
 
 __all__ = ['AgeChain', 'age_chain', 'ChainTooLargeError']
 

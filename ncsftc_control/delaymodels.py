@@ -36,8 +36,8 @@ from control import StateSpace, pade, sample_system, ss, tf
 from scipy import interpolate, stats
 
 from ._validation import as_scalar, check_dt, reject_kwargs
-from .model import check_model
-from .network import (
+from .channel import NetworkChannel
+from .distributions import (
     ConstantDelay,
     DelayDistribution,
     Empirical,
@@ -45,11 +45,11 @@ from .network import (
     Exponential,
     Gamma,
     LogNormal,
-    NetworkChannel,
-    NetworkSpec,
     Uniform,
     check_delays,
 )
+from .model import check_model
+from .network import NetworkSpec
 
 __all__ = ['rational_approximation', 'create_delay_model_iosystem',
            'augmented_matrices', 'fit_delay', 'effective_delay_samples',
