@@ -37,6 +37,7 @@ The loop's data flow, one module per block family:
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .channel import create_network_iosystem
 from .closedloop import create_ncs_iosystem, default_gains
 from .controllers import create_ftc_iosystem, create_pi_ftc_iosystem
 from .delay import create_delay_iosystem
@@ -68,7 +69,6 @@ from .faults import (
     no_fault,
 )
 from .model import AugmentedModel, NCSModel
-from .channel import create_network_iosystem
 from .observers import create_adaptive_observer_iosystem, create_learning_observer_iosystem
 from .plant import create_plant_iosystem
 from .reference import create_reference_iosystem
