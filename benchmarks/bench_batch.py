@@ -1,6 +1,12 @@
 """Benchmark: batched engine vs interconnect, and 1000-run Monte Carlo wall times.
 
 Run:  python benchmarks/bench_batch.py [--runs 1000] [--json results.json]
+            [--compare-to DIR] [--step-cost-only]
+
+0. The marginal CPU time per run-step of the batch engine on the robot's
+   sampled loop (R = 256 and 1024 runs, mean-value filter and Exp(1)
+   channel), optionally beside another checkout of the package, and the
+   floating-point operations a compiled loop would need per run-step.
 
 1. Per-run speed of :func:`simulate_batch` against the interconnect path
    (:func:`simulate_interconnect`) on the 100-s ``case2-disturbed`` loop,
@@ -22,6 +28,8 @@ import argparse
 import json
 import os
 import platform
+import subprocess
+import sys
 import time
 import warnings
 
@@ -51,12 +59,97 @@ def per_run_speed(model, gains, network, label, t_inter=10.0, batch_runs=256):
             'batch_stable_fraction': res.stable_fraction}
 
 
+#: The marginal-cost measurement, run in a subprocess so that another
+#: checkout of the package (``--compare-to``) can be measured the same way.
+_STEP_COST = r"""
+import json, sys, time, warnings
+warnings.simplefilter('ignore')
+import ncsftc_control as nc
+from ncsftc_control.batch import simulate_batch
+from ncsftc_control.network import NetworkSpec
+from ncsftc_control.network import Exponential
+out = []
+for R in (256, 1024):
+    # the channel case: Exp(8) delays and a design for lam = 8, stable, so
+    # every run lasts the whole horizon in both versions
+    for label, lam, net in (('mean filter', 1.0, None),
+                            ('Exp(8) channel', 8.0,
+                             NetworkSpec(Exponential(8.0)))):
+        robot = nc.single_link_robot(lam=lam)
+        gains = nc.design_pole_placement(robot)
+        def cpu(duration):
+            best = float('inf')
+            for _ in range(3):
+                t0 = time.process_time()
+                simulate_batch(robot, runs=R, gains=gains, network=net,
+                               duration=duration, store=(), metrics=False,
+                               chunk_size=R)
+                best = min(best, time.process_time() - t0)
+            return best
+        a, b = cpu(5.0), cpu(15.0)
+        out.append({'runs': R, 'network': label,
+                    'us_per_run_step': (b - a) / (R * 1000) * 1e6})
+print(json.dumps(out))
+"""
+
+
+def step_cost(checkout=None):
+    """Marginal CPU time per run-step of the batch engine (setup excluded).
+
+    The difference of a 15-s and a 5-s batch (best of 3, CPU time, so other
+    processes on the machine matter less) over 1000 steps; `checkout` runs
+    the same measurement on another copy of the package (an earlier
+    version, ``git worktree add DIR COMMIT``).
+    """
+    env = dict(os.environ)
+    if checkout:
+        env['PYTHONPATH'] = checkout
+    res = subprocess.run([sys.executable, '-c', _STEP_COST], env=env,
+                         capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def compiled_estimate(model):
+    """Floating-point operations per run-step of the standard sampled loop.
+
+    Counted from the blocks' matrix products (RK4: four right-hand sides
+    for the plant and the observer; a multiply-add is two operations) plus
+    the nonlinear term's evaluations; a compiled scalar loop doing these at
+    1-2 GFLOP/s bounds what compilation could reach.
+    """
+    n, m, p, l = model.n, model.m, model.p, model.l
+    nb = n + m
+    plant = 4 * 2 * (n * n + n * (m + l)) + 4 * 3 * n      # rk4 stages, combos
+    observer = 2 * (p * nb + nb * nb + nb * (m + l + p)) \
+        + 4 * 2 * nb * nb + 4 * 3 * nb
+    law = 2 * m * (nb + l + 2 * p + 2) + 2 * l * p
+    flops = plant + observer + law + 2 * m
+    return {'flops_per_run_step': flops, 'g_evaluations_per_run_step': 8,
+            'compiled_us_per_run_step_at_1_gflops': flops / 1e3,
+            'compiled_us_per_run_step_at_2_gflops': flops / 2e3}
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser()
     parser.add_argument('--runs', type=int, default=1000)
     parser.add_argument('--json')
+    parser.add_argument('--compare-to', metavar='DIR',
+                        help='another checkout of the package to measure the '
+                             'per-step cost of (e.g. an earlier version)')
+    parser.add_argument('--step-cost-only', action='store_true')
     args = parser.parse_args(argv)
     warnings.simplefilter('ignore')
+    cost = {'this': step_cost()}
+    if args.compare_to:
+        cost['compared'] = step_cost(args.compare_to)
+    cost['compiled_estimate'] = compiled_estimate(nc.single_link_robot())
+    for key in ('this', 'compared'):
+        for row in cost.get(key, []):
+            print(f"{key}: R = {row['runs']}, {row['network']}: "
+                  f"{row['us_per_run_step']:.3f} us per run-step (CPU)")
+    print('compiled loop estimate:', cost['compiled_estimate'])
+    if args.step_cost_only:
+        return cost
     robot = nc.single_link_robot()
     gains = nc.default_gains(robot)
     eff = fit_effective_delay(NetworkSpec(Exponential(1.0)), duration=100.0,
@@ -73,7 +166,8 @@ def main(argv=None):
     out = {'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
                        'processor': platform.processor() or platform.machine()},
            'gains': gains.method, 'effective_design': eff_method,
-           'effective_rate': eff.rate, 'speed': [], 'monte_carlo': []}
+           'effective_rate': eff.rate, 'speed': [], 'monte_carlo': [],
+           'step_cost': cost}
     out['speed'].append(per_run_speed(robot, gains, None, 'mean filter'))
     out['speed'].append(per_run_speed(robot_eff, gains_eff, exp1,
                                       'exp channel, effective-delay design'))

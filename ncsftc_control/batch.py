@@ -391,8 +391,9 @@ def _step_batch(clsys, T, R, bound):
     Returns the outputs, shape (R, noutputs, N), nan at and after a run's
     divergence, and the divergence step of each run (-1: none).  A run
     diverges where the plant's own test (``state_norm``, the test the plant
-    block applies to one run) fails, or where any state is not finite; its
-    state is then held at zero so it cannot overflow while the others run.
+    block applies to one run) fails, or, in a loop whose plant declares no
+    test, where a state is not finite; its state is then held at zero so it
+    cannot overflow while the others run.
     """
     clsys._update_params({'plant_divergence_bound': float(bound)})
     ev = LoopEvaluator(clsys, runs=R)
@@ -400,9 +401,13 @@ def _step_batch(clsys, T, R, bound):
     rec = np.empty((T.size, clsys.noutputs, R))
     kdiv = np.full(R, -1, dtype=np.int64)
     alive = np.ones(R, dtype=bool)
+    tested = bool(ev.state_norms(T[0], X))
     with np.errstate(over='ignore', invalid='ignore'):
         for k, t in enumerate(T):
-            bad = ~np.all(np.isfinite(X), axis=0)
+            # The plant's test (a norm that is not finite fails it too); a
+            # loop without one: every state finite.
+            bad = (np.zeros(R, dtype=bool) if tested
+                   else ~np.isfinite(X.sum(axis=0)))
             for _, nrm, bnd in ev.state_norms(t, X):
                 bad |= ~(nrm <= bnd)
             bad &= alive

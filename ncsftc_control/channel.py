@@ -290,18 +290,25 @@ def create_network_iosystem(model, *, h=0.01, delay=None, loss=None,
     # packet i; one run (m + K m,) or R runs as columns (m + K m, R).
     def updfcn(t, x, u, params):
         k = int(round(t / dt))
-        z = x[:m]
-        buf = x[m:].reshape((K, m) + x.shape[1:])
-        if k % N == 0:
-            buf = buf.copy()
-            buf[(k // N) % K] = u
         pk = applied(k + 1)
         if x.ndim == 1:
+            z = x[:m]
+            buf = x[m:].reshape(K, m)
+            if k % N == 0:
+                buf = buf.copy()
+                buf[(k // N) % K] = u
             if pk[0] >= 0:
                 z = buf[pk[0] % K]
-        elif np.any(pk >= 0):
-            z = np.where(pk >= 0, buf[pk % K, :, cols].T, z)
-        return np.concatenate([z, buf.reshape((K * m,) + x.shape[1:])])
+            return np.concatenate([z, buf.ravel()])
+        # A batch is updated in place (the evaluator's batch step allows
+        # it): only one slot of the K m R buffer changes per packet.
+        buf = x[m:].view()
+        buf.shape = (K, m, R)         # raises rather than copy: writes must land in x
+        if k % N == 0:
+            buf[(k // N) % K] = u
+        if np.any(pk >= 0):
+            x[:m] = np.where(pk >= 0, buf[pk % K, :, cols].T, x[:m])
+        return x
 
     def outfcn(t, x, u, params):
         return np.array(x[:m], dtype=float)

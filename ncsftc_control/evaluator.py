@@ -252,12 +252,32 @@ class LoopEvaluator:
         y : ndarray, shape (noutputs,) or (noutputs, R)
             Outputs at `t`.
         x_next : ndarray, shape (nstates,) or (nstates, R)
-            State at the next sample.
+            State at the next sample.  For a batch this is `x` itself,
+            updated in place.
         """
-        xn = self.rhs(t, x, u)
+        if self.runs is None:
+            xn = self.rhs(t, x, u)
+        else:
+            xn = self._step_in_place(t, x, u)
         if self.unit and np.all(self._omap_src < self.nout):
             return self._buf[self._omap_src], xn    # the outputs just computed
         return self.output(t, x, u), xn
+
+    def _step_in_place(self, t, x, u):
+        # A batch: each block's next state overwrites its own rows of x once
+        # every output is computed (a block's update reads only its own
+        # state and its inputs).  A block may return its state view itself,
+        # updated in place (the packet channel's large buffer).
+        buf = self._buf
+        u = self._set_inputs(u)
+        for st in self._steps:
+            buf[st['osl']] = st['out'](t, x[st['xs']], self._inputs(st, buf, u))
+        for st in self._dynamic:
+            view = x[st['xs']]
+            new = st['upd'](t, view, self._inputs(st, buf, u))
+            if new is not view:
+                x[st['xs']] = new
+        return x
 
     def state_norms(self, t, x):
         """Norms and divergence bounds of the blocks that declare a divergence test.

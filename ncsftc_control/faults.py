@@ -685,14 +685,13 @@ def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
         f = np.array([scale * ev(t) for ev in evals])
         if not (nd or nv):
             return f
-        if R is not None:                 # a batch: f is the same in every run
-            f = np.broadcast_to(f[:, None], (l, R))
-        parts = [f]
+        out = np.empty((l + nd + nv,) if R is None else (l + nd + nv, R))
+        out[:l] = f if R is None else f[:, None]   # f: the same in every run
         if nd:
-            parts.append(np.asarray(disturbance(t), dtype=float))
+            out[l:l + nd] = disturbance(t)
         if nv:
-            parts.append(np.asarray(noise(t), dtype=float))
-        return np.concatenate(parts)
+            out[l + nd:] = noise(t)
+        return out
 
     outputs = signal_labels(outputs, 'outputs',
                             [f'f[{j}]' for j in range(l)]
