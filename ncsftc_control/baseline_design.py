@@ -1,4 +1,4 @@
-# adaptive_lmi.py - design of the [24]-style baseline: adaptive observer and PI law
+# baseline_design.py - design of the [24]-style baseline: adaptive observer and PI law
 r"""Design of the baseline the paper compares against ([24]).
 
 Reference [24] uses an adaptive fault-estimation observer and a PI-based
@@ -63,8 +63,8 @@ with a free :math:`\Gamma^{-1}` and no equality: a block-diagonal
    error (the same LMI on :math:`\bar A_{lin}` without the S-procedure
    block).
 
-Its LMI certificate is solved by :func:`ncsftc_control.lmi.certify_decay_rate`
-(cvxpy is imported only there); the
+Its LMI certificate is solved by :func:`ncsftc_control.lmi_solve.certify_decay_rate`
+(cvxpy is imported only by the ``lmi_*`` modules); the
 certificate is re-checked in numpy.
 
 :func:`design_pi_tracking` places the poles of the state feedback with
@@ -232,9 +232,9 @@ def certify_adaptive_observer(model, L, Kp, sigma, alpha, *, lipschitz=True,
     dict or None
         ``{'P', 'nu', 'max_eig', 'status'}`` if the certificate re-checks in
         numpy (largest eigenvalue of the LMI below ``-1e-7``, ``P`` positive
-        definite), else None (see :func:`ncsftc_control.lmi.certify_decay_rate`).
+        definite), else None (see :func:`ncsftc_control.lmi_solve.certify_decay_rate`).
     """
-    from .lmi import certify_decay_rate
+    from .lmi_solve import certify_decay_rate
     alpha = as_scalar(alpha, 'alpha', nonnegative=True)
     aug = _check_model(model)
     l = model.l
@@ -309,7 +309,7 @@ def design_adaptive_observer(model, *, observer_poles=None, L=None,
     Examples
     --------
     >>> import ncsftc_control as nc
-    >>> from ncsftc_control.adaptive_lmi import design_adaptive_observer
+    >>> from ncsftc_control.baseline_design import design_adaptive_observer
     >>> g = design_adaptive_observer(nc.single_link_robot())
     >>> g.info['alpha'] > 0
     True
@@ -420,7 +420,7 @@ def design_pi_tracking(model, *, poles=None, tracked=(0,), S=None, Q=None,
     Examples
     --------
     >>> import ncsftc_control as nc
-    >>> from ncsftc_control.adaptive_lmi import design_pi_tracking
+    >>> from ncsftc_control.baseline_design import design_pi_tracking
     >>> pi = design_pi_tracking(nc.single_link_robot())
     >>> pi.Kp.shape, pi.Ki.shape
     ((1, 5), (1, 1))

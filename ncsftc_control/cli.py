@@ -391,7 +391,7 @@ def _cmd_design(args):
     if problem:
         return _usage_error('design', problem)
     if args.network is None:
-        from .lmi import design_report
+        from .reproduce import design_report
         report = design_report()
     else:
         if args.network == 'mean':

@@ -17,6 +17,7 @@ r"""Gain design helpers that need no LMI solver.
   :class:`LoopGains`, the object :func:`create_ncs_iosystem` consumes.
 """
 
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,13 +25,13 @@ from control import disk_margins, margin, place, series, ss, stability_margins
 from control.exception import ControlMIMONotImplemented
 
 from ._validation import as_matrix, as_scalar, reject_kwargs
-from .model import check_model
+from .model import check_model, pbh_observable
 
 __all__ = ['LoopGains', 'place_joint_observer', 'place_state_feedback',
            'fault_matching_gain', 'regulator_feedforward',
            'design_pole_placement', 'sine_exosystem',
            'fault_dc_gain', 'default_poles', 'default_exosystem',
-           'loop_margins']
+           'loop_margins', 'LEARNING_PERIOD', 'POLE_PLACEMENT_RATES']
 
 
 def sine_exosystem(omega=1.0):
@@ -56,9 +57,45 @@ def sine_exosystem(omega=1.0):
     return S, np.eye(2), np.array([0.0, 1.0])
 
 
-@dataclass
+#: Learning period :math:`\tau_1` (s) of every design by default: the
+#: sampling period of the learning law (10).
+LEARNING_PERIOD = 0.01
+#: Decay-rate span (1/s) of the default pole sets of
+#: :func:`design_pole_placement` (observer and controller).
+POLE_PLACEMENT_RATES = (3.0, 6.0)
+
+# field: (rows, cols) in terms of the sizes nb, p, l, m, q
+_GAIN_SHAPES = {'L': ('nb', 'p'), 'K1': ('l', 'l'), 'K2': ('l', 'p'),
+                'L2': ('m', 'nb'), 'L3': ('m', 'l'), 'D': ('m', 'p'),
+                'feedforward': ('m', 'q'), 'S': ('q', 'q'), 'Q': ('p', 'q')}
+
+
+def _frozen_array(value, name):
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"LoopGains.{name} must be a real 2-D array; "
+                        f"received {type(value).__name__}") from None
+    if arr.ndim != 2:
+        raise ValueError(f"LoopGains.{name} must be a 2-D array; received "
+                         f"shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"LoopGains.{name} must be finite; received "
+                         f"{arr.tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
 class LoopGains:
-    r"""Every gain the standard loop needs, as plain numpy arrays.
+    r"""Every gain the standard loop needs, as read-only numpy arrays.
+
+    Immutable: the fields cannot be reassigned and the arrays are
+    read-only copies (so a cached default cannot be changed by a caller);
+    use :func:`dataclasses.replace` for a modified copy.  The shapes are
+    checked against each other when the object is built, with the sizes
+    read from `L` (``n+m`` rows, ``p`` columns), `K1` (``l``), `L2`
+    (``m`` rows) and `S` (``q``), and every entry must be finite.
 
     Attributes
     ----------
@@ -78,12 +115,19 @@ class LoopGains:
         Output-error gain of eq. (28) (zero by default).
     feedforward : ndarray, shape (m, q)
         Reference feedforward :math:`u_{ff} = N w` on the exosystem state.
-    S, Q : ndarray
+    S, Q : ndarray, shapes (q, q) and (p, q)
         Exosystem the feedforward was designed for.
     method : str
         How the gains were obtained.
     info : object
         Design information (certificates, eigenvalues), method dependent.
+
+    Raises
+    ------
+    ValueError
+        If a field has the wrong shape (the message names the field, the
+        expected and the received shape) or is not finite, or `tau1` is
+        not positive.
 
     """
 
@@ -98,7 +142,28 @@ class LoopGains:
     S: np.ndarray
     Q: np.ndarray
     method: str = 'pole placement'
-    info: object = field(default=None, repr=False)
+    info: object = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self):
+        arrays = {key: _frozen_array(getattr(self, key), key)
+                  for key in _GAIN_SHAPES}
+        sizes = {'nb': arrays['L'].shape[0], 'p': arrays['L'].shape[1],
+                 'l': arrays['K1'].shape[0], 'm': arrays['L2'].shape[0],
+                 'q': arrays['S'].shape[0]}
+        for key, (r, c) in _GAIN_SHAPES.items():
+            want = (sizes[r], sizes[c])
+            if arrays[key].shape != want:
+                raise ValueError(
+                    f"LoopGains.{key} must have shape ({r}, {c}) = {want} "
+                    f"(sizes from L {arrays['L'].shape}, K1 "
+                    f"{arrays['K1'].shape}, L2 rows and S); received shape "
+                    f"{arrays[key].shape}")
+            object.__setattr__(self, key, arrays[key])
+        tau1 = as_scalar(self.tau1, 'LoopGains.tau1', positive=True)
+        object.__setattr__(self, 'tau1', tau1)
+        if not isinstance(self.method, str):
+            raise TypeError(f"LoopGains.method must be a str; received "
+                            f"{type(self.method).__name__}")
 
     @property
     def Gamma(self):
@@ -111,6 +176,8 @@ class LoopGains:
         Returns
         -------
         dict
+            ``L, K1, K2, L2, L3, D, feedforward, S, Q, Gamma`` as nested
+            lists, ``tau1`` and ``method``.
 
         """
         out = {}
@@ -164,9 +231,10 @@ def place_joint_observer(model, poles):
     aug = _check_model(model)
     Aa, Ca = aug.joint_matrices(linearized=True)
     poles = _check_poles(poles, 'poles', Aa.shape[0])
-    if not aug.joint_observable():
+    if not pbh_observable(Aa, Ca):
         raise ValueError("model: the joint state/fault pair "
-                         "([[Abar, Ebar], [0, 0]], [Cbar, 0]) is not "
+                         "([[Abar_lin, Ebar], [0, 0]], [Cbar, 0]) on the "
+                         "linearisation the poles are placed on is not "
                          "observable, so the fault cannot be estimated")
     gain = place(Aa.T, Ca.T, poles).T
     return gain[:aug.nbar], gain[aug.nbar:]
@@ -192,8 +260,10 @@ def place_state_feedback(model, poles):
     """
     aug = _check_model(model)
     poles = _check_poles(poles, 'poles', aug.nbar)
-    if not aug.is_controllable():
-        raise ValueError("model: (Abar, Bbar) is not controllable")
+    if not pbh_observable(aug.A_lin.T, aug.B.T):
+        raise ValueError("model: (Abar_lin, Bbar) is not controllable "
+                         "(Abar_lin: Abar plus the Jacobian of gbar at 0, "
+                         "the linearisation the poles are placed on)")
     return place(aug.A_lin, aug.B, poles)
 
 
@@ -267,7 +337,7 @@ def regulator_feedforward(model, L2, S, Q, outputs=None):
     if S.shape != (q, q):
         raise ValueError(f"S must be square; received shape {S.shape}")
     Q = as_matrix(Q, 'Q', (p, q))
-    rows = list(range(p)) if outputs is None else list(outputs)
+    rows = _check_outputs(outputs, p)
     Cr, Qr = aug.C[rows], Q[rows]
     A = aug.A_lin
     # Unknown vec(Pi) (nb*q) and vec(Gff) (m*q), column-major vec.
@@ -289,6 +359,21 @@ def regulator_feedforward(model, L2, S, Q, outputs=None):
     return Gff + L2 @ Pi, Pi
 
 
+def _check_outputs(outputs, p):
+    if outputs is None:
+        return list(range(p))
+    try:
+        rows = [operator.index(i) for i in outputs]
+    except TypeError:
+        raise TypeError(f"outputs must be a sequence of output indices in "
+                        f"[0, {p}); received {outputs!r}") from None
+    if not rows or any(i < 0 or i >= p for i in rows):
+        raise ValueError(f"outputs must list output indices in [0, {p}) "
+                         f"(the model has p = {p} outputs); received "
+                         f"{list(outputs)!r}")
+    return rows
+
+
 def fault_dc_gain(model, L, K1, K2, tau1):
     r"""Steady-state fault-estimate gain :math:`Z_{ss}/f` of a learning law.
 
@@ -303,14 +388,26 @@ def fault_dc_gain(model, L, K1, K2, tau1):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     L : array_like, shape (n+m, p)
+        Observer gain.
     K1 : array_like, shape (l, l)
+        Learning-law memory gain.
     K2 : array_like, shape (l, p)
+        Learning-law residual gain.
     tau1 : float
+        Learning period (s), validated only.
 
     Returns
     -------
     ndarray, shape (l, l)
+        :math:`Z_{ss}/f`.
+
+    Raises
+    ------
+    ValueError
+        If :math:`\bar A_{lin} - \bar L \bar C` or the learning loop
+        :math:`I - K_1 + K_2 G` is singular.
 
     """
     aug = _check_model(model)
@@ -319,8 +416,26 @@ def fault_dc_gain(model, L, K1, K2, tau1):
     K1 = as_matrix(K1, 'K1', (l, l))
     K2 = as_matrix(K2, 'K2', (l, p))
     as_scalar(tau1, 'tau1', positive=True)
-    G = aug.C @ np.linalg.solve(L @ aug.C - aug.A_lin, aug.E)
-    return np.linalg.solve(np.eye(l) - K1 + K2 @ G, K2 @ G)
+    F = L @ aug.C - aug.A_lin
+    if _ill_conditioned(F):
+        raise ValueError(
+            "fault_dc_gain: Abar_lin - L Cbar is singular (an observer "
+            "error mode at s = 0), so the steady state is not defined; "
+            "received L with eigenvalues of Abar_lin - L Cbar "
+            f"{np.linalg.eigvals(-F).round(6).tolist()}")
+    G = aug.C @ np.linalg.solve(F, aug.E)
+    loop = np.eye(l) - K1 + K2 @ G
+    if _ill_conditioned(loop):
+        raise ValueError(
+            "fault_dc_gain: the learning loop I - K1 + K2 G is singular "
+            "(G = Cbar (L Cbar - Abar_lin)^-1 Ebar): a constant fault has "
+            "no unique steady-state estimate with these K1, K2; received "
+            f"I - K1 + K2 G = {loop.tolist()}")
+    return np.linalg.solve(loop, K2 @ G)
+
+
+def _ill_conditioned(mat):
+    return not np.linalg.cond(mat) < 1e12
 
 
 def _check_hurwitz(mat, what):
@@ -330,8 +445,8 @@ def _check_hurwitz(mat, what):
 
 
 def design_pole_placement(model, *, observer_poles=None, controller_poles=None,
-                          tau1=0.01, S=None, Q=None, D=None, outputs=None,
-                          **kwargs):
+                          tau1=LEARNING_PERIOD, S=None, Q=None, D=None,
+                          outputs=None, dt=None, **kwargs):
     r"""Design every loop gain by pole placement (no LMI solver needed).
 
     Parameters
@@ -354,10 +469,20 @@ def design_pole_placement(model, *, observer_poles=None, controller_poles=None,
         Output-error gain of eq. (28); zero by default.
     outputs : sequence of int, optional
         Outputs tracked by the feedforward (default all).
+    dt : float, optional
+        Step of the sampled loop the gains are checked for (default
+        `tau1`): an :class:`~ncsftc_control.errors.ExtremeGainWarning`
+        reports gains beyond
+        :data:`~ncsftc_control.gainchecks.GAIN_NORM_BOUND` or a sampled
+        loop unstable at `dt` (:func:`~ncsftc_control.gainchecks.sampled_loop_radii`).
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
 
     Returns
     -------
     LoopGains
+        With ``method='pole placement'``; ``info`` holds the poles and the
+        extreme-gain findings (``gain_findings``).
 
     """
     reject_kwargs(kwargs)
@@ -365,20 +490,23 @@ def design_pole_placement(model, *, observer_poles=None, controller_poles=None,
     nb, m, p, l = aug.nbar, model.m, model.p, model.l
     tau1 = as_scalar(tau1, 'tau1', positive=True)
     if observer_poles is None:
-        observer_poles = default_poles(nb + l, 3.0, 6.0, nreal=p)
+        observer_poles = default_poles(nb + l, *POLE_PLACEMENT_RATES, nreal=p)
     if controller_poles is None:
-        controller_poles = default_poles(nb, 3.0, 6.0, nreal=m)
+        controller_poles = default_poles(nb, *POLE_PLACEMENT_RATES, nreal=m)
     L, Gamma = place_joint_observer(model, observer_poles)
     L2 = place_state_feedback(model, controller_poles)
     L3 = fault_matching_gain(model, L2)
     S, Q = default_exosystem(model, S, Q)
     N, _ = regulator_feedforward(model, L2, S, Q, outputs)
     D = np.zeros((m, p)) if D is None else as_matrix(D, 'D', (m, p))
-    return LoopGains(L=L, K1=np.eye(l), K2=tau1 * Gamma, tau1=tau1, L2=L2,
-                     L3=L3, D=D, feedforward=N, S=S, Q=Q,
-                     method='pole placement',
-                     info={'observer_poles': np.asarray(observer_poles),
-                           'controller_poles': np.asarray(controller_poles)})
+    info = {'observer_poles': np.asarray(observer_poles),
+            'controller_poles': np.asarray(controller_poles)}
+    gains = LoopGains(L=L, K1=np.eye(l), K2=tau1 * Gamma, tau1=tau1, L2=L2,
+                      L3=L3, D=D, feedforward=N, S=S, Q=Q,
+                      method='pole placement', info=info)
+    from .gainchecks import warn_extreme_gains
+    info['gain_findings'] = warn_extreme_gains(model, gains, dt)
+    return gains
 
 
 def default_poles(count, slowest, fastest, nreal=1):

@@ -1,7 +1,7 @@
 # errors.py - exceptions raised by the toolbox
 """Exceptions raised by the toolbox."""
 
-__all__ = ['SimulationDivergedError', 'LMIInfeasibleError']
+__all__ = ['SimulationDivergedError', 'LMIInfeasibleError', 'ExtremeGainWarning']
 
 
 class SimulationDivergedError(RuntimeError):
@@ -52,3 +52,13 @@ class LMIInfeasibleError(RuntimeError):
         self.lmi = lmi
         self.status = status
         super().__init__(message)
+
+
+class ExtremeGainWarning(UserWarning):
+    """A design returned gains that are extreme for the loop.
+
+    Issued with the number: a gain norm above the documented bound
+    (:data:`ncsftc_control.gainchecks.GAIN_NORM_BOUND`) or a sampled loop
+    that the chosen step cannot integrate stably
+    (:func:`ncsftc_control.gainchecks.sampled_loop_radii`).
+    """

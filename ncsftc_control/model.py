@@ -85,6 +85,10 @@ class NCSModel:
         self.E = as_matrix(E, 'E', (n, None))
         self.gamma = as_scalar(gamma, 'gamma', nonnegative=True)
         self.lam = as_scalar(lam, 'lam', positive=True)
+        if g is None and self.gamma > 0:
+            raise ValueError(
+                f"gamma must be 0 when g is omitted (gamma is the Lipschitz "
+                f"constant of g); received gamma={self.gamma!r} and g=None")
         if g is not None and not callable(g):
             raise TypeError(
                 f"g must be a callable g(t, x) -> ndarray of shape ({n},); "

@@ -127,6 +127,116 @@ def paper_loop_gains(model=None):
                      feedforward=N, S=S, Q=Q, method='paper (printed)')
 
 
+def paper_gains_diagnostics(tau1=PAPER_TAU1):
+    r"""Diagnose the gains printed in Section 5.
+
+    :func:`~ncsftc_control.gainchecks.gains_diagnostics` of the printed
+    :math:`L_1, K_1, K_2, L_2, P` on the robot.
+
+    Parameters
+    ----------
+    tau1 : float, optional
+        Learning period assumed for the sampled loop (not given in the
+        paper).
+
+    Returns
+    -------
+    dict
+        ``fault_dc_gain`` (:math:`Z_{ss}/f`, about -7.6e-5),
+        ``observer_eigs`` (:math:`\bar A - L_1 \bar C`),
+        ``observer_eigs_linearized``, ``controller_eigs``
+        (:math:`\bar A - \bar B L_2`), ``P_eigs`` and
+        ``P_positive_definite`` (the printed P is indefinite),
+        ``learning_decay_rate`` and ``fast_pair_damping``.
+
+    """
+    from .gainchecks import gains_diagnostics
+    return gains_diagnostics(
+        single_link_robot(), PAPER_GAINS['L1']['value'],
+        PAPER_GAINS['K1']['value'], PAPER_GAINS['K2']['value'],
+        PAPER_GAINS['L2']['value'], P=PAPER_GAINS['P']['value'], tau1=tau1)
+
+
+def _eig_pairs(eigs):
+    return [[float(np.real(z)), float(np.imag(z))] for z in np.asarray(eigs)]
+
+
+def design_report(model=None, **kw):
+    r"""Design for a model and summarise it as the JSON of ``ncsftc design``.
+
+    Parameters
+    ----------
+    model : NCSModel, optional
+        Default :func:`~ncsftc_control.robot.single_link_robot`.
+    **kw
+        Passed to :func:`~ncsftc_control.lmi_loop.design_lmi`.
+
+    Returns
+    -------
+    dict
+        ``{"lambda", "observer": {"L", "Gamma", "K1", "K2", "tau1"},
+        "controller": {"L2", "L3", "feedforward"}, "solve_time_s":
+        {"observer", "controller"}, "certificate": {...}, "choices",
+        "paper_gains": {"fault_dc_gain", "observer_eigs",
+        "controller_eigs"}}``; matrices as nested lists, complex eigenvalues
+        as ``[re, im]`` pairs.  The paper's gains are diagnosed only for the
+        robot (``None`` otherwise).
+
+    """
+    from .lmi_loop import design_lmi
+    from .model import check_model
+    is_robot = model is None
+    if model is None:
+        model = single_link_robot()
+    check_model(model)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', UserWarning)
+        gains = design_lmi(model, **kw)
+    info = gains.info
+    oi, ci = info.observer, info.controller
+
+    def cert(i):
+        return {'status': i.status, 'solver': i.solver,
+                'alpha': float(i.alpha), 'decay_rate': float(i.decay_rate),
+                'hinf_level': (None if i.hinf_level is None
+                               else float(i.hinf_level)),
+                'margin': float(i.margin),
+                'lmi_max_eigs': {k: float(v) for k, v in i.margins.items()},
+                'P_min_eig': float(np.linalg.eigvalsh(i.P).min()),
+                'eigenvalues': _eig_pairs(i.eigenvalues),
+                'eigenvalues_linearized': _eig_pairs(
+                    i.eigenvalues_linearized)}
+
+    paper = None
+    if is_robot:
+        pg = paper_gains_diagnostics(gains.tau1)
+        paper = {'fault_dc_gain': np.asarray(pg['fault_dc_gain']).tolist(),
+                 'observer_eigs': _eig_pairs(pg['observer_eigs']),
+                 'controller_eigs': _eig_pairs(pg['controller_eigs'])}
+    choices = {k: (list(v) if isinstance(v, tuple) else v)
+               for k, v in info.choices.items()}
+    return {
+        'lambda': float(model.lam),
+        'observer': {'L': gains.L.tolist(), 'Gamma': gains.Gamma.tolist(),
+                     'K1': gains.K1.tolist(), 'K2': gains.K2.tolist(),
+                     'tau1': float(gains.tau1)},
+        'controller': {'L2': gains.L2.tolist(), 'L3': gains.L3.tolist(),
+                       'feedforward': gains.feedforward.tolist()},
+        'solve_time_s': {'observer': float(oi.solve_time),
+                         'controller': float(ci.solve_time)},
+        'certificate': {
+            'observer': cert(oi), 'controller': cert(ci),
+            'learning_decay_rate': float(info.learning_decay_rate),
+            'fault_dc_gain': np.asarray(info.fault_dc_gain).tolist(),
+            'assumption_41': info.assumption_41},
+        'choices': choices,
+        'paper_gains': paper,
+    }
+
+
+__all__ += ['paper_gains_diagnostics', 'design_report']
+
+
 def baseline_blocks(model=None, dt=0):
     """Observer and controller blocks of the ``adaptive-pi`` baseline.
 
