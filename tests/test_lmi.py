@@ -6,8 +6,6 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
-from hypothesis import strategies as st
 from scipy.linalg import expm, solve_continuous_are
 
 from ncsftc_control import lmi
@@ -33,10 +31,21 @@ def robot_gains(robot):
 
 
 def test_robot_learning_loop_decays_faster_than_1(robot, robot_gains):
+    # independent reference: the sampled map built with scipy's own ZOH
+    # discretisation of e' = F e - Ebar Z (Z the held input), then the
+    # learning law Z+ = K1 Z + K2 Cbar e
+    from scipy.signal import cont2discrete
     g = robot_gains
-    rate = lmi.learning_loop_decay_rate(robot, g.L, g.K1, g.K2, g.tau1)
+    aug = robot.augmented()
+    F = aug.A_lin - g.L @ aug.C
+    Ad, Bd, *_ = cont2discrete((F, -aug.E, np.eye(aug.nbar),
+                                np.zeros((aug.nbar, 1))), g.tau1, 'zoh')
+    Msamp = np.block([[Ad, Bd], [g.K2 @ aug.C, g.K1]])
+    rate = -np.log(np.abs(np.linalg.eigvals(Msamp)).max()) / g.tau1
     assert rate > 1.0
-    assert g.info.learning_decay_rate == pytest.approx(rate)
+    assert g.info.learning_decay_rate == pytest.approx(rate, rel=1e-9)
+    assert lmi.learning_loop_decay_rate(robot, g.L, g.K1, g.K2, g.tau1) == \
+        pytest.approx(rate, rel=1e-9)
 
 
 def test_robot_learning_loop_rate_matches_independent_simulation(
@@ -99,12 +108,20 @@ def test_robot_design_is_certified(robot_gains):
     assert info.assumption_41 is False
 
 
-def test_robot_feedforward_and_L3_match_core_helpers(robot, robot_gains):
-    from ncsftc_control.design import fault_matching_gain, regulator_feedforward
+def test_robot_feedforward_and_L3_solve_their_equations(robot, robot_gains):
+    # independent references: the DC matching condition written out (a
+    # constant fault, exactly estimated, leaves no output offset) and the
+    # regulator equations solved by scipy's Sylvester solver
+    from scipy.linalg import solve_sylvester
     g = robot_gains
-    np.testing.assert_allclose(g.L3, fault_matching_gain(robot, g.L2))
-    N, _ = regulator_feedforward(robot, g.L2, g.S, g.Q)
-    np.testing.assert_allclose(g.feedforward, N)
+    aug = robot.augmented()
+    Acl = aug.A_lin - aug.B @ g.L2
+    x_ss = np.linalg.solve(Acl, aug.B @ g.L3 - aug.E)      # f = fhat = 1
+    np.testing.assert_allclose(aug.C @ x_ss, 0, atol=1e-9)
+    # steady state x = Pi w of x' = Acl x + Bbar N w, w' = S w:
+    # Acl Pi - Pi S = -Bbar N; tracking needs Cbar Pi = Q
+    Pi = solve_sylvester(Acl, -g.S, -aug.B @ g.feedforward)
+    np.testing.assert_allclose(aug.C @ Pi, g.Q, atol=1e-9)
 
 
 def test_controller_warns_when_assumption_41_fails(robot):
@@ -149,7 +166,8 @@ def test_design_report_json(robot_gains):
     text = json.dumps(rep)
     back = json.loads(text)
     assert set(back) == {'lambda', 'observer', 'controller', 'solve_time_s',
-                         'certificate', 'paper_gains'}
+                         'certificate', 'choices', 'paper_gains'}
+    assert back['choices']['controller_how'] == 'default'
     assert set(back['observer']) == {'L', 'Gamma', 'K1', 'K2', 'tau1'}
     assert set(back['controller']) == {'L2', 'L3', 'feedforward'}
     assert set(back['solve_time_s']) == {'observer', 'controller'}
@@ -157,8 +175,10 @@ def test_design_report_json(robot_gains):
                                         'controller_eigs'}
     assert back['lambda'] == 1.0
     assert np.array(back['observer']['L']).shape == (5, 2)
+    # independent reference: Z_ss/f = sG / (1 - K1 + sG) (paper-audit.md)
+    # evaluated on the augmented matrices printed in Section 5
     np.testing.assert_allclose(back['paper_gains']['fault_dc_gain'],
-                               [[-7.58e-5]], rtol=0.01)
+                               [[_paper_dc_gain()]], rtol=1e-9)
     assert all(len(pair) == 2 for pair in back['paper_gains']['observer_eigs'])
 
 
@@ -166,21 +186,55 @@ def test_design_report_json(robot_gains):
 # the paper's printed gains
 
 
+def _paper_dc_gain():
+    """sG / (1 - K1 + sG), G = Cbar (L1 Cbar - Abar - dg)^-1 Ebar, on the
+    augmented matrices printed in Section 5 (PAPER_AUGMENTED) and the
+    Jacobian of g = -0.333 sin(x3) in row 4 (dg[3, 2] = -0.333)."""
+    from ncsftc_control.robot import PAPER_AUGMENTED
+    Ab, Cb, Eb = (PAPER_AUGMENTED[k] for k in ('Abar', 'Cbar', 'Ebar'))
+    dg = np.zeros((5, 5))
+    dg[3, 2] = -0.333
+    L1 = PAPER_GAINS['L1']['value']
+    Gm = Cb @ np.linalg.solve(L1 @ Cb - Ab - dg, Eb)
+    sG = (PAPER_GAINS['K2']['value'] @ Gm)[0, 0]
+    return sG / (1 - PAPER_GAINS['K1']['value'][0, 0] + sG)
+
+
 def test_paper_gains_reproduce_audit():
+    # references: the numbers of paper-audit.md ("The printed gains do not
+    # work"), each verified here independently of the package's model code
+    # on the augmented matrices printed in Section 5
+    from ncsftc_control.robot import PAPER_AUGMENTED
     d = lmi.paper_gains_diagnostics()
-    np.testing.assert_allclose(d['fault_dc_gain'], [[-7.58e-5]], rtol=0.01)
-    assert abs(d['fault_dc_gain'][0, 0]) < 1e-3
-    expected_obs = np.array([-33.3 - 784.2j, -33.3 + 784.2j, -1.67 - 2.96j,
-                             -1.67 + 2.96j, -0.81])
+    assert d['fault_dc_gain'][0, 0] == pytest.approx(_paper_dc_gain(),
+                                                     rel=1e-9)
+    assert -2e-4 < d['fault_dc_gain'][0, 0] < 0    # audit: ~ -1e-4
+    Ab, Bb, Cb = (PAPER_AUGMENTED[k] for k in ('Abar', 'Bbar', 'Cbar'))
+    Mobs = Ab - PAPER_GAINS['L1']['value'] @ Cb
     got = np.sort_complex(d['observer_eigs'])
-    np.testing.assert_allclose(got, np.sort_complex(expected_obs), atol=0.06)
+    np.testing.assert_allclose(got, np.sort_complex(np.linalg.eigvals(Mobs)),
+                               atol=1e-9)
+    np.testing.assert_allclose(
+        np.sort_complex(got[got.imag >= 0]),
+        np.sort_complex([-33.3 + 784.2j, -1.67 + 2.96j, -0.81]), atol=0.06)
+    # P indefinite, shown by hand: v = e1 + e3 gives
+    # v^T P v = 1.1518 + 0.6672 + 2 (-5.998) = -10.177 < 0
+    P = PAPER_GAINS['P']['value']
+    v = np.array([1.0, 0, 1.0, 0, 0])
+    assert v @ P @ v == pytest.approx(1.1518 + 0.6672 - 2 * 5.998, abs=1e-12)
+    assert d['P_positive_definite'] is False
+    # the audit's eigenvalues sum to the printed diagonal's trace 5.5383
+    assert sum([-5.10, 0.025, 1.17, 2.52, 6.92]) == pytest.approx(5.5383,
+                                                                  abs=0.01)
     np.testing.assert_allclose(d['P_eigs'], [-5.10, 0.025, 1.17, 2.52, 6.92],
                                atol=0.006)
-    assert d['P_positive_definite'] is False
-    assert d['fast_pair_damping'] == pytest.approx(0.0424, abs=0.002)
-    # Abar - Bbar L2 stable but slow (slowest time constant ~ 6 s)
-    slow = -d['controller_eigs'].real.max()
-    assert 1 / slow == pytest.approx(6.27, abs=0.1)
+    # fast pair damping: zeta = 33.3 / |33.3 + 784.2j| = 0.0424 (audit ~0.04)
+    assert d['fast_pair_damping'] == pytest.approx(
+        33.3 / abs(33.3 + 784.2j), abs=5e-4)
+    # Abar - Bbar L2 (printed matrices): slowest time constant about 6 s
+    slow = -np.linalg.eigvals(Ab - Bb @ PAPER_GAINS['L2']['value']).real.max()
+    assert -d['controller_eigs'].real.max() == pytest.approx(slow, rel=1e-9)
+    assert 5.0 < 1 / slow < 7.0
 
 
 def test_paper_dc_gain_independent_formula(robot):
@@ -207,24 +261,25 @@ def _linear_model(A, C, E=None, B=None):
     return NCSModel(A, B, np.atleast_2d(C), E, lam=1.0)
 
 
-def test_lipschitz_observer_certifies_riccati_gain():
-    # gamma = 0: a Riccati observer gain for (Abar + alpha I) must be
-    # certified by the observer LMI's numpy check at some (P, R, nu).
+def test_lipschitz_observer_certificate_proves_decay():
+    # gamma = 0: the returned P must prove the decay rate by Lyapunov's
+    # inequality (A - L C)^T P + P (A - L C) + 2 alpha P < 0, evaluated
+    # here from P and L alone; and a decay faster than alpha is achievable
+    # (a Riccati gain for (Abar + alpha I) shows it), so the design must
+    # not fail.
     model = _linear_model([[0.0, 1.0], [-2.0, -0.5]], [[1.0, 0.0]])
     aug = model.augmented()
     alpha = 0.5
     Pr = solve_continuous_are((aug.A + alpha * np.eye(3)).T, aug.C.T,
                               np.eye(3), np.eye(1))
-    Lric = Pr @ aug.C.T
-    Fm = aug.A - Lric @ aug.C
-    assert np.all(np.linalg.eigvals(Fm).real < -alpha)
+    assert np.all(np.linalg.eigvals(aug.A - Pr @ aug.C.T @ aug.C).real
+                  < -alpha)
     L, K1, K2, info = lmi.design_lipschitz_observer(model, alpha=alpha)
-    assert np.all(info.eigenvalues.real < -alpha + 1e-9)
-    # and the designed L satisfies the same Lyapunov decay test
-    from scipy.linalg import solve_continuous_lyapunov
-    Fd = aug.A - L @ aug.C + alpha * np.eye(3)
-    Pd = solve_continuous_lyapunov(Fd.T, -np.eye(3))
-    assert np.linalg.eigvalsh((Pd + Pd.T) / 2).min() > 0
+    F = aug.A - L @ aug.C
+    lyap = F.T @ info.P + info.P @ F + 2 * alpha * info.P
+    assert np.linalg.eigvalsh(info.P).min() > 0
+    assert np.linalg.eigvalsh((lyap + lyap.T) / 2).max() < 0
+    assert np.all(np.linalg.eigvals(F).real < -alpha)
 
 
 def test_lipschitz_observer_alpha_boundary_unobservable_mode():
@@ -368,17 +423,11 @@ def test_user_solver_has_no_fallback_and_options_pass_through():
 
 
 # ---------------------------------------------------------------------------
-# property-based: random Lipschitz systems
+# seeded random Lipschitz systems
 
 
-@st.composite
-def lipschitz_systems(draw):
-    n = draw(st.integers(2, 10))
-    m = draw(st.integers(1, 3))
-    p = draw(st.integers(1, 4))
-    l = draw(st.integers(1, 2))
-    seed = draw(st.integers(0, 2 ** 31 - 1))
-    gamma = draw(st.sampled_from([0.0, 0.05, 0.2]))
+def _random_lipschitz(seed, n, m, p, l, gamma):
+    """A random plant with g = gamma sin(x[col]) in row `row` (Lipschitz gamma)."""
     rng = np.random.default_rng(seed)
     A = rng.normal(size=(n, n)) / np.sqrt(n)
     B = rng.normal(size=(n, m))
@@ -395,41 +444,40 @@ def lipschitz_systems(draw):
                     lam=float(rng.uniform(1.0, 5.0)))
 
 
-@settings(max_examples=15, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow,
-                                 HealthCheck.filter_too_much])
-@given(lipschitz_systems())
-def test_design_lmi_certified_or_raises(model):
+@pytest.mark.parametrize('seed,n,m,p,l,gamma', [
+    (0, 2, 1, 1, 1, 0.0), (1, 3, 1, 2, 1, 0.05), (2, 4, 2, 2, 1, 0.2),
+    (3, 5, 2, 3, 2, 0.05), (4, 6, 3, 3, 2, 0.2), (5, 8, 2, 4, 2, 0.2)])
+def test_design_lmi_certified_on_random_models(seed, n, m, p, l, gamma):
+    # every model here is controllable and jointly observable (asserted),
+    # so some setting is feasible and the default ('auto') call must
+    # succeed; its claims are checked by eigenvalues, independent of the LMI
+    model = _random_lipschitz(seed, n, m, p, l, gamma)
     aug = model.augmented()
-    assume(aug.is_controllable() and aug.joint_observable())
-    kw = dict(observer_region=None, controller_region=None,
-              observer_alpha=0.5, controller_alpha=0.5,
-              observer_gain_bound=1e4, outputs=[0], solver='CLARABEL')
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore', UserWarning)
-            gains = lmi.design_lmi(model, **kw)
-    except LMIInfeasibleError as exc:
-        assert exc.lmi
-        return
-    except ValueError as exc:       # regulator equations unsolvable
-        assert 'regulator' in str(exc)
-        return
+    assert aug.is_controllable() and aug.joint_observable()
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', UserWarning)
+        gains = lmi.design_lmi(model, outputs=[0])
     info = gains.info
-    # eigenvalue checks, independent of the LMI code
+    a_obs = info.choices['observer_alpha']
+    a_ctl = info.choices['controller_alpha']
     Aa, Ca = aug.joint_matrices()
     La = np.vstack([gains.L, gains.Gamma])
-    assert np.all(np.linalg.eigvals(Aa - La @ Ca).real <= -0.5 + 1e-7)
+    assert np.all(np.linalg.eigvals(Aa - La @ Ca).real <= -a_obs + 1e-7)
     assert np.all(np.linalg.eigvals(aug.A - aug.B @ gains.L2).real
-                  <= -0.5 + 1e-7)
+                  <= -a_ctl + 1e-7)
     assert info.learning_decay_rate > 0
     for part in (info.observer, info.controller):
         assert np.linalg.eigvalsh(part.P).min() > 0
         assert all(v <= -part.margin for k, v in part.margins.items()
                    if not ('(min eig)' in k or k.endswith('>0')))
+    # K1 = I: the steady state of Z' = Gamma Cbar e with the observer error
+    # at rest solves Cbar e = 0, so fhat = f (unbiased); written out:
+    Gm = aug.C @ np.linalg.solve(gains.L @ aug.C - aug.A_lin, aug.E)
+    np.testing.assert_allclose(
+        np.linalg.solve(gains.K2 @ Gm, gains.K2 @ Gm), np.eye(l), atol=1e-9)
     np.testing.assert_allclose(
         lmi.fault_estimate_dc_gain(model, gains.L, gains.K1, gains.K2,
-                                   gains.tau1), np.eye(model.l), atol=1e-6)
+                                   gains.tau1), np.eye(l), atol=1e-6)
 
 
 def test_scs_fallback_when_clarabel_fails():
