@@ -319,12 +319,12 @@ def sampled_loop_radii(model, gains, dt=None):
       with :math:`Z` held, then :math:`Z \leftarrow K_1 Z + K_2 \bar C e`;
     * ``controller``: the state feedback with the input held,
       :math:`\Phi - \Psi \bar B L_2`;
-    * ``plant_rk4``: the largest RK4 amplification
-      :math:`|R(\lambda\, dt)|` over the eigenvalues of
-      :math:`\bar A_{lin}` and of the continuous closed loops
-      :math:`\bar A_{lin} - \bar B L_2` and (the :math:`K_1 = I` law)
-      :math:`A_a - [\bar L; \Gamma] C_a`, which the RK4 steps of the
-      blocks must integrate stably.
+    * ``closed_loop_rk4``: the largest RK4 amplification
+      :math:`|R(\lambda\, dt)|` over the eigenvalues of the continuous
+      closed loops :math:`\bar A_{lin} - \bar B L_2` and (the
+      :math:`K_1 = I` law) :math:`A_a - [\bar L; \Gamma] C_a`, which the
+      RK4 steps of the blocks must integrate stably (the open-loop plant
+      may be unstable; its closed loops may not).
 
     A radius of 1 or more means the loop simulated at `dt` diverges (or
     does not decay) although the continuous design is stable.
@@ -342,7 +342,7 @@ def sampled_loop_radii(model, gains, dt=None):
     Returns
     -------
     dict
-        ``{'observer', 'controller', 'plant_rk4'}`` (floats) and ``dt``.
+        ``{'observer', 'controller', 'closed_loop_rk4'}`` (floats) and ``dt``.
     """
     aug = check_model(model).augmented()
     tau1 = float(gains.tau1)
@@ -361,13 +361,13 @@ def sampled_loop_radii(model, gains, dt=None):
     rho_obs = float(np.max(np.abs(np.linalg.eigvals(period))))
     rho_ctrl = float(np.max(np.abs(np.linalg.eigvals(
         Phi - Psi @ aug.B @ gains.L2))))
-    eigs = [np.linalg.eigvals(A), np.linalg.eigvals(A - aug.B @ gains.L2)]
+    eigs = [np.linalg.eigvals(A - aug.B @ gains.L2)]
     if np.allclose(gains.K1, np.eye(l)):
         Aa, Ca = aug.joint_matrices(linearized=True)
         eigs.append(np.linalg.eigvals(
             Aa - np.vstack([gains.L, gains.K2 / tau1]) @ Ca))
     rk4 = float(max(_rk4_amplification(e, dt).max() for e in eigs))
-    return {'observer': rho_obs, 'controller': rho_ctrl, 'plant_rk4': rk4,
+    return {'observer': rho_obs, 'controller': rho_ctrl, 'closed_loop_rk4': rk4,
             'dt': dt}
 
 
@@ -401,7 +401,7 @@ def extreme_gain_report(model, gains, dt=None, bound=GAIN_NORM_BOUND):
     radii = sampled_loop_radii(model, gains, dt)
     for key, what in (('observer', 'the sampled observer and learning loop'),
                       ('controller', 'the sampled state feedback'),
-                      ('plant_rk4', 'the RK4 step of the loop\'s blocks')):
+                      ('closed_loop_rk4', 'the RK4 step of the loop\'s blocks')):
         if not radii[key] < 1.0:
             found.append(f"{what} is unstable at dt = {radii['dt']:g} s "
                          f"(spectral radius {radii[key]:.4g} >= 1)")
@@ -433,6 +433,8 @@ def warn_extreme_gains(model, gains, dt=None, bound=GAIN_NORM_BOUND,
     found = extreme_gain_report(model, gains, dt, bound)
     if found:
         warnings.warn(f"extreme gains ({gains.method}): " + "; ".join(found)
-                      + "; choose slower poles or a smaller dt",
+                      + "; the loop may diverge or amplify noise and model "
+                      "error as much: choose other poles, a smaller dt or "
+                      "the LMI design",
                       ExtremeGainWarning, stacklevel=stacklevel)
     return found

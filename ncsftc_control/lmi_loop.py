@@ -48,7 +48,7 @@ from .lmi_controller import (
     design_ftc_controller,
 )
 from .lmi_observer import OBSERVER_GAIN_BOUND, design_joint_observer, design_lipschitz_observer
-from .lmi_solve import LMIInfo
+from .lmi_solve import LMIInfo, _trial_solves
 from .model import check_model
 
 __all__ = ['design_lmi', 'LMIDesignInfo', 'observer_disk', 'OBSERVER_ALPHA',
@@ -129,26 +129,36 @@ def observer_disk(model, alpha=OBSERVER_ALPHA):
     return ('disk', -(fastest + alpha) / 2, (fastest - alpha) / 2)
 
 
-def _largest_feasible(solve, alpha_max):
+def _largest_feasible(solve, alpha_max, explain=True):
     """Solve at `alpha_max`, else bisect the largest feasible rate in [0, alpha_max].
 
-    ``solve(alpha)`` returns a result or raises LMIInfeasibleError.  Returns
-    ``(result, alpha, how)`` or raises the error of the rate 0.
+    ``solve(alpha)`` returns a result or raises LMIInfeasibleError.  The
+    trials use the first solver only, without diagnosis (a successful trial
+    is exactly what a plain call returns); only when every trial fails is
+    the rate 0 solved in full, for the fallback solver and the error that
+    names the LMI to relax (with ``explain=False``, when another fallback
+    follows, the trial's error is raised).  Returns
+    ``(result, alpha, how)``.
     """
-    try:
-        return solve(alpha_max), alpha_max, 'default'
-    except LMIInfeasibleError:
-        pass
-    best = solve(0.0)           # raises when no rate is feasible
-    lo, hi, best_alpha = 0.0, alpha_max, 0.0
-    for _ in range(BISECTION_STEPS):
-        mid = 0.5 * (lo + hi)
+    with _trial_solves():
         try:
-            best, best_alpha = solve(mid), mid
-            lo = mid
+            return solve(alpha_max), alpha_max, 'default'
         except LMIInfeasibleError:
-            hi = mid
-    return best, best_alpha, 'bisection'
+            pass
+        best, lo, hi = None, 0.0, alpha_max
+        for step in range(BISECTION_STEPS + 1):
+            mid = 0.0 if step == 0 else 0.5 * (lo + hi)
+            try:
+                best, lo = solve(mid), mid
+            except LMIInfeasibleError:
+                if best is None:        # the rate 0 is infeasible
+                    if not explain:
+                        raise
+                    break
+                hi = mid
+    if best is None:
+        return solve(0.0), 0.0, 'bisection'
+    return best, lo, 'bisection'
 
 
 def _auto_or(value, name, default, allow_none=False):
@@ -191,15 +201,16 @@ def _design_observer(model, observer, tau1, alpha, region, hinf_bound,
         if hinf_bound is not None and observer == 'joint':
             attempts += [(lambda a: None, None, ', no region, no hinf_bound')]
     error = None
-    for reg_of, hinf, note in attempts:
+    for k, (reg_of, hinf, note) in enumerate(attempts):
         solve = solve_with(reg_of, hinf)
         try:
             if auto_alpha:
-                (res, reg), used, how = _largest_feasible(solve, alpha0)
+                (res, reg), used, how = _largest_feasible(
+                    solve, alpha0, explain=k == len(attempts) - 1)
             else:
                 (res, reg), used, how = solve(alpha0), alpha0, 'given'
         except LMIInfeasibleError as exc:
-            error = error or exc
+            error = exc
             continue
         return res, {'observer_alpha': float(used), 'observer_region': reg,
                      'hinf_bound': hinf, 'observer_how': how + note}
@@ -216,7 +227,7 @@ def _design_controller(model, alpha, region, gain_bound, S, Q, outputs,
     regions = [(region0, '')] + ([(None, ', no region')] if auto_region
                                  else [])
     error = None
-    for reg, note in regions:
+    for k, (reg, note) in enumerate(regions):
         def solve(a, reg=reg):
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter('always')
@@ -227,11 +238,12 @@ def _design_controller(model, alpha, region, gain_bound, S, Q, outputs,
             return out, caught
         try:
             if auto_alpha:
-                (res, caught), used, how = _largest_feasible(solve, alpha0)
+                (res, caught), used, how = _largest_feasible(
+                    solve, alpha0, explain=k == len(regions) - 1)
             else:
                 (res, caught), used, how = solve(alpha0), alpha0, 'given'
         except LMIInfeasibleError as exc:
-            error = error or exc
+            error = exc
             continue
         for w in caught:        # the accepted solve's warnings, once
             warnings.warn(w.message, w.category, stacklevel=4)

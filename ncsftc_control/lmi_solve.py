@@ -42,6 +42,7 @@ cvxpy is imported only by the ``lmi_*`` modules.
 
 import time
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import cvxpy as cp
@@ -267,6 +268,24 @@ def _culprit(build, knobs, solver):
     return None
 
 
+#: Set by :func:`_trial_solves`: one solver, no infeasibility diagnosis.
+_TRIAL = {'on': False}
+
+
+@contextmanager
+def _trial_solves():
+    """Within it, designs are trials (bisection steps): the first solver
+    only and no search for the constraint to relax, so that an infeasible
+    trial costs one solve.
+    """
+    before = _TRIAL['on']
+    _TRIAL['on'] = True
+    try:
+        yield
+    finally:
+        _TRIAL['on'] = before
+
+
 def _solve_certified(design, build, certify, knobs, solver, solver_options):
     """Solve with each solver in turn until a certificate re-checks.
 
@@ -278,9 +297,10 @@ def _solve_certified(design, build, certify, knobs, solver, solver_options):
     """
     solvers = _check_solver(solver)
     options = _check_options(solver_options)
+    trial = _TRIAL['on']
     attempts = []
     failed_lmis = []
-    for k, name in enumerate(solvers):
+    for k, name in enumerate(solvers[:1] if trial else solvers):
         opts, margin = _solver_settings(name, options, solver is not None,
                                         k == 0)
         result, failed, note = _solve_once(build, certify, name, opts, margin)
@@ -291,7 +311,7 @@ def _solve_certified(design, build, certify, knobs, solver, solver_options):
     if failed_lmis:
         which = failed_lmis[0]
     else:
-        which = (_culprit(build, knobs, solvers[0])
+        which = ((None if trial else _culprit(build, knobs, solvers[0]))
                  or knobs.get('_main', 'lmi'))
     hint = knobs.get(which, knobs.get('lmi'))
     raise LMIInfeasibleError(

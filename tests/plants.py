@@ -1,5 +1,7 @@
 """Plants other than the robot, for tests of general code.
 
+``cart_pole``: an inverted pendulum on a cart, m = 1 (see its docstring).
+
 ``two_pendulums``: two hanging pendulums (length 1 m, mass 1 kg, damping
 0.5 N m s/rad) coupled by a torsion spring k = 2 N m/rad, a torque motor on
 each, angles measured; faults are additive actuator faults (E = B).  States
@@ -37,3 +39,75 @@ def two_pendulums(lam=2.0):
     C = np.array([[1, 0, 0, 0], [0, 0, 1, 0]], dtype=float)
     return NCSModel(A, B, C, B.copy(), g=_g, gamma=G0 * (1 - np.cos(0.5)),
                     lam=lam, name='pendulums')
+
+
+# ---------------------------------------------------------------------------
+# inverted pendulum on a cart
+
+CART_M, POLE_M, POLE_LEN, CART_DAMP = 1.0, 0.1, 0.5, 0.1
+#: Angle range (rad) over which the cart-pole's Lipschitz constant holds.
+CART_POLE_RANGE = 0.3
+#: Coefficients of sin(theta) in the cart and pole acceleration rows.
+_SIN_ROWS = np.array([0.0, -POLE_M * G0 / CART_M, 0.0,
+                      (CART_M + POLE_M) * G0 / (CART_M * POLE_LEN)])
+
+
+def _cart_pole_g(linear_gravity):
+    def g(t, x):
+        x = np.asarray(x, dtype=float)
+        s = np.sin(x[2]) - (x[2] if linear_gravity else 0.0)
+        return _SIN_ROWS.reshape((4,) + (1,) * (x.ndim - 1)) * s
+    return g
+
+
+def cart_pole(lam=2.0, *, linear_gravity=True):
+    r"""Inverted pendulum on a cart, force input (m = 1), x and theta measured.
+
+    Cart of mass M = 1 kg with viscous friction b = 0.1 N s/m, a pole of
+    mass m_p = 0.1 kg concentrated at l = 0.5 m, theta measured from the
+    upright, force u on the cart; the fault is an additive actuator fault
+    (E = B).  States [x, x', theta, theta'].  Lagrange's equations,
+
+        (M + m_p) x'' + m_p l (theta'' cos(theta) - theta'^2 sin(theta)) = u - b x'
+        l theta'' = g sin(theta) - x'' cos(theta),
+
+    are taken with the inertia coupling at the upright (cos(theta) = 1)
+    and without the centripetal term m_p l theta'^2 sin(theta) (both exact
+    to first order about the upright; the force still enters affinely, as
+    eq. (1) needs).  Eliminating theta'' from the first and x'' from the
+    second:
+
+        x''     = (u - b x' - m_p g sin(theta)) / M
+        theta'' = ((M + m_p) g sin(theta) - u + b x') / (M l)
+
+    so sin(theta) enters two rows (x'' and theta'') while depending on one
+    state (theta): c = [0, -m_p g/M, 0, (M + m_p) g/(M l)] =
+    [0, -0.981, 0, 21.58].
+
+    ``linear_gravity=True`` (default): A holds the linearised gravity
+    (sin(theta) ~ theta) and g(x) = c (sin(theta) - theta).  Its Lipschitz
+    constant: |g(x) - g(y)| = |c| |s(theta_x) - s(theta_y)| with
+    s(theta) = sin(theta) - theta, |s'(theta)| = 1 - cos(theta) <= 1 - cos(r)
+    over |theta| <= r = 0.3 rad (the operating range), so
+    gamma = |c| (1 - cos 0.3) = 21.60 * 0.04466 = 0.965.
+
+    ``linear_gravity=False``: A holds only the linear kinematics and
+    friction, g(x) = c sin(theta), gamma = |c| = 21.60 (|d sin/d theta| <= 1
+    everywhere).  Then (A, B) is not stabilisable (the cart and the pole are
+    two double integrators driven by the same force) while the linearisation
+    A + dg/dx(0) is controllable: pole placement designs on the latter.
+    """
+    c = _SIN_ROWS
+    A = np.array([[0, 1, 0, 0],
+                  [0, -CART_DAMP / CART_M, 0, 0],
+                  [0, 0, 0, 1],
+                  [0, CART_DAMP / (CART_M * POLE_LEN), 0, 0]], dtype=float)
+    if linear_gravity:
+        A[:, 2] += c
+        gamma = float(np.linalg.norm(c) * (1 - np.cos(CART_POLE_RANGE)))
+    else:
+        gamma = float(np.linalg.norm(c))
+    B = np.array([[0], [1 / CART_M], [0], [-1 / (CART_M * POLE_LEN)]])
+    C = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0]])
+    return NCSModel(A, B, C, B.copy(), g=_cart_pole_g(linear_gravity),
+                    gamma=gamma, lam=lam, name='cart_pole')
