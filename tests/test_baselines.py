@@ -104,6 +104,22 @@ def test_adaptive_design_joint_matrix_and_certificate(robot, aobs):
     np.testing.assert_allclose(adaptive_joint_matrix(robot, aobs.L, Kp,
                                                      aobs.sigma), J)
     eig = np.linalg.eigvals(J)
+    # independent of that formula: the linearised observer block closed on
+    # the linearised plant with a constant fault, states (x, f, xhat, eta);
+    # in the coordinates (x, f, e, f - fhat) the loop is block triangular,
+    # so its eigenvalues are those of Abar_lin, 0 (the fault) and J
+    lin = ct.linearize(create_adaptive_observer_iosystem(
+        robot, aobs.L, aobs.Gamma, aobs.F, aobs.sigma),
+        np.zeros(6), np.zeros(3))
+    Bo_y = lin.B[:, :2]             # observer inputs [ym; u], u = 0
+    loop = np.block([
+        [aug.A_lin, aug.E, np.zeros((5, 6))],
+        [np.zeros((1, 6)), np.zeros((1, 6))],
+        [Bo_y @ aug.C, np.zeros((6, 1)), lin.A]])
+    want = np.concatenate([np.linalg.eigvals(aug.A_lin), [0.0], eig])
+    np.testing.assert_allclose(
+        np.sort_complex(np.round(np.linalg.eigvals(loop), 5)),
+        np.sort_complex(np.round(want, 5)), atol=1e-4)
     assert eig.real.max() == pytest.approx(aobs.info['spectral_abscissa'],
                                            abs=1e-9)
     assert eig.real.max() < -0.5

@@ -14,7 +14,10 @@ def test_matching_gain_paper_value(robot):
     L3 = nc.fault_matching_gain(robot, L2)
     Bp_E = (np.linalg.pinv(robot.B) @ robot.E)[0, 0]
     assert L3[0, 0] == pytest.approx(Bp_E * (1 + L2[0, 4]), rel=1e-12)
-    assert L3[0, 0] == pytest.approx(0.661, abs=5e-4)
+    # the same number from the paper's printed data alone: B = 21.6 e2 and
+    # E = 12.5 e2 (Section 5), so B+ E = 12.5 / 21.6, and L2_5 = 0.1420
+    # (printed L2): (12.5 / 21.6) * 1.1420 = 0.66088
+    assert L3[0, 0] == pytest.approx(12.5 / 21.6 * (1 + 0.1420), rel=1e-9)
 
 
 def test_paper_gains_bias(robot):

@@ -36,29 +36,74 @@ def test_robot_structure_facts(robot):
     np.testing.assert_allclose(aug.B_pinv, [[0, 0, 0, 0, 1]])
 
 
+# Section 5 of the paper, copied from its text (the LaTeX source of the
+# printed gains): the independent reference of PAPER_GAINS.
+_PRINTED = {
+    'L1': r"10 & 105.4 \\ -5943 & 58.5 \\ -391.8 & 6.2 \\ 105.2 & 1.1 \\ 23.8 & 1",
+    'K1': r"-0.48",
+    'K2': r"0.032 \quad 0.035",
+    'L2': r"0.0758 \quad 0.2848 \quad -0.0262 \quad -0.050 \quad 0.1420",
+    'L3': r"1.8",
+    'P': (r"1.1518 & 0.0089 & -5.998 & -0.0213 & -0.1162 \\ * & 0.0254 & "
+          r"-0.0176 & -0.0260 & -0.0004 \\ * & * & 0.6672 & -0.1215 & 0.0540 "
+          r"\\ * & * & * & 2.5170 & -0.0976 \\ * & * & * & * & 1.1769"),
+}
+
+
+def _parse_printed(text):
+    rows = [r.replace(r'\quad', '&').split('&') for r in text.split(r'\\')]
+    return [[None if c.strip() == '*' else float(c) for c in r] for r in rows]
+
+
 def test_paper_gains_verbatim():
-    assert PAPER_GAINS['L1']['value'][1, 0] == -5943
-    assert PAPER_GAINS['K1']['value'][0, 0] == -0.48
-    np.testing.assert_array_equal(PAPER_GAINS['K2']['value'], [[0.032, 0.035]])
-    np.testing.assert_array_equal(PAPER_GAINS['L2']['value'],
-                                  [[0.0758, 0.2848, -0.0262, -0.050, 0.1420]])
-    assert PAPER_GAINS['L3']['value'][0, 0] == 1.8
+    for key in ('L1', 'K1', 'K2', 'L2', 'L3'):
+        np.testing.assert_array_equal(PAPER_GAINS[key]['value'],
+                                      np.array(_parse_printed(_PRINTED[key])))
+    # P: the printed upper triangle, the stored matrix its symmetric fill
+    printed = _parse_printed(_PRINTED['P'])
     P = PAPER_GAINS['P']['value']
-    np.testing.assert_array_equal(P, P.T)
-    assert P[0, 2] == -5.998
+    for i, row in enumerate(printed):
+        for j, val in enumerate(row):
+            if val is not None:
+                assert P[i, j] == val and P[j, i] == val
     for key in ('L1', 'K1', 'K2', 'L2', 'L3', 'P'):
         assert PAPER_GAINS[key]['equation'].startswith('(')
 
 
 def test_paper_P_is_indefinite_and_L1_eigs():
-    eig = np.linalg.eigvalsh(PAPER_GAINS['P']['value'])
-    np.testing.assert_allclose(eig, [-5.10, 0.025, 1.17, 2.52, 6.92], atol=0.01)
+    P = PAPER_GAINS['P']['value']
+    # indefinite, by hand: the principal minor on rows/columns 1 and 3 is
+    # 1.1518 * 0.6672 - 5.998^2 = -35.21 < 0
+    minor = np.linalg.det(P[np.ix_([0, 2], [0, 2])])
+    assert minor == pytest.approx(1.1518 * 0.6672 - 5.998 ** 2, rel=1e-12)
+    assert minor < 0
+    with pytest.raises(np.linalg.LinAlgError):
+        np.linalg.cholesky(P)
+    # paper-audit.md: with P13 = -0.5998 (a lost digit) P would be
+    # positive definite (Cholesky succeeds)
+    P_fixed = P.copy()
+    P_fixed[0, 2] = P_fixed[2, 0] = -0.5998
+    np.linalg.cholesky(P_fixed)
+    # the audit's eigenvalues -5.10, 0.025, 1.17, 2.52, 6.92 sum to the
+    # printed trace 5.5383 and multiply to det P
+    audit = np.array([-5.10, 0.025, 1.17, 2.52, 6.92])
+    assert audit.sum() == pytest.approx(np.trace(P), abs=0.01)
+    assert np.prod(audit) == pytest.approx(np.linalg.det(P), rel=0.02)
+    np.testing.assert_allclose(np.linalg.eigvalsh(P), audit, atol=0.01)
+    # Abar - L1 Cbar on the printed augmented matrices: the audit's
+    # -33.3 +- 784.2j, -1.67 +- 2.96j, -0.81; its trace (sum of the
+    # eigenvalues) is trace(Abar) - trace(L1 Cbar) = -2.25 - (10 + 58.5)
+    M = PAPER_AUGMENTED['Abar'] - PAPER_GAINS['L1']['value'] @ PAPER_AUGMENTED['Cbar']
+    ev = np.linalg.eigvals(M)
+    audit_ev = [-33.3 + 784.2j, -33.3 - 784.2j, -1.67 + 2.96j, -1.67 - 2.96j,
+                -0.81]
+    assert np.sum(audit_ev).real == pytest.approx(-2.25 - 68.5, abs=0.05)
+    np.testing.assert_allclose(np.sort_complex(ev), np.sort_complex(audit_ev),
+                               atol=0.06)
     aug = nc.single_link_robot().augmented()
-    ev = np.linalg.eigvals(aug.A - PAPER_GAINS['L1']['value'] @ aug.C)
-    ev = ev[np.argsort(ev.real)]
-    np.testing.assert_allclose(sorted(ev.real), [-33.30, -33.30, -1.67, -1.67, -0.81],
-                               atol=0.01)
-    assert np.max(np.abs(ev.imag)) == pytest.approx(784.2, abs=0.1)
+    np.testing.assert_allclose(
+        np.sort_complex(np.linalg.eigvals(aug.A - PAPER_GAINS['L1']['value'] @ aug.C)),
+        np.sort_complex(ev), atol=1e-9)
 
 
 @pytest.mark.parametrize('n,m,p,l', [(3, 2, 2, 2), (5, 3, 1, 2), (2, 1, 1, 1)])
