@@ -21,8 +21,13 @@ The loop's data flow, one module per block family:
   adaptive baseline observer;
 * :mod:`~ncsftc_control.controllers`: the FTC law (28) and the PI baseline;
 * :mod:`~ncsftc_control.closedloop`: the loop, via ``control.interconnect``;
-* :mod:`~ncsftc_control.design`, :mod:`~ncsftc_control.lmi` and
-  :mod:`~ncsftc_control.baseline_design`: the gains;
+* :mod:`~ncsftc_control.design` and :mod:`~ncsftc_control.gainchecks`:
+  gains without LMIs and checks of any gains;
+  :mod:`~ncsftc_control.lmi_solve`, :mod:`~ncsftc_control.lmi_observer`,
+  :mod:`~ncsftc_control.lmi_controller` and
+  :mod:`~ncsftc_control.lmi_loop` (re-exported by
+  :mod:`~ncsftc_control.lmi`): the certified LMI designs;
+  :mod:`~ncsftc_control.baseline_design`: the baseline's gains;
 * :mod:`~ncsftc_control.simulation`, :mod:`~ncsftc_control.metrics`,
   :mod:`~ncsftc_control.batch`, :mod:`~ncsftc_control.montecarlo`: running
   scenarios, one at a time, batched, or as Monte Carlo studies;
@@ -46,7 +51,7 @@ from .design import (
     regulator_feedforward,
     sine_exosystem,
 )
-from .errors import LMIInfeasibleError, SimulationDivergedError
+from .errors import ExtremeGainWarning, LMIInfeasibleError, SimulationDivergedError
 from .faults import (
     SCENARIOS,
     Constant,
@@ -87,6 +92,7 @@ __all__ = [
     'design_pole_placement', 'place_joint_observer', 'place_state_feedback',
     'fault_matching_gain', 'regulator_feedforward', 'fault_dc_gain',
     'sine_exosystem', 'SimulationDivergedError', 'LMIInfeasibleError',
+    'ExtremeGainWarning',
     'Constant', 'Step', 'Ramp', 'ExponentialApproach', 'Sinusoid',
     'Intermittent', 'case1', 'case2', 'no_fault', 'SinusoidalDisturbance',
     'GaussianNoise', 'SCENARIOS', '__version__',

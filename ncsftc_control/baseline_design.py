@@ -55,13 +55,16 @@ with a free :math:`\Gamma^{-1}` and no equality: a block-diagonal
 
    with :math:`J_0` the joint matrix built on :math:`\bar A`,
    :math:`B_\phi = [B_g; -K_p \bar C B_g]` and :math:`H_j = [H, 0]`; the
-   largest certified :math:`\alpha` is found by bisection.  For the robot
-   this Lipschitz certificate is infeasible (the lightly damped link mode
-   makes the gain from :math:`\bar g` to the error exceed
-   :math:`1/\gamma`); the design then reports
-   ``info['lipschitz_certified'] = False`` and certifies the linearized
-   error (the same LMI on :math:`\bar A_{lin}` without the S-procedure
-   block).
+   largest certified :math:`\alpha` is found by bisection.  :math:`B_g`
+   and :math:`H` select the rows of :math:`\bar g` that can be nonzero and
+   the states it depends on
+   (:func:`~ncsftc_control.lmi_solve.lipschitz_structure`, as in the LMI
+   designs); for the robot (one row, one state) the certificate holds at
+   a small rate (about 0.05 1/s, against 0.81 1/s for the linearized
+   error).  When it is infeasible the design reports
+   ``info['lipschitz_certified'] = False``; the linearized error is always
+   certified (the same LMI on :math:`\bar A_{lin}` without the
+   S-procedure block).
 
 Its LMI certificate is solved by :func:`ncsftc_control.lmi_solve.certify_decay_rate`
 (cvxpy is imported only by the ``lmi_*`` modules); the
@@ -108,8 +111,8 @@ class AdaptiveObserverGains:
         ``joint_eigenvalues``, ``spectral_abscissa``, ``alpha`` (decay
         rate certified for the linearized error), ``P`` (its joint Lyapunov
         matrix), ``lipschitz_certified``, ``alpha_lipschitz`` and
-        ``P_lipschitz`` (the S-procedure certificate, None when
-        infeasible), ``status``, ``solve_time``.
+        ``P_lipschitz``, ``nu_lipschitz`` (the S-procedure certificate and
+        its multiplier, None when infeasible), ``status``, ``solve_time``.
     """
 
     L: np.ndarray
@@ -152,11 +155,6 @@ class PIGains:
     poles: np.ndarray
 
 
-def _check_model(model):
-    check_model(model)
-    return model.augmented()
-
-
 def adaptive_joint_matrix(model, L, Kp, sigma, *, linearized=True):
     r"""Joint error matrix of the adaptive observer for a constant fault.
 
@@ -175,7 +173,7 @@ def adaptive_joint_matrix(model, L, Kp, sigma, *, linearized=True):
     ndarray, shape (n+m+l, n+m+l)
         The matrix of :math:`[\dot e; \dot e_f]` (module docstring).
     """
-    aug = _check_model(model)
+    aug = check_model(model).augmented()
     nb, p, l = aug.nbar, model.p, model.l
     L = as_matrix(L, 'L', (nb, p))
     Kp = as_matrix(Kp, 'Kp', (l, p))
@@ -196,13 +194,6 @@ def _as_poles(poles, name, size):
         raise ValueError(f"{name} must lie in the open left half-plane; "
                          f"received {arr}")
     return arr
-
-
-def _lipschitz_structure(model):
-    n, nb = model.n, model.n + model.m
-    H = np.hstack([np.eye(n), np.zeros((n, nb - n))])
-    Bg = np.vstack([np.eye(n), np.zeros((nb - n, n))])
-    return H, Bg
 
 
 def certify_adaptive_observer(model, L, Kp, sigma, alpha, *, lipschitz=True,
@@ -236,7 +227,7 @@ def certify_adaptive_observer(model, L, Kp, sigma, alpha, *, lipschitz=True,
     """
     from .lmi_solve import certify_decay_rate
     alpha = as_scalar(alpha, 'alpha', nonnegative=True)
-    aug = _check_model(model)
+    aug = check_model(model).augmented()
     l = model.l
     Kp = as_matrix(Kp, 'Kp', (l, model.p))
     use_g = bool(lipschitz) and model._g is not None and model.gamma > 0
@@ -244,7 +235,8 @@ def certify_adaptive_observer(model, L, Kp, sigma, alpha, *, lipschitz=True,
     if not use_g:
         return certify_decay_rate(J0, alpha, solver=solver,
                                   solver_options=solver_options)
-    H, Bg = _lipschitz_structure(model)
+    from .lmi_solve import lipschitz_structure
+    Bg, H = lipschitz_structure(aug)
     Hj = np.hstack([H, np.zeros((H.shape[0], l))])
     Bphi = np.vstack([Bg, -Kp @ aug.C @ Bg])
     return certify_decay_rate(J0, alpha, Bphi=Bphi, H=Hj, gamma=model.gamma,
@@ -315,7 +307,7 @@ def design_adaptive_observer(model, *, observer_poles=None, L=None,
     True
     """
     reject_kwargs(kwargs)
-    aug = _check_model(model)
+    aug = check_model(model).augmented()
     nb, p, l = aug.nbar, model.p, model.l
     t0 = time.perf_counter()
     if L is None:
@@ -378,6 +370,7 @@ def design_adaptive_observer(model, *, observer_poles=None, L=None,
             'lipschitz_certified': cert_g is not None,
             'alpha_lipschitz': alpha_g,
             'P_lipschitz': None if cert_g is None else cert_g['P'],
+            'nu_lipschitz': None if cert_g is None else cert_g['nu'],
             'solve_time': time.perf_counter() - t0}
     return AdaptiveObserverGains(L=L, Gamma=Gamma, F=F, sigma=s, info=info)
 
@@ -426,7 +419,7 @@ def design_pi_tracking(model, *, poles=None, tracked=(0,), S=None, Q=None,
     ((1, 5), (1, 1))
     """
     reject_kwargs(kwargs)
-    aug = _check_model(model)
+    aug = check_model(model).augmented()
     nb, m, p, l = aug.nbar, model.m, model.p, model.l
     tracked = tuple(int(i) for i in tracked)
     if not tracked or any(i < 0 or i >= p for i in tracked):

@@ -189,11 +189,6 @@ class LoopGains:
         return out
 
 
-def _check_model(model):
-    check_model(model)
-    return model.augmented()
-
-
 def _check_poles(poles, name, size):
     poles = np.atleast_1d(np.asarray(poles, dtype=complex))
     if poles.ndim != 1 or poles.size != size:
@@ -228,7 +223,7 @@ def place_joint_observer(model, poles):
     Gamma : ndarray, shape (l, p)
 
     """
-    aug = _check_model(model)
+    aug = check_model(model).augmented()
     Aa, Ca = aug.joint_matrices(linearized=True)
     poles = _check_poles(poles, 'poles', Aa.shape[0])
     if not pbh_observable(Aa, Ca):
@@ -258,7 +253,7 @@ def place_state_feedback(model, poles):
     L2 : ndarray, shape (m, n+m)
 
     """
-    aug = _check_model(model)
+    aug = check_model(model).augmented()
     poles = _check_poles(poles, 'poles', aug.nbar)
     if not pbh_observable(aug.A_lin.T, aug.B.T):
         raise ValueError("model: (Abar_lin, Bbar) is not controllable "
@@ -289,7 +284,7 @@ def fault_matching_gain(model, L2):
     L3 : ndarray, shape (m, l)
 
     """
-    aug = _check_model(model)
+    aug = check_model(model).augmented()
     L2 = as_matrix(L2, 'L2', (model.m, aug.nbar))
     Acl = aug.A_lin - aug.B @ L2
     _check_hurwitz(Acl, 'Abar - Bbar L2')
@@ -329,7 +324,7 @@ def regulator_feedforward(model, L2, S, Q, outputs=None):
     Pi : ndarray, shape (n+m, q)
 
     """
-    aug = _check_model(model)
+    aug = check_model(model).augmented()
     nb, m, p = aug.nbar, model.m, model.p
     L2 = as_matrix(L2, 'L2', (m, nb))
     S = as_matrix(S, 'S')
@@ -410,7 +405,7 @@ def fault_dc_gain(model, L, K1, K2, tau1):
         :math:`I - K_1 + K_2 G` is singular.
 
     """
-    aug = _check_model(model)
+    aug = check_model(model).augmented()
     l, p, nb = model.l, model.p, aug.nbar
     L = as_matrix(L, 'L', (nb, p))
     K1 = as_matrix(K1, 'K1', (l, l))
@@ -486,7 +481,7 @@ def design_pole_placement(model, *, observer_poles=None, controller_poles=None,
 
     """
     reject_kwargs(kwargs)
-    aug = _check_model(model)
+    aug = check_model(model).augmented()
     nb, m, p, l = aug.nbar, model.m, model.p, model.l
     tau1 = as_scalar(tau1, 'tau1', positive=True)
     if observer_poles is None:
@@ -621,7 +616,7 @@ def loop_margins(model, gains, *, omega=None):
         ``all_loops``: ``disk_margin``, ``disk_gain_margin_db``,
         ``disk_phase_margin_deg``; ``reported``: which is which, in words.
     """
-    aug = _check_model(model)
+    aug = check_model(model).augmented()
     if not isinstance(gains, LoopGains):
         raise TypeError(f"gains must be a LoopGains; received "
                         f"{type(gains).__name__}")

@@ -129,9 +129,26 @@ def test_adaptive_design_joint_matrix_and_certificate(robot, aobs):
     assert np.linalg.eigvalsh(P).min() > 0
     lyap = P @ J + J.T @ P + 2 * alpha * P
     assert np.linalg.eigvalsh((lyap + lyap.T) / 2).max() < 0
-    # documented: the Lipschitz (S-procedure) certificate fails for the robot
-    assert aobs.info['lipschitz_certified'] is False
-    assert aobs.info['alpha_lipschitz'] is None
+    # the Lipschitz (S-procedure) certificate, with g's one row and one
+    # state selected: it holds, at a smaller rate than the linearized one,
+    # and its P proves it on the nonlinear error (J on Abar, the S-procedure
+    # block with |phi| <= gamma |x3 - xhat3|, phi entering row 4 of e and,
+    # through -Kp Cbar, the fault error)
+    assert aobs.info['lipschitz_certified'] is True
+    a_g, Pg = aobs.info['alpha_lipschitz'], aobs.info['P_lipschitz']
+    assert 0 < a_g < aobs.info['alpha']
+    J0 = adaptive_joint_matrix(robot, aobs.L, Kp, aobs.sigma,
+                               linearized=False)
+    Bg = np.zeros((5, 1))
+    Bg[3, 0] = 1.0
+    Bphi = np.vstack([Bg, -Kp @ aug.C @ Bg])
+    Hj = np.zeros((1, 6))
+    Hj[0, 2] = 1.0
+    nu = aobs.info['nu_lipschitz']
+    lmi = np.block([
+        [Pg @ J0 + J0.T @ Pg + 2 * a_g * Pg + nu * 0.333 ** 2 * Hj.T @ Hj,
+         Pg @ Bphi], [Bphi.T @ Pg, -nu * np.eye(1)]])
+    assert np.linalg.eigvalsh((lmi + lmi.T) / 2).max() < 0
     np.testing.assert_allclose(np.linalg.eigvalsh(aobs.Gamma), [np.linalg.norm(Kp)])
 
 
