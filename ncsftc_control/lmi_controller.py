@@ -16,13 +16,12 @@ import numpy as np
 
 from ._validation import as_scalar, reject_kwargs
 from .design import default_exosystem, fault_matching_gain, regulator_feedforward
-from .gainchecks import pbh_detectable
+from .gainchecks import _eigs, pbh_detectable
 from .lmi_solve import (
     LMIInfo,
     _balancing,
     _check_blocks,
     _check_region,
-    _eigs,
     _min_eig,
     _region_blocks,
     _scale_region,
@@ -144,82 +143,7 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
             "certifies it; lower alpha, or move the Jacobian of g at the "
             "operating point into A (g(x) - J x, with its own Lipschitz "
             "constant)")
-    nb, m = aug.nbar, model.m
-    s = _time_scale(aug)
-    As, Bs = aug.A / s, aug.B / s
-    Bw = np.hstack([aug.B, aug.E]) / s
-    nw = m + model.l
-    gs, als = model.gamma / s, alpha / s
-    regs = _scale_region(reg, s)
-    Bg, H = lipschitz_structure(aug)
-    nc = H.shape[0]               # states gbar depends on
-    Cz = aug.C
-    nz = Cz.shape[0]
-
-    def blocks_of(X, M, mu, h, kappa, bmat, drop=(), data=None):
-        As_, Bs_, Bw_, Bg_, H_, Cz_, Di2 = data or (As, Bs, Bw, Bg, H, Cz,
-                                                    np.ones(nb))
-        AX = As_ @ X - Bs_ @ M
-        XAt = X @ As_.T - M.T @ Bs_.T
-        neg = {'controller_brl': bmat([
-            [AX + XAt + 2 * als * X + mu * (Bg_ @ Bg_.T), Bw_,
-             gs * X @ H_.T, X @ Cz_.T],
-            [Bw_.T, -h * np.eye(nw), np.zeros((nw, nc)), np.zeros((nw, nz))],
-            [gs * H_ @ X, np.zeros((nc, nw)), -mu * np.eye(nc),
-             np.zeros((nc, nz))],
-            [Cz_ @ X, np.zeros((nz, nw)), np.zeros((nz, nc)),
-             -h * np.eye(nz)]])}
-        for key, blk in _region_blocks(X, AX, regs, bmat,
-                                       dual=True).items():
-            if key not in drop:
-                neg[key] = blk
-        pos = {'X>I': X - np.diag(Di2),
-               'M_norm': bmat([[kappa * np.eye(m), M],
-                               [M.T, kappa * np.diag(Di2)]])}
-        return {'neg': neg, 'pos': pos}
-
-    # Exact diagonal change of coordinates x = D x' (D balances As):
-    # X' = D^-1 X D^-1, M' = M D^-1, every LMI congruent to the original,
-    # so the optimum is unchanged; the data are better scaled.
-    d = _balancing(As)
-    Di = 1.0 / d
-    bal = (Di[:, None] * As * d, Di[:, None] * Bs, Di[:, None] * Bw,
-           Di[:, None] * Bg, H * d, Cz * d, Di ** 2)
-    dd = {'controller_brl': np.concatenate([Di ** 2, np.ones(nw + nc + nz)]),
-          'disk': np.concatenate([Di ** 2, Di ** 2]),
-          'sector': np.concatenate([Di ** 2, Di ** 2])}
-
-    def build(margin, drop):
-        Xb = cp.Variable((nb, nb), symmetric=True, name='X')
-        Mb = cp.Variable((m, nb), name='M')
-        mu = cp.Variable(nonneg=True, name='mu')
-        h = cp.Variable(nonneg=True, name='h')
-        kappa = cp.Variable(nonneg=True, name='kappa')
-        blk = blocks_of(Xb, Mb, mu, h, kappa, cp.bmat, drop, data=bal)
-        cons = [b << -margin * np.diag(dd[key])
-                for key, b in blk['neg'].items()]
-        cons += [b >> 0 for b in blk['pos'].values()]
-        if 'gain_bound' not in drop:
-            cons.append(kappa <= gain_bound)
-        if hinf_bound is not None and 'hinf_bound' not in drop:
-            cons.append(h <= hinf_bound)
-        prob = cp.Problem(cp.Minimize(kappa + _H_WEIGHT * h), cons)
-        X = cp.multiply(np.outer(d, d), Xb)
-        M = cp.multiply(d[None, :], Mb)
-        return prob, {'X': X, 'M': M, 'mu': mu, 'h': h, 'kappa': kappa}
-
-    def certify(v, margin):
-        X = (v['X'] + v['X'].T) / 2
-        L2 = np.linalg.solve(X.T, v['M'].T).T
-        blk = blocks_of(X, L2 @ X, float(v['mu']), float(v['h']),
-                        float(v['kappa']), np.block)
-        margins, failed = _check_blocks(blk, margin)
-        xmin = _min_eig(X)
-        margins['X>0'] = xmin
-        if not xmin > 0:
-            failed.append('X>0')
-        return margins, failed, (L2, dict(v, X=X))
-
+    data = _controller_data(aug, alpha, reg)
     knobs = {'_main': 'controller_brl',
              'lmi': "lower alpha, enlarge the disk or raise gain_bound",
              'controller_brl': "lower alpha, enlarge the disk or raise "
@@ -228,15 +152,121 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
              'sector': "widen the sector angle",
              'gain_bound': "raise gain_bound",
              'X>I': "raise gain_bound", 'X>0': "lower alpha"}
-    (L2, v), margins, margin, slv, status, elapsed, attempts = \
-        _solve_certified('design_ftc_controller', build, certify, knobs,
-                         solver, solver_options)
+    solved = _solve_certified(
+        'design_ftc_controller',
+        lambda margin, drop: _controller_problem(data, gain_bound,
+                                                 hinf_bound, margin, drop),
+        lambda v, margin: _controller_certify(data, v, margin),
+        knobs, solver, solver_options)
     if not aug.assumption_41_holds():
         warnings.warn(
             "Assumption 4.1 (rank [Bbar, Ebar] = rank Bbar) fails for this "
             "model: the fault is not matched at the input; L3 is the "
             "DC-matching gain, which cancels constant faults at the outputs "
             "only", UserWarning, stacklevel=2)
+    return _controller_package(aug, data, solved, alpha, S, Q, outputs)
+
+
+# the controller's steps: data, blocks, problem, re-check, package
+
+def _controller_data(aug, alpha, reg):
+    """Time-scaled and balanced data of the controller's LMIs."""
+    model = aug.model
+    nb, m = aug.nbar, model.m
+    s = _time_scale(aug)
+    As, Bs = aug.A / s, aug.B / s
+    Bw = np.hstack([aug.B, aug.E]) / s
+    Bg, H = lipschitz_structure(aug)
+    Cz = aug.C
+    # Exact diagonal change of coordinates x = D x' (D balances As):
+    # X' = D^-1 X D^-1, M' = M D^-1, every LMI congruent to the original,
+    # so the optimum is unchanged; the data are better scaled.
+    d = _balancing(As)
+    Di = 1.0 / d
+    nw, nc, nz = m + model.l, H.shape[0], Cz.shape[0]
+    return {
+        'nb': nb, 'm': m, 'nw': nw, 'nc': nc, 'nz': nz, 's': s, 'd': d,
+        'gs': model.gamma / s, 'als': alpha / s,
+        'regs': _scale_region(reg, s),
+        'plain': (As, Bs, Bw, Bg, H, Cz, np.ones(nb)),
+        'balanced': (Di[:, None] * As * d, Di[:, None] * Bs,
+                     Di[:, None] * Bw, Di[:, None] * Bg, H * d, Cz * d,
+                     Di ** 2),
+        'congruence': {'controller_brl': np.concatenate(
+                           [Di ** 2, np.ones(nw + nc + nz)]),
+                       'disk': np.concatenate([Di ** 2, Di ** 2]),
+                       'sector': np.concatenate([Di ** 2, Di ** 2])},
+    }
+
+
+def _controller_blocks(data, X, M, mu, h, kappa, bmat, drop=(),
+                       balanced=False):
+    """``{'neg': ..., 'pos': ...}`` LMI blocks of the controller."""
+    As_, Bs_, Bw_, Bg_, H_, Cz_, Di2 = data['balanced' if balanced
+                                            else 'plain']
+    m, nw, nc, nz = data['m'], data['nw'], data['nc'], data['nz']
+    als, gs = data['als'], data['gs']
+    AX = As_ @ X - Bs_ @ M
+    XAt = X @ As_.T - M.T @ Bs_.T
+    neg = {'controller_brl': bmat([
+        [AX + XAt + 2 * als * X + mu * (Bg_ @ Bg_.T), Bw_,
+         gs * X @ H_.T, X @ Cz_.T],
+        [Bw_.T, -h * np.eye(nw), np.zeros((nw, nc)), np.zeros((nw, nz))],
+        [gs * H_ @ X, np.zeros((nc, nw)), -mu * np.eye(nc),
+         np.zeros((nc, nz))],
+        [Cz_ @ X, np.zeros((nz, nw)), np.zeros((nz, nc)),
+         -h * np.eye(nz)]])}
+    for key, blk in _region_blocks(X, AX, data['regs'], bmat,
+                                   dual=True).items():
+        if key not in drop:
+            neg[key] = blk
+    pos = {'X>I': X - np.diag(Di2),
+           'M_norm': bmat([[kappa * np.eye(m), M],
+                           [M.T, kappa * np.diag(Di2)]])}
+    return {'neg': neg, 'pos': pos}
+
+
+def _controller_problem(data, gain_bound, hinf_bound, margin, drop):
+    """The cvxpy problem in balanced coordinates and its variables."""
+    nb, m, d = data['nb'], data['m'], data['d']
+    Xb = cp.Variable((nb, nb), symmetric=True, name='X')
+    Mb = cp.Variable((m, nb), name='M')
+    mu = cp.Variable(nonneg=True, name='mu')
+    h = cp.Variable(nonneg=True, name='h')
+    kappa = cp.Variable(nonneg=True, name='kappa')
+    blk = _controller_blocks(data, Xb, Mb, mu, h, kappa, cp.bmat, drop,
+                             balanced=True)
+    cons = [b << -margin * np.diag(data['congruence'][key])
+            for key, b in blk['neg'].items()]
+    cons += [b >> 0 for b in blk['pos'].values()]
+    if 'gain_bound' not in drop:
+        cons.append(kappa <= gain_bound)
+    if hinf_bound is not None and 'hinf_bound' not in drop:
+        cons.append(h <= hinf_bound)
+    prob = cp.Problem(cp.Minimize(kappa + _H_WEIGHT * h), cons)
+    X = cp.multiply(np.outer(d, d), Xb)
+    M = cp.multiply(d[None, :], Mb)
+    return prob, {'X': X, 'M': M, 'mu': mu, 'h': h, 'kappa': kappa}
+
+
+def _controller_certify(data, v, margin):
+    """Re-check every LMI in numpy at the gain ``L2 = M X^-1``."""
+    X = (v['X'] + v['X'].T) / 2
+    L2 = np.linalg.solve(X.T, v['M'].T).T
+    blk = _controller_blocks(data, X, L2 @ X, float(v['mu']), float(v['h']),
+                             float(v['kappa']), np.block)
+    margins, failed = _check_blocks(blk, margin)
+    xmin = _min_eig(X)
+    margins['X>0'] = xmin
+    if not xmin > 0:
+        failed.append('X>0')
+    return margins, failed, (L2, dict(v, X=X))
+
+
+def _controller_package(aug, data, solved, alpha, S, Q, outputs):
+    """``(L2, L3, N, info)`` from a certified solve."""
+    (L2, v), margins, margin, slv, status, elapsed, attempts = solved
+    model = aug.model
     L3 = fault_matching_gain(model, L2)
     N, _ = regulator_feedforward(model, L2, S, Q, outputs)
     eig = _eigs(aug.A - aug.B @ L2)
@@ -247,7 +277,7 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
                    decay_rate=float(-eig_lin.real.max()),
                    hinf_level=float(v['h']),
                    eigenvalues=eig, eigenvalues_linearized=eig_lin,
-                   margins=margins, margin=margin, scale=s,
+                   margins=margins, margin=margin, scale=data['s'],
                    extra={'mu': float(v['mu']),
                           'M_norm_bound': float(v['kappa']),
                           'L2_norm': float(np.linalg.norm(L2, 2)),

@@ -16,13 +16,12 @@ import numpy as np
 from ._validation import as_matrix, as_scalar, reject_kwargs
 from .design import LEARNING_PERIOD, fault_dc_gain
 from .errors import LMIInfeasibleError
-from .gainchecks import pbh_detectable
+from .gainchecks import _eigs, pbh_detectable
 from .lmi_solve import (
     LMIInfo,
     _balancing,
     _check_blocks,
     _check_region,
-    _eigs,
     _min_eig,
     _region_blocks,
     _scale_region,
@@ -357,78 +356,7 @@ def design_joint_observer(model, *, tau1=LEARNING_PERIOD,
             f"an unobservable mode slower than the decay rate alpha = "
             f"{alpha:g} (the fault cannot be estimated, or alpha is too "
             "large); the LMI designs on Abar")
-    nb, n, p, l = aug.nbar, model.n, model.p, model.l
-    na = nb + l
-    Aa, Ca = aug.joint_matrices()
-    s = _time_scale(aug)
-    As, gs, als = Aa / s, model.gamma / s, alpha / s
-    regs = _scale_region(reg, s)
-    Bg0, H0 = lipschitz_structure(aug)
-    n = Bg0.shape[1]              # rows of gbar that can be nonzero
-    Bg = np.vstack([Bg0, np.zeros((l, n))])
-    H = np.hstack([H0, np.zeros((H0.shape[0], l))])
-    Bf = np.vstack([np.zeros((nb, l)), np.eye(l)]) / s
-    Cf = np.hstack([np.zeros((l, nb)), np.eye(l)])
-    gbs = gain_bound / s
-
-    def blocks_of(Pa, Ya, nu, h, bmat, drop=(), data=None):
-        As_, Ca_, Bg_, H_, Bf_, Cf_, I_ = data or (As, Ca, Bg, H, Bf, Cf,
-                                                   np.eye(na))
-        PM = Pa @ As_ - Ya @ Ca_
-        PMt = As_.T @ Pa - Ca_.T @ Ya.T
-        neg = {'observer_brl': bmat([
-            [PM + PMt + 2 * als * Pa + nu * gs ** 2 * (H_.T @ H_),
-             Pa @ Bg_, Pa @ Bf_, Cf_.T],
-            [Bg_.T @ Pa, -nu * np.eye(n), np.zeros((n, l)), np.zeros((n, l))],
-            [Bf_.T @ Pa, np.zeros((l, n)), -h * np.eye(l), np.zeros((l, l))],
-            [Cf_, np.zeros((l, n)), np.zeros((l, l)), -h * np.eye(l)]])}
-        for key, blk in _region_blocks(Pa, PM, regs, bmat).items():
-            if key not in drop:
-                neg[key] = blk
-        pos = {'Pa>I': Pa - I_}
-        if 'gain_bound' not in drop:
-            pos['gain_bound'] = bmat([[Pa, Ya],
-                                      [Ya.T, gbs ** 2 * np.eye(p)]])
-        return {'neg': neg, 'pos': pos}
-
-    # Exact diagonal change of coordinates xi = D xi' (D balances As):
-    # P' = D Pa D, Y' = D Ya, every LMI congruent to the original, so the
-    # optimum is unchanged; the data are better scaled for the solver.
-    d = _balancing(As)
-    Di = 1.0 / d
-    bal = (Di[:, None] * As * d, Ca * d, Di[:, None] * Bg, H * d,
-           Di[:, None] * Bf, Cf * d, np.diag(d ** 2))
-    dd = {'observer_brl': np.concatenate([d ** 2, np.ones(n + 2 * l)]),
-          'disk': np.concatenate([d ** 2, d ** 2]),
-          'sector': np.concatenate([d ** 2, d ** 2])}
-
-    def build(margin, drop):
-        Pb = cp.Variable((na, na), symmetric=True, name='Pa')
-        Yb = cp.Variable((na, p), name='Ya')
-        nu = cp.Variable(nonneg=True, name='nu')
-        h = cp.Variable(nonneg=True, name='h')
-        blk = blocks_of(Pb, Yb, nu, h, cp.bmat, drop, data=bal)
-        cons = [b << -margin * np.diag(dd[key])
-                for key, b in blk['neg'].items()]
-        cons += [b >> 0 for b in blk['pos'].values()]
-        if hinf_bound is not None and 'hinf_bound' not in drop:
-            cons.append(h <= hinf_bound)
-            obj = cp.Minimize(cp.norm(cp.multiply(Di[:, None], Yb), 'fro'))
-        else:
-            obj = cp.Minimize(h + (Di ** 2) @ cp.diag(Pb) / (na * _PA_REG))
-        Pa = cp.multiply(np.outer(Di, Di), Pb)
-        Ya = cp.multiply(Di[:, None], Yb)
-        return cp.Problem(obj, cons), {'Pa': Pa, 'Ya': Ya, 'nu': nu,
-                                       'h': h}
-
-    def certify(v, margin):
-        Pa = (v['Pa'] + v['Pa'].T) / 2
-        La_s = np.linalg.solve(Pa, v['Ya'])
-        blk = blocks_of(Pa, Pa @ La_s, float(v['nu']), float(v['h']),
-                        np.block)
-        margins, failed = _check_blocks(blk, margin)
-        return margins, failed, (La_s, dict(v, Pa=Pa))
-
+    data = _joint_data(aug, alpha, reg, gain_bound)
     knobs = {'_main': 'observer_brl',
              'lmi': "lower alpha, raise hinf_bound or enlarge the disk",
              'observer_brl': "lower alpha, raise hinf_bound or raise "
@@ -437,21 +365,121 @@ def design_joint_observer(model, *, tau1=LEARNING_PERIOD,
              'sector': "widen the sector angle",
              'hinf_bound': "raise hinf_bound",
              'Pa>I': "lower alpha"}
-    (La_s, v), margins, margin, slv, status, elapsed, attempts = \
-        _solve_certified('design_joint_observer', build, certify, knobs,
-                         solver, solver_options)
-    La = s * La_s
+    solved = _solve_certified(
+        'design_joint_observer',
+        lambda margin, drop: _joint_problem(data, hinf_bound, margin, drop),
+        lambda v, margin: _joint_certify(data, v, margin),
+        knobs, solver, solver_options)
+    return _joint_package(aug, data, solved, alpha, tau1, reg)
+
+
+# the joint observer's steps: data, blocks, problem, re-check, package
+
+def _joint_data(aug, alpha, reg, gain_bound):
+    """Time-scaled and balanced data of the joint observer's LMIs."""
+    model = aug.model
+    nb, p, l = aug.nbar, model.p, model.l
+    na = nb + l
+    Aa, Ca = aug.joint_matrices()
+    s = _time_scale(aug)
+    As = Aa / s
+    Bg0, H0 = lipschitz_structure(aug)
+    nr = Bg0.shape[1]             # rows of gbar that can be nonzero
+    Bg = np.vstack([Bg0, np.zeros((l, nr))])
+    H = np.hstack([H0, np.zeros((H0.shape[0], l))])
+    Bf = np.vstack([np.zeros((nb, l)), np.eye(l)]) / s
+    Cf = np.hstack([np.zeros((l, nb)), np.eye(l)])
+    # Exact diagonal change of coordinates xi = D xi' (D balances As):
+    # P' = D Pa D, Y' = D Ya, every LMI congruent to the original, so the
+    # optimum is unchanged; the data are better scaled for the solver.
+    d = _balancing(As)
+    Di = 1.0 / d
+    return {
+        'nb': nb, 'na': na, 'p': p, 'l': l, 'nr': nr, 's': s,
+        'Aa': Aa, 'Ca': Ca, 'gs': model.gamma / s, 'als': alpha / s,
+        'regs': _scale_region(reg, s), 'gbs': gain_bound / s, 'Di': Di,
+        'plain': (As, Ca, Bg, H, Bf, Cf, np.eye(na)),
+        'balanced': (Di[:, None] * As * d, Ca * d, Di[:, None] * Bg, H * d,
+                     Di[:, None] * Bf, Cf * d, np.diag(d ** 2)),
+        'congruence': {'observer_brl': np.concatenate([d ** 2,
+                                                       np.ones(nr + 2 * l)]),
+                       'disk': np.concatenate([d ** 2, d ** 2]),
+                       'sector': np.concatenate([d ** 2, d ** 2])},
+    }
+
+
+def _joint_blocks(data, Pa, Ya, nu, h, bmat, drop=(), balanced=False):
+    """``{'neg': ..., 'pos': ...}`` LMI blocks of the joint observer."""
+    As_, Ca_, Bg_, H_, Bf_, Cf_, I_ = data['balanced' if balanced
+                                           else 'plain']
+    nr, l, p = data['nr'], data['l'], data['p']
+    als, gs = data['als'], data['gs']
+    PM = Pa @ As_ - Ya @ Ca_
+    PMt = As_.T @ Pa - Ca_.T @ Ya.T
+    neg = {'observer_brl': bmat([
+        [PM + PMt + 2 * als * Pa + nu * gs ** 2 * (H_.T @ H_),
+         Pa @ Bg_, Pa @ Bf_, Cf_.T],
+        [Bg_.T @ Pa, -nu * np.eye(nr), np.zeros((nr, l)), np.zeros((nr, l))],
+        [Bf_.T @ Pa, np.zeros((l, nr)), -h * np.eye(l), np.zeros((l, l))],
+        [Cf_, np.zeros((l, nr)), np.zeros((l, l)), -h * np.eye(l)]])}
+    for key, blk in _region_blocks(Pa, PM, data['regs'], bmat).items():
+        if key not in drop:
+            neg[key] = blk
+    pos = {'Pa>I': Pa - I_}
+    if 'gain_bound' not in drop:
+        pos['gain_bound'] = bmat([[Pa, Ya],
+                                  [Ya.T, data['gbs'] ** 2 * np.eye(p)]])
+    return {'neg': neg, 'pos': pos}
+
+
+def _joint_problem(data, hinf_bound, margin, drop):
+    """The cvxpy problem in balanced coordinates and its variables."""
+    na, p, Di = data['na'], data['p'], data['Di']
+    Pb = cp.Variable((na, na), symmetric=True, name='Pa')
+    Yb = cp.Variable((na, p), name='Ya')
+    nu = cp.Variable(nonneg=True, name='nu')
+    h = cp.Variable(nonneg=True, name='h')
+    blk = _joint_blocks(data, Pb, Yb, nu, h, cp.bmat, drop, balanced=True)
+    cons = [b << -margin * np.diag(data['congruence'][key])
+            for key, b in blk['neg'].items()]
+    cons += [b >> 0 for b in blk['pos'].values()]
+    if hinf_bound is not None and 'hinf_bound' not in drop:
+        cons.append(h <= hinf_bound)
+        obj = cp.Minimize(cp.norm(cp.multiply(Di[:, None], Yb), 'fro'))
+    else:
+        obj = cp.Minimize(h + (Di ** 2) @ cp.diag(Pb) / (na * _PA_REG))
+    Pa = cp.multiply(np.outer(Di, Di), Pb)
+    Ya = cp.multiply(Di[:, None], Yb)
+    return cp.Problem(obj, cons), {'Pa': Pa, 'Ya': Ya, 'nu': nu, 'h': h}
+
+
+def _joint_certify(data, v, margin):
+    """Re-check every LMI in numpy at the gain ``Pa^-1 Ya``."""
+    Pa = (v['Pa'] + v['Pa'].T) / 2
+    La_s = np.linalg.solve(Pa, v['Ya'])
+    blk = _joint_blocks(data, Pa, Pa @ La_s, float(v['nu']), float(v['h']),
+                        np.block)
+    margins, failed = _check_blocks(blk, margin)
+    return margins, failed, (La_s, dict(v, Pa=Pa))
+
+
+def _joint_package(aug, data, solved, alpha, tau1, reg):
+    """Gains ``(L, K1 = I, K2 = tau1 Gamma, info)`` from a certified solve."""
+    (La_s, v), margins, margin, slv, status, elapsed, attempts = solved
+    nb, l, Aa, Ca = data['nb'], data['l'], data['Aa'], data['Ca']
+    La = data['s'] * La_s
     L, Gamma = La[:nb], La[nb:]
     eig = _eigs(Aa - La @ Ca)
     Aa_lin = Aa.copy()
     Aa_lin[:nb, :nb] = aug.A_lin
     eig_lin = _eigs(Aa_lin - La @ Ca)
-    h = float(v['h'])
     info = LMIInfo(design='joint observer', status=status, solver=slv,
                    solve_time=elapsed, P=v['Pa'], alpha=alpha,
-                   decay_rate=float(-eig_lin.real.max()), hinf_level=h,
+                   decay_rate=float(-eig_lin.real.max()),
+                   hinf_level=float(v['h']),
                    eigenvalues=eig, eigenvalues_linearized=eig_lin,
-                   margins=margins, margin=margin, scale=s, Gamma=Gamma,
+                   margins=margins, margin=margin, scale=data['s'],
+                   Gamma=Gamma,
                    extra={'nu': float(v['nu']), 'tau1': tau1,
                           'region': reg, 'attempts': attempts})
     return L, np.eye(l), tau1 * Gamma, info

@@ -414,11 +414,6 @@ def _balancing(A):
     return np.clip(np.asarray(d, dtype=float), 2.0 ** -12, 2.0 ** 12)
 
 
-def _eigs(mat):
-    eig = np.linalg.eigvals(mat)
-    return eig[np.lexsort((eig.imag, eig.real))]
-
-
 def _check_blocks(blocks, margin):
     margins, failed = {}, []
     for key, blk in blocks['neg'].items():
