@@ -16,6 +16,7 @@ import numpy as np
 
 from ._validation import as_scalar, reject_kwargs
 from .design import default_exosystem, fault_matching_gain, regulator_feedforward
+from .errors import LMIInfeasibleError
 from .gainchecks import _eigs, pbh_detectable
 from .lmi_solve import (
     LMIInfo,
@@ -136,13 +137,13 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
     reg = _check_region(region, alpha, 'region')
     S, Q = default_exosystem(model, S, Q)
     if not pbh_detectable(aug.A.T, aug.B.T, alpha):
-        raise ValueError(
-            "model: (Abar, Bbar) has an uncontrollable mode slower than the "
-            f"decay rate alpha = {alpha:g}: the LMI designs on Abar and "
-            "treats all of gbar as a Lipschitz uncertainty, so no gain "
-            "certifies it; lower alpha, or move the Jacobian of g at the "
-            "operating point into A (g(x) - J x, with its own Lipschitz "
-            "constant)")
+        raise LMIInfeasibleError(
+            "design_ftc_controller: (Abar, Bbar) has an uncontrollable mode "
+            f"slower than the decay rate alpha = {alpha:g}: the LMI designs "
+            "on Abar and treats all of gbar as a Lipschitz uncertainty, so "
+            "no gain certifies it; lower alpha, or move the Jacobian of g at "
+            "the operating point into A (g(x) - J x, with its own Lipschitz "
+            "constant)", lmi='stabilizability')
     data = _controller_data(aug, alpha, reg)
     knobs = {'_main': 'controller_brl',
              'lmi': "lower alpha, enlarge the disk or raise gain_bound",

@@ -351,11 +351,12 @@ def design_joint_observer(model, *, tau1=LEARNING_PERIOD,
     gain_bound = as_scalar(gain_bound, 'gain_bound', positive=True)
     reg = _check_region(region, alpha, 'region')
     if not pbh_detectable(*aug.joint_matrices(), alpha):
-        raise ValueError(
-            "model: the joint pair ([[Abar, Ebar], [0, 0]], [Cbar, 0]) has "
-            f"an unobservable mode slower than the decay rate alpha = "
-            f"{alpha:g} (the fault cannot be estimated, or alpha is too "
-            "large); the LMI designs on Abar")
+        raise LMIInfeasibleError(
+            "design_joint_observer: the joint pair ([[Abar, Ebar], [0, 0]], "
+            "[Cbar, 0]) has an unobservable mode slower than the decay rate "
+            f"alpha = {alpha:g}, so no gain certifies it (the fault cannot "
+            "be estimated, or alpha is too large; the LMI designs on Abar); "
+            "lower alpha or measure more outputs", lmi='detectability')
     data = _joint_data(aug, alpha, reg, gain_bound)
     knobs = {'_main': 'observer_brl',
              'lmi': "lower alpha, raise hinf_bound or enlarge the disk",

@@ -109,9 +109,10 @@ def test_cart_pole_gravity_in_g_designs_on_its_linearisation():
             Aa - np.vstack([gains.L, gains.Gamma]) @ Ca)),
         np.sort_complex(gains.info['observer_poles']), atol=1e-6)
     # the LMI designs on Abar (all of g an uncertainty): a clear error
-    with pytest.raises(ValueError, match=r"\(Abar, Bbar\) has an "
-                       r"uncontrollable mode.*Jacobian of g"):
+    with pytest.raises(LMIInfeasibleError, match=r"\(Abar, Bbar\) has an "
+                       r"uncontrollable mode.*alpha = 0:.*Jacobian of g") as exc:
         _quiet(design_lmi, model, outputs=[0])
+    assert exc.value.lmi == 'stabilizability'
 
 
 # ---------------------------------------------------------------------------
@@ -148,16 +149,17 @@ def test_auto_defaults_succeed_where_fixed_defaults_fail(seed, n, m, p, l,
                 'observer_region': observer_disk(model, 1.5),
                 'controller_region': CONTROLLER_REGION}
     with pytest.raises(LMIInfeasibleError, match='infeasible'):
-        _quiet(design_lmi, model, outputs=[0], **fixed_kw)
+        _quiet(design_lmi, model, outputs=[0], solver='CLARABEL', **fixed_kw)
     # the part named by `fixed` fails on its own with the fixed default
     if fixed == 'controller':
         with pytest.raises(LMIInfeasibleError, match='design_ftc_controller'):
             _quiet(nc.lmi.design_ftc_controller, model, alpha=1.5,
-                   region=CONTROLLER_REGION, outputs=[0])
+                   region=CONTROLLER_REGION, outputs=[0], solver='CLARABEL')
     else:
         with pytest.raises(LMIInfeasibleError, match='design_joint_observer'):
             nc.lmi.design_joint_observer(model, alpha=1.5, hinf_bound=10.0,
-                                         region=observer_disk(model, 1.5))
+                                         region=observer_disk(model, 1.5),
+                                         solver='CLARABEL')
     gains = _quiet(design_lmi, model, outputs=[0])
     ch = gains.info.choices
     assert ch[f'{fixed}_how'].startswith('bisection')
