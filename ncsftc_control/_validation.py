@@ -186,6 +186,108 @@ def reject_kwargs(kwargs):
         raise TypeError("unrecognized keywords: " + ", ".join(sorted(kwargs)))
 
 
+def check_scenario(scenario, name='scenario'):
+    """Return `scenario` if it names a scenario of :data:`~ncsftc_control.faults.SCENARIOS`.
+
+    The one check of scenario names: every function taking a scenario name
+    calls it, so the message is the same everywhere.
+
+    Parameters
+    ----------
+    scenario : str
+        The value to check.
+    name : str, optional
+        Argument name used in the message (e.g. ``'scenarios[2]'``).
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    TypeError
+        If `scenario` is not a str.
+    ValueError
+        If it is not a scenario name.
+    """
+    from .faults import SCENARIOS
+    if not isinstance(scenario, str):
+        raise ControlArgument(
+            f"{name} must be a scenario name, one of {list(SCENARIOS)}; "
+            f"received {scenario!r} ({type(scenario).__name__})")
+    if scenario not in SCENARIOS:
+        raise ValueError(f"{name} must be one of {list(SCENARIOS)}; received "
+                         f"{scenario!r}")
+    return scenario
+
+
+def check_scenarios(scenarios, name='scenarios'):
+    """Return `scenarios` as a tuple after :func:`check_scenario` of each entry.
+
+    Parameters
+    ----------
+    scenarios : sequence of str
+    name : str, optional
+        Argument name; entries are reported as ``name[k]``.
+
+    Returns
+    -------
+    tuple of str
+    """
+    if isinstance(scenarios, str) or not hasattr(scenarios, '__iter__'):
+        raise ControlArgument(
+            f"{name} must be a sequence of scenario names; received "
+            f"{scenarios!r} ({type(scenarios).__name__})")
+    return tuple(check_scenario(sc, f"{name}[{k}]")
+                 for k, sc in enumerate(scenarios))
+
+
+def check_augmented(model, name='model'):
+    """Check that `model` is an :class:`~ncsftc_control.model.NCSModel`; return its augmented form.
+
+    Parameters
+    ----------
+    model : NCSModel
+    name : str, optional
+        Argument name used in the error message.
+
+    Returns
+    -------
+    AugmentedModel
+        ``model.augmented()``.
+    """
+    from .model import check_model
+    return check_model(model, name).augmented()
+
+
+def finite_or_none(value):
+    """`value` made JSON-safe: non-finite floats become None, containers recursively.
+
+    Dicts keep their keys, lists, tuples and arrays become lists, numpy
+    scalars become Python numbers; None, bools, ints and strings are kept.
+
+    Parameters
+    ----------
+    value : object
+
+    Returns
+    -------
+    object
+    """
+    if isinstance(value, dict):
+        return {k: finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [finite_or_none(v) for v in value]
+    if value is None or isinstance(value, (bool, np.bool_)):
+        return None if value is None else bool(value)
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, numbers.Real):
+        value = float(value)
+        return value if np.isfinite(value) else None
+    return value
+
+
 def _fmt(shape):
     if shape is None:
         return "(any, any)"

@@ -81,9 +81,9 @@ from control import place
 from scipy.optimize import minimize
 
 from ._validation import as_matrix, as_scalar, reject_kwargs
+from ._validation import check_augmented as _check_model
 from .design import default_exosystem, default_poles, regulator_feedforward
 from .errors import LMIInfeasibleError
-from .model import check_model
 
 __all__ = ['AdaptiveObserverGains', 'PIGains', 'design_adaptive_observer',
            'adaptive_joint_matrix', 'certify_adaptive_observer',
@@ -150,11 +150,6 @@ class PIGains:
     feedforward: np.ndarray
     tracked: tuple
     poles: np.ndarray
-
-
-def _check_model(model):
-    check_model(model)
-    return model.augmented()
 
 
 def adaptive_joint_matrix(model, L, Kp, sigma, *, linearized=True):

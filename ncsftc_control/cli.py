@@ -137,9 +137,11 @@ def _cmd_simulate(args):
             or getattr(args, 'network', 'mean') != 'mean'):
         return _cmd_simulate_engine(args)
     from .faults import SCENARIOS  # noqa: F401 - validated by argparse
+    from .reproduce import PAPER_RMS_WINDOWS
     from .simulation import run_scenario
     res = run_scenario(args.scenario, duration=args.duration, dt=args.dt,
-                       seed=args.seed, model=args.model, gains=args.gains_obj)
+                       seed=args.seed, model=args.model, gains=args.gains_obj,
+                       windows=PAPER_RMS_WINDOWS)
     metrics = dict(res.metrics)
     metrics.update({'scenario': args.scenario, 'duration_s': args.duration,
                     'seed': args.seed, 'dt': args.dt,
@@ -158,9 +160,13 @@ def _cmd_simulate_engine(args):
     # loop, by the batched engine or through interconnect.
     from .batch import simulate_batch, simulate_interconnect
     from .closedloop import default_gains
+    from .faults import fault_change_times, scenario_exogenous
     from .network import network_spec
+    from .reproduce import PAPER_RMS_WINDOWS
     from .simulation import compute_metrics
     model = args.model
+    changes = fault_change_times(
+        scenario_exogenous(model, args.scenario, args.seed)['fault'])
     gains = default_gains(model) if args.gains_obj is None else args.gains_obj
     dt, note = args.dt, None
     if dt == 0:
@@ -172,25 +178,27 @@ def _cmd_simulate_engine(args):
         res = simulate_batch(model, runs=[0], seed=args.seed,
                              scenario=args.scenario, gains=gains, network=net,
                              duration=args.duration, dt=dt,
-                             store=('y', 'yd', 'f', 'fhat', 'u'))
+                             store=('y', 'yd', 'f', 'fhat', 'u'), metrics=False)
         diverged = bool(res.diverged[0])
-        nk = res.t.size if not diverged else int(
-            np.sum(res.t < res.diverged_at[0]))
+        nk = res.t.size if not diverged else max(2, int(
+            np.sum(res.t < res.diverged_at[0])))
         out = {k: res.signals[k][0][:, :nk] for k in ('y', 'yd', 'f', 'fhat',
                                                     'u')}
         out['t'] = res.t[:nk]
-        metrics = dict(res.metrics[0])
+        metrics = compute_metrics(out['t'], out['y'], out['yd'], out['f'],
+                                  out['fhat'], out['u'], changes, diverged,
+                                  windows=PAPER_RMS_WINDOWS,
+                                  duration=args.duration)
         diverged_at = float(res.diverged_at[0]) if diverged else None
     else:
         out = simulate_interconnect(model, gains=gains, scenario=args.scenario,
                                     seed=args.seed, network=net,
                                     duration=args.duration, dt=dt)
         diverged, diverged_at = out['diverged'], out['diverged_at']
-        from .faults import fault_change_times, scenario_exogenous
-        changes = fault_change_times(
-            scenario_exogenous(model, args.scenario, args.seed)['fault'])
         metrics = compute_metrics(out['t'], out['y'], out['yd'], out['f'],
-                                  out['fhat'], out['u'], changes, diverged)
+                                  out['fhat'], out['u'], changes, diverged,
+                                  windows=PAPER_RMS_WINDOWS,
+                                  duration=args.duration)
     metrics.update({'scenario': args.scenario, 'duration_s': args.duration,
                     'seed': args.seed, 'dt': dt, 'engine': args.engine,
                     'network': args.network, 'diverged_at': diverged_at})
@@ -203,16 +211,6 @@ def _cmd_simulate_engine(args):
                  u=out['u'], f=out['f'], yd=out['yd'])
     print(json.dumps(metrics, indent=2, default=_json_default))
     return 1 if diverged else 0
-
-
-def _finite_or_none(obj):
-    if isinstance(obj, dict):
-        return {k: _finite_or_none(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite_or_none(v) for v in obj]
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None
-    return obj
 
 
 def _network_rho(model, gains, net):
@@ -231,9 +229,11 @@ def _network_rho(model, gains, net):
 
 
 def _cmd_montecarlo(args):
+    from ._validation import finite_or_none
     from .closedloop import default_gains
     from .montecarlo import Case, plot_bands, run_monte_carlo
     from .network import network_spec
+    from .reproduce import PAPER_RMS_WINDOWS
     problem = _json_path_problem(args.json)
     if problem:
         return _usage_error('montecarlo', problem)
@@ -257,7 +257,8 @@ def _cmd_montecarlo(args):
         res = run_monte_carlo([case], runs=args.runs, seed=args.seed,
                               duration=args.duration, dt=args.dt,
                               scheduler=args.scheduler,
-                              progress=not args.no_progress)
+                              progress=not args.no_progress,
+                              windows=PAPER_RMS_WINDOWS)
     except ConnectionError as exc:
         print(f"ncsftc montecarlo: error: {exc}", file=sys.stderr)
         return 2
@@ -274,6 +275,8 @@ def _cmd_montecarlo(args):
               'engine': res.engine, 'wall_s': res.wall_s,
               'simulated_s': res.simulated_s,
               'stable_fraction': summary['stable_fraction'],
+              'stable_runs': summary['stable_runs'],
+              'diverged_runs': summary['diverged_runs'],
               'metrics': metrics, 'failed': res.failed, 'per_run': per_run}
     rho, why = _network_rho(model, gains if gains is not None
                             else default_gains(model), net)
@@ -281,7 +284,7 @@ def _cmd_montecarlo(args):
     report['mean_square_stable'] = None if rho is None else bool(rho < 1)
     if why:
         report['rho_note'] = why
-    report = _finite_or_none(report)
+    report = finite_or_none(report)
     _write_json(args.json, report)
     if args.out:
         import os

@@ -24,7 +24,7 @@ from control import disk_margins, margin, place, series, ss, stability_margins
 from control.exception import ControlMIMONotImplemented
 
 from ._validation import as_matrix, as_scalar, reject_kwargs
-from .model import check_model
+from ._validation import check_augmented as _check_model
 
 __all__ = ['LoopGains', 'place_joint_observer', 'place_state_feedback',
            'fault_matching_gain', 'regulator_feedforward',
@@ -120,11 +120,6 @@ class LoopGains:
         out['tau1'] = float(self.tau1)
         out['method'] = self.method
         return out
-
-
-def _check_model(model):
-    check_model(model)
-    return model.augmented()
 
 
 def _check_poles(poles, name, size):

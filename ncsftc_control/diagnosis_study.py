@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_scalar, reject_kwargs
+from ._validation import as_scalar, check_scenario, reject_kwargs
 from .batch import simulate_batch
 from .closedloop import default_gains
 from .design import LoopGains
@@ -196,9 +196,7 @@ def _check_setup(model, gains, scenario, network, dt, diagnoser):
     if not isinstance(gains, LoopGains):
         raise TypeError(f"gains must be a LoopGains; received "
                         f"{type(gains).__name__}")
-    if scenario not in SCENARIOS:
-        raise ValueError(f"scenario must be one of {list(SCENARIOS)}; "
-                         f"received {scenario!r}")
+    check_scenario(scenario)
     if isinstance(network, str) and network == 'mean':
         network = None
     if network is not None and not isinstance(network, (FilterSpec,

@@ -66,7 +66,7 @@ def linear_copy(model, variant='small-signal'):
     Returns
     -------
     NCSModel
-        Without ``g``; same B, C, E, lam and name.
+        Without ``g``; same B, C, E, lam, name and ``sensor_noise_std``.
 
     """
     check_model(model)
@@ -74,8 +74,10 @@ def linear_copy(model, variant='small-signal'):
         raise ValueError(f"variant must be one of {list(VARIANTS)}; received "
                          f"{variant!r}")
     A = model.A + (model.g_jacobian(0.0) if variant == 'small-signal' else 0.0)
-    return NCSModel(A, model.B, model.C, model.E, lam=model.lam,
-                    name=model.name)
+    out = NCSModel(A, model.B, model.C, model.E, lam=model.lam,
+                   name=model.name)
+    out.sensor_noise_std = getattr(model, 'sensor_noise_std', None)
+    return out
 
 
 @dataclass(frozen=True, eq=False)

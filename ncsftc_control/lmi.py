@@ -64,6 +64,7 @@ import numpy as np
 from scipy.linalg import expm, matrix_balance
 
 from ._validation import as_matrix, as_scalar, reject_kwargs
+from ._validation import check_augmented as _check_model
 from .design import (
     LoopGains,
     default_exosystem,
@@ -72,7 +73,7 @@ from .design import (
     regulator_feedforward,
 )
 from .errors import LMIInfeasibleError
-from .model import check_model, pbh_observable
+from .model import pbh_observable
 from .robot import PAPER_GAINS, single_link_robot
 
 __all__ = ['LMIInfo', 'LMIDesignInfo', 'design_lipschitz_observer',
@@ -198,10 +199,6 @@ class LMIDesignInfo:
 
 # ---------------------------------------------------------------------------
 # argument checking
-
-
-def _check_model(model, name='model'):
-    return check_model(model, name).augmented()
 
 
 def _check_region(region, alpha, name):

@@ -8,12 +8,19 @@ uses the scenario seed ``seed + r`` and the channel realisation
 ``(seed, r)``, so a case's per-run results do not depend on where it runs:
 the runs are split into the same chunks locally and on a cluster.
 
-For each case :func:`run_monte_carlo` reports the stable fraction
+Every case names its model: there is no default plant.  Each run's metrics
+are :func:`~ncsftc_control.simulation.compute_metrics` of its trajectories
+(RMS windows given by ``windows=``, by default derived from the duration
+and the fault change times).
+
+For each case :meth:`MonteCarloResult.summary` reports the stable fraction
 (:math:`1 -` fraction diverged), the statistics ``mean``, ``p05``,
-``p50``, ``p95`` of every metric over the runs where it is defined, and
-bands over time (mean and 5-95 % percentiles) of the tracking error of the
-first output, :math:`y_0 - y_{d,0}` (:math:`\theta_m - \sin t` for the
-robot), and of the fault estimate.
+``p50``, ``p95`` of every metric over the **stable** runs only (a study
+whose runs all diverged has no metric statistics: they are NaN with count
+0), the diverged runs separately (their count, fraction and divergence
+times), and bands over time (mean and 5-95 % percentiles) of the tracking
+error of the first output, :math:`y_0 - y_{d,0}`, and of the fault
+estimate.
 """
 
 import itertools
@@ -23,13 +30,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_scalar, reject_kwargs
+from ._validation import as_scalar, check_scenario, check_scenarios, reject_kwargs
 from .batch import simulate_batch
 from .closedloop import default_gains
-from .faults import SCENARIOS
+from .defaults import DEFAULT_DT
+from .metrics import _check_window
 from .model import NCSModel
 from .network import FilterSpec, NetworkSpec
-from .robot import single_link_robot
+from .simulation import compute_metrics
 
 __all__ = ['Case', 'grid', 'run_monte_carlo', 'MonteCarloResult',
            'summarize', 'flatten_metrics', 'plot_bands', 'connect_scheduler']
@@ -47,8 +55,9 @@ class Case:
         None: the mean-value filter with the model's rate.
     gains : LoopGains or None
         None: :func:`default_gains` of the model.
-    model : NCSModel or None
-        None: :func:`single_link_robot`.
+    model : NCSModel
+        The plant (required: :func:`run_monte_carlo` rejects a case without
+        one).
     compensation : bool
     params : dict
         Free-form labels (for example the mean delay), copied to each run.
@@ -74,19 +83,25 @@ def grid(scenarios=('case2-disturbed',), networks=None, gains=None,
         Default ``{'mean': None}``.
     gains : dict of str to LoopGains/None, optional
         Default ``{'default': None}``.
-    model : NCSModel, optional
+    model : NCSModel
+        The plant of every case (required).
     compensation : bool, optional
 
     Returns
     -------
     list of Case
+
+    Raises
+    ------
+    TypeError
+        If `model` is missing or not an NCSModel.
     """
+    if not isinstance(model, NCSModel):
+        raise TypeError("model must be an NCSModel (grid has no default "
+                        f"model); received {type(model).__name__}")
     networks = {'mean': None} if networks is None else dict(networks)
     gains = {'default': None} if gains is None else dict(gains)
-    for sc in scenarios:
-        if sc not in SCENARIOS:
-            raise ValueError(f"scenarios must list names of {list(SCENARIOS)};"
-                             f" received {sc!r}")
+    scenarios = check_scenarios(scenarios)
     cases = []
     for sc, (nname, net), (gname, gn) in itertools.product(
             scenarios, networks.items(), gains.items()):
@@ -143,16 +158,31 @@ def summarize(values):
             'p95': float(p95), 'count': int(x.size)}
 
 
-def _run_chunk(case, runs, seed, duration, dt, keep_every):
+def _run_metrics(res, j, change_times, duration, windows):
+    """compute_metrics of run `j` of a BatchResult, truncated at its divergence."""
+    T = res.t
+    nk = T.size
+    if res.diverged[j]:
+        nk = max(2, int(np.sum(T < res.diverged_at[j])))
+    sig = {k: res.signals[k][j][:, :nk] for k in ('y', 'yd', 'f', 'fhat', 'u')}
+    return compute_metrics(T[:nk], sig['y'], sig['yd'], sig['f'], sig['fhat'],
+                           sig['u'], change_times, bool(res.diverged[j]),
+                           windows=windows, duration=duration)
+
+
+def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None):
     """Simulate one chunk of runs of a case (a picklable task)."""
-    model = single_link_robot() if case.model is None else case.model
+    from .faults import fault_change_times, scenario_exogenous
+    model = case.model
     gains = default_gains(model) if case.gains is None else case.gains
     res = simulate_batch(model, runs=np.asarray(runs), seed=seed,
                          scenario=case.scenario, gains=gains,
                          network=case.network, duration=duration, dt=dt,
                          compensation=case.compensation,
-                         store=('y', 'yd', 'fhat'), metrics=True,
+                         store=('y', 'yd', 'f', 'fhat', 'u'), metrics=False,
                          chunk_size=max(1, len(runs)))
+    changes = fault_change_times(
+        scenario_exogenous(model, case.scenario, seed)['fault'])
     per_run = []
     for j, r in enumerate(res.runs):
         row = {'case': case.name, 'run': int(r),
@@ -162,7 +192,8 @@ def _run_chunk(case, runs, seed, duration, dt, keep_every):
                                else float(res.diverged_at[j])),
                'simulated_s': float(res.simulated_s[j])}
         row.update(case.params)
-        row.update(flatten_metrics(res.metrics[j]))
+        row.update(flatten_metrics(_run_metrics(res, j, changes, duration,
+                                                windows)))
         per_run.append(row)
     sl = slice(None, None, keep_every)
     err = res.y[:, 0, sl] - res.yd[:, 0, sl]
@@ -251,7 +282,7 @@ class MonteCarloResult:
         return names
 
     def summary(self, case=None):
-        """Statistics of every metric (and the stable fraction) of a case.
+        """Statistics of every metric over the stable runs; the diverged runs apart.
 
         Parameters
         ----------
@@ -261,37 +292,74 @@ class MonteCarloResult:
         Returns
         -------
         dict
-            ``stable_fraction``, ``runs`` and ``metrics``: name ->
-            :func:`summarize` dict.  Settling times and tracking RMS are
-            summarised over the runs where they are defined (their
-            ``count``).
+            ``runs``
+                Number of runs.
+            ``stable_fraction``
+                Fraction of the runs that did not diverge.
+            ``stable_runs``, ``diverged_runs``
+                Their counts.
+            ``diverged_fraction``
+                ``diverged_runs / runs``.
+            ``diverged_at_s``
+                Divergence time of each diverged run (s), sorted.
+            ``metrics``
+                Name -> :func:`summarize` dict **over the stable runs only**
+                (within them, over the runs where the metric is defined: its
+                ``count``).  With no stable run every statistic is NaN with
+                ``count`` 0: metrics of diverged runs describe truncated
+                trajectories and are never averaged in.  The entry
+                ``diverged_at`` summarises the divergence times of the
+                diverged runs.
         """
         rows = self.rows(case)
+        stable = [r for r in rows if not r['diverged']]
+        times = sorted(float(r['diverged_at']) for r in rows if r['diverged']
+                       and r['diverged_at'] is not None)
+        n_div = len(rows) - len(stable)
         out = {'runs': len(rows), 'stable_fraction': self.stable_fraction(case),
-               'metrics': {}}
+               'stable_runs': len(stable), 'diverged_runs': n_div,
+               'diverged_fraction': (n_div / len(rows) if rows
+                                     else float('nan')),
+               'diverged_at_s': times, 'metrics': {}}
         for name in self.metric_names():
             out['metrics'][name] = summarize([r.get(name, np.nan)
-                                              for r in rows])
-        out['metrics']['diverged_at'] = summarize(
-            [np.nan if r['diverged_at'] is None else r['diverged_at']
-             for r in rows])
+                                              for r in stable])
+        out['metrics']['diverged_at'] = summarize(times)
         return out
 
     def table(self):
         """One summary line per case: name, stable fraction, median tracking RMS.
 
+        The RMS is that of the first output over the last RMS window (the
+        latest-ending ``track_rms_{t0}_{t1}``), over the stable runs.
+
         Returns
         -------
         list of dict
+            Keys ``case``, ``runs``, ``stable_fraction``, ``stable_runs``,
+            ``diverged_runs``, ``'<rms key>[0] p50'`` and the case's params.
         """
+        rms_keys = [k for k in self.metric_names()
+                    if k.startswith('track_rms_') and k.endswith('[0]')]
+        key = max(rms_keys, key=_window_end, default=None)
         out = []
         for c in self.cases:
             s = self.summary(c.name)
-            rms = s['metrics'].get('track_rms_60_100[0]', {}).get('p50')
-            out.append({'case': c.name, 'runs': s['runs'],
-                        'stable_fraction': s['stable_fraction'],
-                        'track_rms_60_100[0] p50': rms, **c.params})
+            row = {'case': c.name, 'runs': s['runs'],
+                   'stable_fraction': s['stable_fraction'],
+                   'stable_runs': s['stable_runs'],
+                   'diverged_runs': s['diverged_runs']}
+            if key is not None:
+                row[f'{key} p50'] = s['metrics'].get(key, {}).get('p50')
+            row.update(c.params)
+            out.append(row)
         return out
+
+
+def _window_end(key):
+    # 'track_rms_60_100[0]' -> (100.0, 60.0): sort by end, then start
+    t0, t1 = key[len('track_rms_'):].split('[')[0].split('_')
+    return float(t1), float(t0)
 
 
 def connect_scheduler(scheduler, timeout=10.0):
@@ -336,15 +404,17 @@ def connect_scheduler(scheduler, timeout=10.0):
             f"within {timeout:g} s ({type(exc).__name__}: {exc})") from None
 
 
-def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0, dt=0.01,
-                    scheduler=None, progress=True, chunk_size=100,
-                    keep_every=10, retries=2, timeout=5.0, **kwargs):
+def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
+                    dt=DEFAULT_DT, scheduler=None, progress=True,
+                    chunk_size=100, keep_every=10, retries=2, timeout=5.0,
+                    windows=None, **kwargs):
     """Run every case for `runs` seeds; locally or on a dask cluster.
 
     Parameters
     ----------
-    cases : list of Case, optional
-        Default ``grid()``: ``case2-disturbed`` over the mean-value filter.
+    cases : list of Case
+        The study (required; :func:`grid` builds one): each case names its
+        model.
     runs : int, optional
         Runs per case.
     seed : int, optional
@@ -367,28 +437,39 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0, dt=0.01,
         Retries of a failed task on the cluster.
     timeout : float, optional
         Seconds to wait for the scheduler.
+    windows : sequence of (t0, t1), optional
+        RMS windows of every run's metrics (s); default derived from
+        `duration` and the fault change times
+        (:func:`~ncsftc_control.metrics.default_rms_windows`).
 
     Returns
     -------
     MonteCarloResult
+
+    Raises
+    ------
+    TypeError
+        If `cases` is missing, or a case has no model.
     """
     reject_kwargs(kwargs)
-    cases = grid() if cases is None else list(cases)
+    if cases is None:
+        raise TypeError("cases must be a list of Case (there is no default "
+                        "study: build one with grid(model=...)); received None")
+    cases = list(cases)
     for k, c in enumerate(cases):
         if not isinstance(c, Case):
             raise TypeError(f"cases[{k}] must be a Case; received "
                             f"{type(c).__name__}")
-        if c.scenario not in SCENARIOS:
-            raise ValueError(f"cases[{k}].scenario must be one of "
-                             f"{list(SCENARIOS)}; received {c.scenario!r}")
+        check_scenario(c.scenario, f"cases[{k}].scenario")
+        if not isinstance(c.model, NCSModel):
+            raise TypeError(f"cases[{k}].model must be an NCSModel (a case "
+                            "names its model); received "
+                            f"{type(c.model).__name__}")
         if c.network is not None and not isinstance(c.network,
                                                      (FilterSpec, NetworkSpec)):
             raise TypeError(f"cases[{k}].network must be None, a FilterSpec "
                             f"or a NetworkSpec; received "
                             f"{type(c.network).__name__}")
-        if c.model is not None and not isinstance(c.model, NCSModel):
-            raise TypeError(f"cases[{k}].model must be an NCSModel; received "
-                            f"{type(c.model).__name__}")
     if len({c.name for c in cases}) != len(cases):
         raise ValueError("cases must have distinct names")
     runs = as_scalar(runs, 'runs', integer=True, positive=True)
@@ -399,6 +480,9 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0, dt=0.01,
                            positive=True)
     keep_every = as_scalar(keep_every, 'keep_every', integer=True,
                            positive=True)
+    if windows is not None:
+        windows = [_check_window(w, f'windows[{k}]')
+                   for k, w in enumerate(windows)]
     tasks = [(ci, list(range(s, min(runs, s + chunk_size))))
              for ci in range(len(cases)) for s in range(0, runs, chunk_size)]
     bar = _progress(progress, runs * len(cases))
@@ -408,7 +492,7 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0, dt=0.01,
     if scheduler is None:
         for ti, (ci, rr) in enumerate(tasks):
             outputs[ti] = _run_chunk(cases[ci], rr, seed, duration, dt,
-                                     keep_every)
+                                     keep_every, windows)
             bar.update(len(rr))
     else:
         client = connect_scheduler(scheduler, timeout)
@@ -417,7 +501,8 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0, dt=0.01,
         futs = {}
         for ti, (ci, rr) in enumerate(tasks):
             fut = client.submit(_run_chunk, cases[ci], rr, seed, duration, dt,
-                                keep_every, retries=retries, pure=False,
+                                keep_every, windows, retries=retries,
+                                pure=False,
                                 key=f"ncsftc-mc-{ti}-{time.time_ns()}")
             futs[fut.key] = (ti, fut)
         for fut in as_completed([f for _, f in futs.values()],

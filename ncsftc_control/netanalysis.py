@@ -31,11 +31,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_scalar
+from ._validation import as_scalar, check_scenario
 from .agechain import age_chain
 from .closedloop import loop_blocks
 from .design import LoopGains
-from .faults import SCENARIOS, GaussianNoise, SinusoidalDisturbance, scenario_exogenous
+from .faults import GaussianNoise, SinusoidalDisturbance, scenario_exogenous
 from .jumpsystem import VARIANTS, loop_jump_system
 from .model import check_model
 from .msanalysis import (
@@ -207,9 +207,7 @@ def stationary_inputs(model, gains, jls, scenario='case2-disturbed', *,
     noise_cov : ndarray, shape (nw, nw)
 
     """
-    if scenario not in SCENARIOS:
-        raise ValueError(f"scenario must be one of {list(SCENARIOS)}; "
-                         f"received {scenario!r}")
+    check_scenario(scenario)
     labels = list(jls.inputs)
     nw = len(labels)
     idx = {lab: i for i, lab in enumerate(labels)}

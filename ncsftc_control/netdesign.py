@@ -74,9 +74,11 @@ def effective_rate_model(model, rate):
     """
     check_model(model)
     rate = as_scalar(rate, 'rate', positive=True)
-    return NCSModel(model.A, model.B, model.C, model.E, g=model._g,
-                    gamma=model.gamma, lam=rate,
-                    g_jacobian=model._g_jacobian, name=model.name)
+    out = NCSModel(model.A, model.B, model.C, model.E, g=model._g,
+                   gamma=model.gamma, lam=rate,
+                   g_jacobian=model._g_jacobian, name=model.name)
+    out.sensor_noise_std = getattr(model, 'sensor_noise_std', None)
+    return out
 
 
 @dataclass

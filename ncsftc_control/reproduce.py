@@ -48,12 +48,13 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
-from ._validation import as_scalar, reject_kwargs
+from ._validation import as_scalar, check_scenario, check_scenarios, finite_or_none, reject_kwargs
 from .design import LoopGains, regulator_feedforward, sine_exosystem
 from .faults import SCENARIOS
 from .robot import PAPER_GAINS, single_link_robot
 
-__all__ = ['CONFIGS', 'PAPER_DT', 'PAPER_TAU1', 'FIGURES', 'JSON_KEYS',
+__all__ = ['CONFIGS', 'PAPER_DT', 'PAPER_TAU1', 'PAPER_RMS_WINDOWS',
+           'FIGURES', 'JSON_KEYS',
            'paper_loop_gains', 'baseline_blocks', 'run_config', 'reproduce',
            'runs_json', 'markdown_table', 'check_targets', 'targets_table',
            'draw_figures']
@@ -72,6 +73,12 @@ PAPER_TAU1 = 0.01
 
 #: Step of the stored trajectories (s); continuous runs are sampled at it.
 STEP = 0.01
+
+#: The paper's tracking windows (s): after the last fault change (60-100 s,
+#: Figures 6-9) and before the first (5-20 s, Figures 4-5), in the order of
+#: :data:`JSON_KEYS`; their metric keys are ``track_rms_60_100`` and
+#: ``track_rms_5_20``.
+PAPER_RMS_WINDOWS = ((60.0, 100.0), (5.0, 20.0))
 
 #: Keys of each run in the JSON, in order.
 JSON_KEYS = ('scenario', 'config', 'fault_est_settle_s',
@@ -179,16 +186,15 @@ def run_config(scenario, config, *, duration=100.0, seed=0, design='lmi',
     -------
     ScenarioResult
         Trajectories resampled to :data:`STEP`; metrics computed at the
-        simulation's own resolution.
+        simulation's own resolution, over the paper's windows
+        :data:`PAPER_RMS_WINDOWS`.
     """
     from .closedloop import default_gains
     from .design import design_pole_placement
     from .observers import create_learning_observer_iosystem
     from .simulation import run_scenario
     reject_kwargs(kwargs)
-    if scenario not in SCENARIOS:
-        raise ValueError(f"scenario must be one of {list(SCENARIOS)}; "
-                         f"received {scenario!r}")
+    check_scenario(scenario)
     if config not in CONFIGS:
         raise ValueError(f"config must be one of {list(CONFIGS)}; received "
                          f"{config!r}")
@@ -197,7 +203,8 @@ def run_config(scenario, config, *, duration=100.0, seed=0, design='lmi',
                          f"{design!r}")
     duration = as_scalar(duration, 'duration', positive=True)
     model = single_link_robot()
-    common = dict(model=model, duration=duration, seed=seed, config=config)
+    common = dict(model=model, duration=duration, seed=seed, config=config,
+                  windows=PAPER_RMS_WINDOWS)
     if config in ('ftc', 'noftc'):
         gains = (default_gains(model) if design == 'lmi'
                  else design_pole_placement(model))
@@ -227,15 +234,6 @@ def run_config(scenario, config, *, duration=100.0, seed=0, design='lmi',
     return res
 
 
-def _finite_or_none(val):
-    if isinstance(val, (list, tuple, np.ndarray)):
-        return [_finite_or_none(v) for v in val]
-    if val is None or isinstance(val, bool):
-        return val
-    val = float(val)
-    return val if np.isfinite(val) else None
-
-
 def runs_json(results):
     """The JSON document ``{"runs": [...]}`` of a list of results.
 
@@ -255,7 +253,7 @@ def runs_json(results):
         run = {'scenario': res.scenario, 'config': res.config}
         for key in JSON_KEYS[2:]:
             val = res.metrics[key]
-            run[key] = bool(val) if key == 'diverged' else _finite_or_none(val)
+            run[key] = bool(val) if key == 'diverged' else finite_or_none(val)
         runs.append(run)
     return {'runs': runs}
 
@@ -493,10 +491,7 @@ def reproduce(out, json_path=None, *, duration=100.0, scenarios=SCENARIOS,
         ``run_times_s`` and ``elapsed_s``.
     """
     reject_kwargs(kwargs)
-    for sc in scenarios:
-        if sc not in SCENARIOS:
-            raise ValueError(f"scenarios must be a subset of {list(SCENARIOS)};"
-                             f" received {sc!r}")
+    scenarios = check_scenarios(scenarios)
     for cf in configs:
         if cf not in CONFIGS:
             raise ValueError(f"configs must be a subset of {list(CONFIGS)}; "

@@ -12,10 +12,15 @@ import numpy as np
 from .model import NCSModel
 
 __all__ = ['single_link_robot', 'PAPER_GAINS', 'PAPER_AUGMENTED',
-           'PAPER_FAULT_CASES', 'ROBOT_GAMMA']
+           'PAPER_FAULT_CASES', 'ROBOT_GAMMA', 'ROBOT_SENSOR_NOISE_STD']
 
 #: Lipschitz constant of g(t, x) = [0, 0, 0, -0.333 sin x3] (Section 5).
 ROBOT_GAMMA = 0.333
+
+#: Standard deviation of the robot's sensor noise (encoder grade: 0.5 mrad on
+#: theta_m, 2 mrad/s on omega_m); not from the paper, which gives none.  The
+#: ``case2-disturbed`` scenario reads it as the model's ``sensor_noise_std``.
+ROBOT_SENSOR_NOISE_STD = (5e-4, 2e-3)
 
 _A = [[0.0, 1.0, 0.0, 0.0],
       [-48.6, -1.25, 48.6, 0.0],
@@ -112,5 +117,7 @@ def single_link_robot(lam=1.0):
     (4, 1, 2, 1)
 
     """
-    return NCSModel(_A, _B, _C, _E, g=_robot_g, gamma=ROBOT_GAMMA, lam=lam,
-                    g_jacobian=_robot_g_jacobian, name='robot')
+    model = NCSModel(_A, _B, _C, _E, g=_robot_g, gamma=ROBOT_GAMMA, lam=lam,
+                     g_jacobian=_robot_g_jacobian, name='robot')
+    model.sensor_noise_std = ROBOT_SENSOR_NOISE_STD
+    return model

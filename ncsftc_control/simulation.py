@@ -4,8 +4,9 @@
 :func:`simulate` is :func:`control.input_output_response` with the
 toolbox's conventions (a step limit in continuous time so fault steps are
 resolved; divergence reported as :class:`SimulationDivergedError`).
-:func:`run_scenario` builds the loop for a named scenario, runs it and
-returns a :class:`ScenarioResult` with the metrics of the paper's figures.
+:func:`run_scenario` builds the loop of a model for a named scenario, runs
+it and returns a :class:`ScenarioResult` with its metrics
+(:func:`compute_metrics`: per fault channel, output and input).
 """
 
 from dataclasses import dataclass, field
@@ -14,12 +15,25 @@ import numpy as np
 from control import InterconnectedSystem, NonlinearIOSystem, StateSpace, input_output_response
 from scipy.integrate import solve_ivp
 
-from ._validation import as_scalar, check_dt
+from ._validation import as_scalar, check_dt, check_scenario
 from .closedloop import create_ncs_iosystem
+from .defaults import DEFAULT_STEP
 from .errors import SimulationDivergedError
-from .faults import SCENARIOS, fault_change_times
-from .metrics import fault_settling_times, final_abs_error, peak_abs, tracking_rms
-from .robot import single_link_robot
+from .faults import fault_change_times
+from .metrics import (
+    SETTLE_TOL,
+    _check_window,
+    channel_change_times,
+    channel_settling_times,
+    default_final_window,
+    default_rms_windows,
+    final_abs_error,
+    peak_abs,
+    rms_window_key,
+    settling_per_change,
+    tracking_rms,
+)
+from .model import check_model
 
 __all__ = ['simulate', 'run_scenario', 'ScenarioResult', 'signal_block',
            'time_vector', 'LoopEvaluator', 'exogenous_breaks', 'SOLVER_DEFAULTS']
@@ -570,8 +584,9 @@ class ScenarioResult:
     diverged : bool
     diverged_at : float or None
     metrics : dict
-        ``fault_est_settle_s``, ``fault_est_final_abs_err``,
-        ``track_rms_60_100``, ``track_rms_5_20``, ``peak_u``, ``diverged``.
+        :func:`compute_metrics` of the run.
+    windows : list of tuple of float
+        The RMS windows of ``metrics``.
 
     """
 
@@ -586,58 +601,134 @@ class ScenarioResult:
     diverged: bool = False
     diverged_at: float = None
     metrics: dict = field(default_factory=dict)
+    windows: list = field(default_factory=list)
 
 
-def compute_metrics(t, y, yd, f, fhat, u, change_times, diverged):
-    """The standard metric dict of a run (see :class:`ScenarioResult`).
+def compute_metrics(t, y, yd, f, fhat, u, change_times, diverged, *,
+                    windows=None, duration=None, changes_per_channel=None,
+                    final_window=None, tol=SETTLE_TOL):
+    r"""The metric dict of a run, per fault channel, output and input.
+
+    Keys (``l`` fault channels, ``p`` outputs, ``m`` inputs):
+
+    ``fault_est_settle_s``
+        List over `change_times`: the settling time after that change of
+        the slowest channel that changes then (for one channel: that
+        channel's); None if it never settles, or the change is after the
+        run.
+    ``fault_est_settle_s_ch{j}``
+        For each channel ``j``: its settling time after each of its own
+        changes inside the run
+        (:func:`~ncsftc_control.metrics.channel_settling_times`), so
+        another channel's change does not cut its window.
+    ``fault_est_final_abs_err``
+        Mean ``|fhat - f|`` over the final window: a float if ``l == 1``,
+        else a list per channel.
+    ``fault_est_final_abs_err_per_channel``
+        The same, always a list of ``l``.
+    ``track_rms_{t0:g}_{t1:g}``
+        For each RMS window, the RMS of ``y - yd`` per output (a list of
+        ``p``; None entries if the window holds no sample).
+    ``peak_u``, ``peak_u_per_input``
+        Largest ``|u|`` over all inputs, and per input.
+    ``diverged``
+        bool.
 
     Parameters
     ----------
     t : ndarray, shape (N,)
-    y, yd, f, fhat, u : ndarray, shape (signals, N)
+    y, yd : ndarray, shape (p, N)
+        Outputs and references.
+    f, fhat : ndarray, shape (l, N)
+        True and estimated faults.
+    u : ndarray, shape (m, N)
+        Control inputs.
     change_times : list of float
+        Fault change times (the union over the channels).
     diverged : bool
+        Whether the run diverged (the signals end before its duration).
+    windows : sequence of (t0, t1), optional
+        RMS windows (s).  Default
+        :func:`~ncsftc_control.metrics.default_rms_windows` of `duration`
+        and `change_times`.
+    duration : float, optional
+        The run's intended length (s), default ``t[-1] - t[0]``; pass it for
+        a diverged (truncated) run so the default windows are those of the
+        full run.
+    changes_per_channel : sequence of sequence of float, optional
+        Each channel's change times.  Default:
+        :func:`~ncsftc_control.metrics.channel_change_times` of `f` (the
+        times of `change_times` inside the run where that channel changes).
+    final_window : float, optional
+        Length (s) of the final-error window, ending at ``t[-1]``; default
+        :func:`~ncsftc_control.metrics.default_final_window` of `duration`.
+    tol : float, optional
+        Settling band relative to each change's size (default 0.05).
 
     Returns
     -------
     dict
+        The keys above.
 
     """
-    inside = [tc for tc in change_times if tc <= t[-1]]
-    settle = fault_settling_times(t, f[0], fhat[0], inside) if inside else []
-    settle += [None] * (len(change_times) - len(inside))
-    final = final_abs_error(t, f, fhat)
-    return {
-        'fault_est_settle_s': settle,
-        'fault_est_final_abs_err': final[0] if len(final) == 1 else final,
-        'track_rms_60_100': tracking_rms(t, y, yd, 60.0, 100.0),
-        'track_rms_5_20': tracking_rms(t, y, yd, 5.0, 20.0),
-        'peak_u': peak_abs(u),
-        'diverged': bool(diverged),
+    t = np.asarray(t, dtype=float)
+    f, fhat = np.atleast_2d(f), np.atleast_2d(fhat)
+    changes = sorted(float(c) for c in change_times)
+    duration = (float(t[-1] - t[0]) if duration is None
+                else as_scalar(duration, 'duration', positive=True))
+    if windows is None:
+        windows = default_rms_windows(duration, changes, start=float(t[0]))
+    if changes_per_channel is None:
+        changes_per_channel = channel_change_times(t, f, changes)
+    changes_per_channel = [sorted(float(c) for c in ch)
+                           for ch in changes_per_channel]
+    per_channel = channel_settling_times(t, f, fhat, changes_per_channel, tol)
+    final_window = (default_final_window(duration) if final_window is None
+                    else as_scalar(final_window, 'final_window', positive=True))
+    final = final_abs_error(t, f, fhat, final_window)
+    out = {
+        'fault_est_settle_s': settling_per_change(changes, changes_per_channel,
+                                                  per_channel),
     }
+    for j, settle in enumerate(per_channel):
+        out[f'fault_est_settle_s_ch{j}'] = settle
+    out.update({
+        'fault_est_final_abs_err': final[0] if len(final) == 1 else final,
+        'fault_est_final_abs_err_per_channel': final,
+    })
+    for win in windows:
+        key = rms_window_key(win)
+        out[key] = tracking_rms(t, y, yd, *win)
+    u = np.atleast_2d(u)
+    out['peak_u'] = peak_abs(u)
+    out['peak_u_per_input'] = [peak_abs(row) for row in u]
+    out['diverged'] = bool(diverged)
+    return out
 
 
 __all__.append('compute_metrics')
 
 
 def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
-                 step=0.01, seed=0, gains=None, config='ftc',
-                 compensation=True, max_step=None, **kwargs):
+                 step=DEFAULT_STEP, seed=0, gains=None, config='ftc',
+                 compensation=True, max_step=None, windows=None, **kwargs):
     """Build the loop for a named scenario, simulate it, compute metrics.
 
     Parameters
     ----------
     scenario : str, optional
-        One of ``case1``, ``case2``, ``case2-disturbed``, ``nofault``.
-    model : NCSModel, optional
-        Default: :func:`single_link_robot`.
+        One of :data:`~ncsftc_control.faults.SCENARIOS` (default
+        ``'case1'``).
+    model : NCSModel
+        The plant (required: there is no default model).
     duration : float, optional
         Length of the run (s), default 100.
     dt : float, optional
         0 (continuous, default) or the sample time of a sampled loop.
     step : float, optional
-        Output sample step in continuous time (default 0.01 s); equals `dt`
-        in sampled time.
+        Output sample step in continuous time (default
+        :data:`~ncsftc_control.defaults.DEFAULT_STEP`); equals `dt` in
+        sampled time.
     seed : int, optional
         Seed of the disturbance and noise.
     gains : LoopGains, optional
@@ -650,6 +741,9 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
         Largest solver step in continuous time; default none (the run is
         integrated in pieces between the fault changes and noise samples,
         see :func:`simulate`).
+    windows : sequence of (t0, t1), optional
+        RMS windows of the metrics (default: derived from `duration` and the
+        fault change times, see :func:`compute_metrics`).
     **kwargs
         Passed to :func:`create_ncs_iosystem` (replacement blocks).
 
@@ -658,18 +752,25 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
     ScenarioResult
         A run that diverges is returned truncated with ``diverged=True``.
 
+    Raises
+    ------
+    TypeError
+        If `model` is missing or not an NCSModel.
+
     """
-    if scenario not in SCENARIOS:
-        raise ValueError(f"scenario must be one of {list(SCENARIOS)}; "
-                         f"received {scenario!r}")
+    check_scenario(scenario)
+    if model is None:
+        raise TypeError("model must be an NCSModel: run_scenario has no "
+                        "default model; received None")
+    check_model(model)
     dt = check_dt(dt)
-    model = single_link_robot() if model is None else model
+    duration = as_scalar(duration, 'duration', positive=True)
     clsys = create_ncs_iosystem(model, gains=gains, scenario=scenario,
                                 seed=seed, dt=dt, compensation=compensation,
                                 **kwargs)
     T = time_vector(duration, dt if dt else step)
     exo = clsys.syslist[0]
-    changes = fault_change_times(getattr(exo, 'fault_profiles', []))
+    changes = fault_change_times(getattr(exo, 'fault_profiles', []) or [])
     diverged_at = None
     try:
         resp = simulate(clsys, T, max_step=max_step)
@@ -677,22 +778,30 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
         out = {k: signal_block(resp, k) for k in ('y', 'yd', 'fhat', 'f', 'u')}
     except SimulationDivergedError as exc:
         diverged_at = exc.time
-        t = T[T < exc.time] if np.any(T < exc.time) else T[:2]
-        out = _rerun_truncated(clsys, t, max_step)
+        t = T[T < exc.time] if np.sum(T < exc.time) >= 2 else T[:2]
+        out = _rerun_truncated(clsys, t, max_step, model)
+    if windows is None:
+        windows = default_rms_windows(duration, changes)
+    else:
+        windows = [_check_window(w, f'windows[{k}]')
+                   for k, w in enumerate(windows)]
     res = ScenarioResult(scenario=scenario, config=config, t=t,
                          diverged=diverged_at is not None,
-                         diverged_at=diverged_at, **out)
+                         diverged_at=diverged_at, windows=list(windows), **out)
     res.metrics = compute_metrics(t, res.y, res.yd, res.f, res.fhat, res.u,
-                                  changes, res.diverged)
+                                  changes, res.diverged, windows=windows,
+                                  duration=duration)
     return res
 
 
-def _rerun_truncated(clsys, t, max_step):
-    # Re-run up to just before the divergence so the trajectory is returned.
+def _rerun_truncated(clsys, t, max_step, model):
+    # Re-run up to just before the divergence so the trajectory is returned;
+    # if even that fails, NaN signals with one row per signal.
     try:
         resp = simulate(clsys, t, max_step=max_step)
         return {k: signal_block(resp, k) for k in ('y', 'yd', 'fhat', 'f', 'u')}
     except SimulationDivergedError:
-        nan = np.full((1, t.size), np.nan)
-        return {k: nan for k in ('y', 'yd', 'fhat', 'f', 'u')}
+        rows = {'y': model.p, 'yd': model.p, 'fhat': model.l, 'f': model.l,
+                'u': model.m}
+        return {k: np.full((r, t.size), np.nan) for k, r in rows.items()}
 
