@@ -36,6 +36,7 @@ from ncsftc_control.netdesign import (
     effective_rate_model,
 )
 from ncsftc_control.network import Exponential, NetworkSpec
+from ncsftc_control.reproduce import PAPER_RMS_WINDOWS
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'tests'))
 from plants import two_pendulums  # noqa: E402
@@ -108,7 +109,7 @@ def main(argv=None):
                   gains=pp, model=eff)]
     t0 = time.perf_counter()
     mc = run_monte_carlo(cases, runs=args.runs, seed=0, duration=100.0,
-                         progress=False)
+                         progress=False, windows=PAPER_RMS_WINDOWS)
     out['monte_carlo_wall_s'] = time.perf_counter() - t0
     out['monte_carlo'] = {c.name: summarize_mc(mc, c.name, c.model) for c in cases}
     for name, s in out['monte_carlo'].items():
@@ -124,7 +125,7 @@ def main(argv=None):
     pmc = run_monte_carlo([Case('pendulums', scenario='case1', network=pnet,
                                 gains=pdes.gains, model=pm)],
                           runs=args.pendulum_runs, seed=0, duration=100.0,
-                          progress=False)
+                          progress=False, windows=PAPER_RMS_WINDOWS)
     out['pendulums']['monte_carlo'] = summarize_mc(pmc, 'pendulums', pm)
     print('pendulums', json.dumps(out['pendulums']), flush=True)
     # scaling with K and with the state size (rho + certificate + cost)

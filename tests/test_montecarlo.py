@@ -25,7 +25,7 @@ def gains():
 @pytest.fixture(scope='module')
 def cases(gains):
     return grid(networks={'mean': None, 'exp': NetworkSpec()},
-                gains={'lmi': gains})
+                gains={'lmi': gains}, model=nc.single_link_robot())
 
 
 @pytest.fixture(scope='module')
@@ -61,7 +61,8 @@ def test_local_study(local, cases, gains):
     assert local.stable_fraction(cases[1].name) == 0.0
     assert len(local.per_run) == 12 and not local.failed
     # Per-run results equal a direct batch of the same runs.
-    direct = simulate_batch(runs=6, seed=11, gains=gains, duration=4.0)
+    direct = simulate_batch(nc.single_link_robot(), runs=6, seed=11,
+                            gains=gains, duration=4.0)
     rows = local.rows(cases[0].name)
     for j, row in enumerate(sorted(rows, key=lambda r: r['run'])):
         assert row['seed'] == 11 + j
@@ -70,6 +71,21 @@ def test_local_study(local, cases, gains):
     s = local.summary(cases[1].name)
     assert s['metrics']['diverged_at']['count'] == 6
     assert 0 < s['metrics']['diverged_at']['p50'] < 4
+    # every run of the packet-channel case diverged: the diverged runs are
+    # reported apart and no metric statistic is computed from them
+    assert (s['stable_runs'], s['diverged_runs']) == (0, 6)
+    assert s['diverged_fraction'] == 1.0
+    times = sorted(r['diverged_at'] for r in local.rows(cases[1].name))
+    assert s['diverged_at_s'] == times
+    for name, stat in s['metrics'].items():
+        if name != 'diverged_at':
+            assert stat['count'] == 0 and np.isnan(stat['mean']), name
+    # the stable case: statistics over its 6 stable runs, equal to numpy's
+    s0 = local.summary(cases[0].name)
+    assert (s0['stable_runs'], s0['diverged_runs']) == (6, 0)
+    peaks = [r['peak_u'] for r in local.rows(cases[0].name)]
+    np.testing.assert_allclose(s0['metrics']['peak_u']['mean'], np.mean(peaks),
+                               rtol=1e-12)
     assert local.simulated_s < 12 * 4.0
     b = local.bands[cases[0].name]
     assert b['track_err'].shape == (6, b['t'].size)
@@ -104,7 +120,8 @@ def test_dask_cluster_gives_identical_per_run_results(local, cases):
         assert remote.engine.startswith('tcp://127.0.0.1')
         assert canonical(remote) == canonical(local)
         # A chunk that fails on the cluster is reported, not lost silently.
-        bad = Case(name='bad', network=NetworkSpec(), gains=object())
+        bad = Case(name='bad', network=NetworkSpec(), gains=object(),
+                   model=cases[0].model)
         res = run_monte_carlo([cases[0], bad], runs=2, duration=1.0,
                               progress=False, retries=0,
                               scheduler=cluster.scheduler_address)
@@ -138,7 +155,8 @@ def check_lost_worker(cluster, case):
 
 def test_unreachable_scheduler():
     with pytest.raises(ConnectionError, match="scheduler: cannot reach the dask scheduler"):
-        run_monte_carlo(runs=1, duration=1.0, progress=False,
+        run_monte_carlo(grid(model=nc.single_link_robot()), runs=1,
+                        duration=1.0, progress=False,
                         scheduler='tcp://127.0.0.1:9', timeout=1.0)
     with pytest.raises(TypeError, match='scheduler must be an address string'):
         connect_scheduler(5)
@@ -161,6 +179,9 @@ def test_cli_montecarlo(tmp_path):
     assert [r['seed'] for r in data['per_run']] == [2, 3, 4]
     assert {'run', 'seed', 'diverged'} <= set(data['per_run'][0])
     assert set(data['metrics']['peak_u']) == {'mean', 'p05', 'p50', 'p95'}
+    # the robot's command line keeps the paper's windows
+    assert 'track_rms_60_100[0]' in data['metrics']
+    assert data['stable_runs'] + data['diverged_runs'] == 3
     assert (out / 'track_err_bands.png').exists()
 
 
@@ -179,13 +200,51 @@ def test_cli_montecarlo_bad_input(tmp_path, capsys):
 
 
 def test_bad_input_errors(gains):
+    robot = nc.single_link_robot()
     with pytest.raises(TypeError, match=r'cases\[0\] must be a Case'):
         run_monte_carlo(['x'], runs=1)
-    with pytest.raises(ValueError, match='scenarios must list names of'):
-        grid(scenarios=('case9',))
+    with pytest.raises(ValueError, match=r"scenarios\[0\] must be one of .*received 'case9'"):
+        grid(scenarios=('case9',), model=robot)
     with pytest.raises(ValueError, match='runs must be > 0'):
-        run_monte_carlo(runs=0)
+        run_monte_carlo(grid(model=robot), runs=0)
     with pytest.raises(ValueError, match='cases must have distinct names'):
-        run_monte_carlo([Case('a'), Case('a')], runs=1)
+        run_monte_carlo([Case('a', model=robot), Case('a', model=robot)], runs=1)
     with pytest.raises(TypeError, match=r'cases\[0\].network must be None'):
-        run_monte_carlo([Case('a', network='exp')], runs=1)
+        run_monte_carlo([Case('a', network='exp', model=robot)], runs=1)
+    with pytest.raises(ValueError, match=r"cases\[0\].scenario must be one of .*'storm'"):
+        run_monte_carlo([Case('a', scenario='storm', model=robot)], runs=1)
+    with pytest.raises(ValueError, match=r'windows\[0\] must satisfy t0 < t1'):
+        run_monte_carlo(grid(model=robot), runs=1, windows=[(5.0, 1.0)])
+
+
+def test_model_is_required():
+    # no default plant: a missing model is a clear TypeError
+    with pytest.raises(TypeError, match='cases must be a list of Case.*received None'):
+        run_monte_carlo(runs=1)
+    with pytest.raises(TypeError, match=r'cases\[0\].model must be an NCSModel.*NoneType'):
+        run_monte_carlo([Case('a')], runs=1)
+    with pytest.raises(TypeError, match='model must be an NCSModel.*NoneType'):
+        grid()
+
+
+def test_two_fault_plant_metrics_per_channel():
+    # a plant with two fault channels: every channel faulted, each channel's
+    # settling measured after its own changes (20 s and 25 s for case1 here)
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).parent))
+    from plants import two_pendulums
+    model = two_pendulums(lam=2.0)
+    with __import__('warnings').catch_warnings():
+        __import__('warnings').simplefilter('ignore')
+        g = nc.design_pole_placement(model)
+    res = run_monte_carlo([Case('p', scenario='case1', gains=g, model=model)],
+                          runs=2, duration=30.0, progress=False)
+    row = res.rows('p')[0]
+    assert not row['diverged']
+    # default windows of a 30-s run with changes at 20 s and 25 s
+    assert {'track_rms_10_20[1]', 'track_rms_22.5_25[1]',
+            'track_rms_27.5_30[1]'} <= set(row)
+    assert np.isfinite(row['fault_est_settle_s_ch0[0]'])
+    assert np.isfinite(row['fault_est_settle_s_ch1[0]'])
+    assert np.isfinite(row['fault_est_final_abs_err_per_channel[1]'])
