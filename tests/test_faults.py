@@ -69,3 +69,109 @@ def test_fault_errors():
         scenario_exogenous(nc.single_link_robot(), 'storm')
     with pytest.raises(TypeError, match='unrecognized keywords: colour'):
         nc.create_fault_iosystem(1, colour='red')
+
+
+# --- named scenarios for any model -------------------------------------------
+
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from ncsftc_control.faults import (  # noqa: E402
+    SCENARIOS,
+    disturbance_direction,
+    output_ranges,
+    scenario_faults,
+    scenario_noise_std,
+)
+
+sys.path.insert(0, str(Path(__file__).parent))
+from plants import two_pendulums  # noqa: E402
+
+
+def test_robot_scenarios_are_the_documented_ones(robot):
+    """The robot's case2-disturbed, written out as docs/reproduction.md states it.
+
+    A load torque on the link (the last state equation, omega_1) of
+    0.02 (sin(0.7 t + p1) + 0.5 sin(2.3 t + p2) + 0.25 sin(6.1 t + p3)) and
+    encoder noise of 0.5 mrad and 2 mrad/s sampled every 10 ms.
+    """
+    ref_d = nc.SinusoidalDisturbance([[0], [0], [0], [1]], [0.02, 0.01, 0.005],
+                                     [0.7, 2.3, 6.1], seed=4)
+    ref_v = nc.GaussianNoise([5e-4, 2e-3], 0.01, seed=4)
+    exo = scenario_exogenous(robot, 'case2-disturbed', seed=4)
+    for t in (0.0, 3.21, 55.0, 99.99):
+        np.testing.assert_array_equal(exo['disturbance'](t), ref_d(t))
+        np.testing.assert_array_equal(exo['noise'](t), ref_v(t))
+    assert exo['noise'].period == 0.01
+    t = np.linspace(0, 100, 10001)
+    for name, ref in (('case1', nc.case1()), ('case2', nc.case2()),
+                      ('case2-disturbed', nc.case2()), ('nofault', nc.no_fault())):
+        faults = scenario_exogenous(robot, name)['fault']
+        assert len(faults) == 1
+        np.testing.assert_array_equal(faults[0](t), ref(t))
+
+
+def test_every_fault_channel_is_faulted():
+    model = two_pendulums()
+    t = np.linspace(0, 100, 10001)
+    f0, f1 = scenario_faults(model, 'case1')
+    np.testing.assert_array_equal(f0(t), nc.case1()(t))
+    # channel 1: Case 1 delayed by 5 s (0.5 from 25 s, 1.5 from 55 s)
+    np.testing.assert_array_equal(f1(t), 0.5 * (t >= 25) + 1.0 * (t >= 55))
+    g1 = scenario_faults(model, 'case2')[1]
+    np.testing.assert_allclose(
+        g1(t), np.where(t < 25, 0, np.where(t < 55, 0.5, 1.5 - np.exp(-0.15 * (t - 55)))),
+        atol=1e-15)
+    assert all(float(p(50.0)) == 0 for p in scenario_faults(model, 'nofault'))
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_disturbance_outside_span_E_on_random_models(seed):
+    rng = np.random.default_rng(seed)
+    n, l = 3 + seed, 1 + seed
+    E = rng.standard_normal((n, l))           # dense: no zero row
+    model = nc.NCSModel(rng.standard_normal((n, n)), rng.standard_normal((n, 1)),
+                        rng.standard_normal((2, n)), E)
+    d = disturbance_direction(model)
+    assert np.linalg.norm(d) == pytest.approx(1.0)
+    # orthogonal to span(E), hence outside it
+    np.testing.assert_allclose(E.T @ d, 0, atol=1e-12)
+    assert np.linalg.matrix_rank(np.column_stack([E, d])) == l + 1
+
+
+def test_disturbance_direction_rule():
+    # the pendulums' faults enter rows 1 and 3: the last free row is 2 (theta_2)
+    d = disturbance_direction(two_pendulums())
+    np.testing.assert_array_equal(d, [0, 0, 1, 0])
+    full = nc.NCSModel(np.eye(2), [[1], [0]], [[1, 0]], [[1, 1], [0, 1]])
+    with pytest.raises(ValueError, match='model.E spans the whole state space'):
+        disturbance_direction(full)
+    with pytest.raises(ValueError, match='no disturbance direction lies outside span'):
+        scenario_exogenous(full, 'case2-disturbed')
+    assert scenario_exogenous(full, 'case2')['disturbance'] is None
+
+
+def test_noise_scaled_to_output_range():
+    model = nc.NCSModel(np.eye(3), np.ones((3, 1)), [[2, 0, -1], [0, 0.5, 0]],
+                        [[1], [0], [0]])
+    # ranges over the unit box of states: |2| + |-1| and |0.5|
+    np.testing.assert_array_equal(output_ranges(model), [3.0, 0.5])
+    np.testing.assert_allclose(scenario_noise_std(model), [1.5e-3, 2.5e-4])
+    exo = scenario_exogenous(model, 'case2-disturbed', seed=1)
+    np.testing.assert_allclose(exo['noise'].std, [1.5e-3, 2.5e-4])
+    model.sensor_noise_std = [1e-3, -1.0]
+    with pytest.raises(ValueError, match='model.sensor_noise_std must be >= 0'):
+        scenario_noise_std(model)
+
+
+def test_one_scenario_check_everywhere(robot):
+    from ncsftc_control._validation import check_scenario
+    assert check_scenario('case1') == 'case1'
+    with pytest.raises(TypeError, match=r'scenario must be a scenario name.*received 3 \(int\)'):
+        check_scenario(3)
+    with pytest.raises(ValueError, match=r"scenario must be one of \['case1', 'case2', "
+                                         r"'case2-disturbed', 'nofault'\]; received 'case3'"):
+        scenario_faults(robot, 'case3')
+    assert SCENARIOS == ('case1', 'case2', 'case2-disturbed', 'nofault')
+    with pytest.raises(ValueError, match="scenario must be one of .*received 'case3'"):
+        nc.run_scenario('case3', model=robot)

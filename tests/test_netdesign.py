@@ -71,12 +71,12 @@ def test_pendulum_design_monte_carlo_stable_and_estimates_faults(pendulum_design
                        metrics=False)
     assert b.stable_fraction == 1.0
     T = b.t
-    late = (T >= 30.0) & (T < 45.0)     # case1 fault channel 0: 0.5 from 20 s
+    late = (T >= 30.0) & (T < 45.0)     # case1: 0.5 on channel 0 from 20 s, on 1 from 25 s
     fh = b.signals['fhat'][:, :, late]
     # E = B: the channel's jitter of the applied torque looks like an actuator
     # fault, so the estimate fluctuates; its time average is unbiased
     mean = fh.mean(axis=2)                                   # (runs, 2)
-    target = np.array([0.5, 0.0])                            # channel 1 isolated
+    target = np.array([0.5, 0.5])                            # both channels faulted
     bias = mean.mean(axis=0) - target
     se = mean.std(axis=0, ddof=1) / np.sqrt(mean.shape[0])
     assert np.all(np.abs(bias) < 4 * se + 1e-3), (bias, se)
