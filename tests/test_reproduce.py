@@ -1,5 +1,6 @@
 """ncsftc reproduce: runs, JSON schema, table, targets, figures, CLI."""
 import json
+from pathlib import Path
 
 import control as ct
 import numpy as np
@@ -13,18 +14,27 @@ from ncsftc_control.reproduce import (
     FIGURES,
     JSON_KEYS,
     PAPER_DT,
+    PAPER_RMS_WINDOWS,
     check_targets,
     markdown_table,
     paper_loop_gains,
     reproduce,
     run_config,
+    runs_json,
 )
 from ncsftc_control.robot import PAPER_GAINS
 from ncsftc_control.simulation import simulate, time_vector
 
+ROOT = Path(__file__).resolve().parents[1]
+
 
 @pytest.fixture(scope='module')
 def short(tmp_path_factory):
+    """Every scenario and configuration for 1 s: the JSON schema and the drawing.
+
+    No documented number is determined by a 1-s run; those are tested on
+    runs of their documented length below.
+    """
     out = tmp_path_factory.mktemp('repro')
     res = reproduce(out, out / 'runs.json', duration=1.0,
                     design='pole placement', jobs=1, progress=False)
@@ -71,18 +81,6 @@ def test_table_numbers_match_json(short):
     assert f"{run['peak_u']:.3g}" in row
 
 
-def test_metrics_against_trajectories(short):
-    """Recompute final error and peak u from the stored trajectories."""
-    _, res = short
-    for r in res['results']:
-        last = r.t >= r.t[-1] - 5.0
-        np.testing.assert_allclose(
-            r.metrics['fault_est_final_abs_err'],
-            np.mean(np.abs(r.fhat[0, last] - r.f[0, last])), rtol=0.05,
-            atol=1e-12)
-        assert r.metrics['peak_u'] >= np.max(np.abs(r.u)) - 1e-12
-
-
 def test_paper_gains_interpretation():
     g = paper_loop_gains()
     for key, attr in (('L1', 'L'), ('K1', 'K1'), ('K2', 'K2'), ('L2', 'L2'),
@@ -127,7 +125,7 @@ def test_check_targets_reports_failures():
 
 
 @pytest.mark.parametrize('kw, match', [
-    ({'scenarios': ['case3']}, r"scenarios must be a subset of .*received 'case3'"),
+    ({'scenarios': ['case3']}, r"scenarios\[0\] must be one of .*received 'case3'"),
     ({'configs': ['best']}, r"configs must be a subset of .*received 'best'"),
     ({'duration': -1.0}, r'duration must be > 0; received -1.0'),
     ({'jobs': 0}, r'jobs must be > 0; received 0'),
@@ -146,21 +144,121 @@ def test_run_config_errors():
         run_config('case1', 'ftc', design='guess')
 
 
-def test_cli_reproduce(tmp_path, capsys):
+def _doc_row(path, prefix):
+    """The line of a markdown file that starts with `prefix`."""
+    lines = [ln for ln in path.read_text().splitlines() if ln.startswith(prefix)]
+    assert len(lines) >= 1, (path, prefix)
+    return lines[0]
+
+
+@pytest.fixture(scope='module')
+def case1_full(tmp_path_factory):
+    """Case 1 with and without FTC, 100 s as documented, LMI design: `reproduce` itself."""
+    out = tmp_path_factory.mktemp('case1')
+    res = reproduce(out, duration=100.0, scenarios=['case1'],
+                    configs=['ftc', 'noftc'], jobs=1, progress=False)
+    return out, res
+
+
+@pytest.mark.parametrize('doc', ['README.md', 'docs/reproduction.md'])
+def test_case1_rows_and_targets_are_the_documented_ones(case1_full, doc):
+    """The documented table rows and targets of Case 1, from a 100-s run.
+
+    The expected values are the documentation's own (README.md and
+    docs/reproduction.md, measured by ``ncsftc reproduce``): the rows of
+    this run, formatted by the same table, must read exactly as there.
+    """
+    path = ROOT / doc
+    out, res = case1_full
+    table = res['table'].splitlines()
+    for config in ('ftc', 'noftc'):
+        prefix = f'| case1 | {config} |'
+        ours = next(ln for ln in table if ln.startswith(prefix))
+        assert ours == _doc_row(path, prefix)
+    md = (out / 'results.md').read_text()
+    assert res['table'] in md and res['targets_table'] in md
+    met = {tg['target']: tg for tg in res['targets']}
+    for target in ('case1: fault estimate settles within 3 s after each change',
+                   'case1: final abs error of fhat < 1e-3',
+                   'case1: RMS of Y1 - Yd1 over 60-100 s < 0.05',
+                   'case1: RMS of Y1 at least 10x smaller than noftc'):
+        assert met[target]['met'] is True
+        row = f"| {target} | {met[target]['measured']} | yes |"
+        assert row == _doc_row(path, f'| {target} |')
+    # the numbers the README's summary table quotes
+    ftc, noftc = res['runs']
+    np.testing.assert_allclose(ftc['fault_est_settle_s'], [2.48, 2.47], atol=1e-9)
+    assert ftc['fault_est_final_abs_err'] < 1e-14          # "at round-off"
+    ratio = noftc['track_rms_60_100'][0] / ftc['track_rms_60_100'][0]
+    assert f"{ratio:.3g}" == '52.4'
+
+
+def test_case1_metrics_recomputed_from_trajectories(case1_full):
+    """The JSON metrics against numpy on the returned trajectories.
+
+    Continuous runs are sampled at the stored step, so the trajectories are the
+    samples the metrics were computed on: RMS over the paper's windows, the
+    mean |fhat - f| over the last 5 s, the peak |u| and the settling time by
+    hand (first sample after the last one outside the 5 % band).
+    """
+    _, res = case1_full
+    for r, run in zip(res['results'], res['runs'], strict=True):
+        t = r.t
+        for (t0, t1), key in ((PAPER_RMS_WINDOWS[0], 'track_rms_60_100'),
+                              (PAPER_RMS_WINDOWS[1], 'track_rms_5_20')):
+            sel = (t >= t0) & (t <= t1)
+            rms = np.sqrt(np.mean((r.y[:, sel] - r.yd[:, sel]) ** 2, axis=1))
+            np.testing.assert_allclose(run[key], rms, rtol=1e-12)
+        last = t >= 95.0
+        np.testing.assert_allclose(run['fault_est_final_abs_err'],
+                                   np.mean(np.abs(r.fhat[0, last] - r.f[0, last])),
+                                   rtol=0, atol=1e-18)
+        assert run['peak_u'] == np.max(np.abs(r.u))
+        for k, (tc, size, nxt) in enumerate(((20.0, 0.5, 50.0), (50.0, 1.0, np.inf))):
+            sel = (t >= tc) & (t < nxt)
+            err = np.abs(r.fhat[0, sel] - r.f[0, sel])
+            bad = np.flatnonzero(err > 0.05 * size)
+            assert run['fault_est_settle_s'][k] == pytest.approx(
+                t[sel][bad[-1] + 1] - tc, abs=1e-12)
+
+
+def test_case2_final_error_target():
+    """Case 2's documented final error (2.58e-05, README target table), 100 s."""
+    r = run_config('case2', 'ftc')
+    run = runs_json([r])['runs'][0]
+    prefix = '| case2 | ftc |'
+    assert markdown_table([run]).splitlines()[2] == _doc_row(ROOT / 'README.md', prefix)
+    tg = {t['target']: t for t in check_targets([run])}
+    target = 'case2: final abs error of fhat < 1e-2'
+    assert tg[target]['met'] is True
+    assert (f"| {target} | {tg[target]['measured']} | yes |"
+            == _doc_row(ROOT / 'README.md', f'| {target} |'))
+
+
+def test_cli_reproduce_nofault_target(tmp_path, capsys):
+    """The CLI on the run that determines the no-fault target: 20 s covers 5-20 s.
+
+    Expected: the README's target row "nofault: RMS of Y1 - Yd1 over 5-20 s
+    < 0.05 | 0.0148 | yes" (the RMS over 5-20 s of a 20-s run is that of the
+    documented 100-s run: the loop is causal and the window ends at 20 s).
+    """
     out = tmp_path / 'o'
     rc = main(['reproduce', '--out', str(out), '--json', str(tmp_path / 'r.json'),
-               '--duration', '1', '--scenarios', 'case1', 'nofault',
-               '--configs', 'ftc', 'noftc', '--design', 'pole-placement',
+               '--duration', '20', '--scenarios', 'nofault', '--configs', 'ftc',
                '--jobs', '1', '--no-progress'])
     assert rc == 0
     doc = json.loads((tmp_path / 'r.json').read_text())
-    assert [(r['scenario'], r['config']) for r in doc['runs']] == [
-        ('case1', 'ftc'), ('case1', 'noftc'), ('nofault', 'ftc'),
-        ('nofault', 'noftc')]
+    assert [(r['scenario'], r['config']) for r in doc['runs']] == [('nofault', 'ftc')]
+    assert tuple(doc['runs'][0]) == JSON_KEYS
     text = capsys.readouterr().out
-    assert '| case1 | ftc |' in text and 'runs in' in text
-    assert (out / 'fig06.png').exists() and (out / 'fig08.png').exists()
-    assert not (out / 'fig10.png').exists()
+    target = 'nofault: RMS of Y1 - Yd1 over 5-20 s < 0.05'
+    row = _doc_row(ROOT / 'README.md', f'| {target} |')
+    assert row in text and row.endswith('| 0.0148 | yes |')
+    # the RMS columns 5-20 s of the README's nofault/ftc row
+    readme = _doc_row(ROOT / 'README.md', '| nofault | ftc |').split('|')
+    assert [f"{v:.3g}" for v in doc['runs'][0]['track_rms_5_20']] == [
+        readme[7].strip(), readme[8].strip()]
+    assert (out / 'fig04.png').exists() and not (out / 'fig06.png').exists()
 
 
 def test_printed_L3_over_compensates_the_printed_L2(robot):
