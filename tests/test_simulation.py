@@ -157,3 +157,66 @@ def test_algebraic_loop_is_named():
     with pytest.raises(ValueError, match='the blocks form an algebraic loop .*A -> B -> A'
                                          '|the blocks form an algebraic loop .*B -> A -> B'):
         LoopEvaluator(loop)
+
+
+def test_run_scenario_needs_a_model():
+    # no default plant in general code: a missing model is a clear TypeError
+    with pytest.raises(TypeError, match='model must be an NCSModel: run_scenario has no '
+                                        'default model; received None'):
+        nc.run_scenario('case1')
+    with pytest.raises(TypeError, match='model must be an NCSModel; received str'):
+        nc.run_scenario('case1', model='robot')
+    with pytest.raises(ValueError, match=r'windows\[1\] must satisfy t0 < t1'):
+        nc.run_scenario('case1', model=nc.single_link_robot(), duration=1.0,
+                        windows=[(0.0, 1.0), (1.0, 1.0)])
+
+
+def test_diverged_run_keeps_the_full_run_windows(robot, pp_gains):
+    """A destabilised loop (L2 sign-flipped) diverges early; its metrics keep the keys.
+
+    The default windows come from the run's duration, not from where it
+    stopped, so a diverged run and a stable run of the same study have the
+    same metric keys; the truncated signals keep one row per signal.
+    """
+    import dataclasses
+    bad = dataclasses.replace(pp_gains, L2=-3 * pp_gains.L2)
+    res = nc.run_scenario('case1', model=robot, gains=bad, duration=20.0)
+    assert res.diverged and 0 < res.diverged_at < 20.0
+    assert res.y.shape == (2, res.t.size) and res.f.shape == (1, res.t.size)
+    assert res.t[-1] < res.diverged_at
+    ok = nc.run_scenario('case1', model=robot, gains=pp_gains, duration=20.0)
+    assert not ok.diverged
+    assert res.metrics.keys() == ok.metrics.keys()
+    assert res.windows == ok.windows == [(10.0, 20.0)]
+    assert res.metrics['track_rms_10_20'] == [None, None]
+
+
+@pytest.mark.parametrize('n, m, p, l, seed', RANDOM_SIZES)
+def test_random_models_run_every_named_scenario(n, m, p, l, seed):
+    """Named scenarios on seeded random plants: every channel faulted, metrics per channel.
+
+    Reference for the signals: the scenario's own profiles evaluated by hand
+    (channel j is the scenario's case delayed by 5 j s) and the noise rule
+    5e-4 times sum_k |C[i, k]|.
+    """
+    import warnings
+
+    from ncsftc_control.faults import scenario_exogenous
+    model = random_model(n, m, p, l, seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        gains = nc.design_pole_placement(model, outputs=[0])
+    exo = scenario_exogenous(model, 'case2-disturbed', seed)
+    np.testing.assert_allclose(exo['noise'].std, 5e-4 * np.abs(model.C).sum(axis=1))
+    np.testing.assert_allclose(model.E.T @ exo['disturbance'].Ed, 0, atol=1e-12)
+    res = nc.run_scenario('case1', model=model, gains=gains, duration=30.0, dt=0.01)
+    m_ = res.metrics
+    t = res.t
+    for j in range(l):
+        ref = 0.5 * (t >= 20 + 5 * j) + 1.0 * (t >= 50 + 5 * j)
+        np.testing.assert_array_equal(res.f[j], ref)
+        assert len(m_[f'fault_est_settle_s_ch{j}']) == 1     # its change inside 30 s
+    assert len(m_['fault_est_final_abs_err_per_channel']) == l
+    for key in (k for k in m_ if k.startswith('track_rms_')):
+        assert len(m_[key]) == p
+    assert len(m_['peak_u_per_input']) == m
