@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._validation import as_scalar, check_scenario, reject_kwargs
+from ._validation import finite_or_none as _clean
 from .batch import simulate_batch
 from .closedloop import default_gains
 from .design import LoopGains
@@ -897,21 +898,6 @@ def _atomic(path, write):
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-
-
-def _clean(obj):
-    """Nested lists/dicts of plain floats; non-finite floats become None."""
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple, np.ndarray)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if np.isfinite(obj) else None
-    return obj
 
 
 def write_json_atomic(path, data):

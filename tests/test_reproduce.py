@@ -289,3 +289,15 @@ def test_printed_L3_over_compensates_the_printed_L2(robot):
     # the printed L3 leaves a DC offset of -2.66 rad per unit fault on theta_m
     np.testing.assert_allclose(dc(PAPER_GAINS['L3']['value'][0, 0]),
                                [-2.66, 0], atol=5e-3)
+
+
+def test_finite_or_none_is_json_safe():
+    """The one JSON sanitiser (reproduce, the CLI and the diagnosis report use it)."""
+    from ncsftc_control._validation import finite_or_none
+    data = {'a': [1.0, np.nan, np.int64(3), True, np.bool_(False), 'x', None, -np.inf],
+            'b': np.array([[1.5, np.inf]]), 'c': (np.float32(2.0),)}
+    out = finite_or_none(data)
+    assert out == {'a': [1.0, None, 3, True, False, 'x', None, None],
+                   'b': [[1.5, None]], 'c': [2.0]}
+    assert json.loads(json.dumps(out, allow_nan=False)) == out
+    assert type(out['a'][2]) is int and type(out['c'][0]) is float
