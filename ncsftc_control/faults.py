@@ -646,14 +646,24 @@ SCENARIO_DISTURBANCE = {'amplitudes': (0.02, 0.01, 0.005),
 SCENARIO_NOISE_RELATIVE_STD = 5e-4
 
 
-def _shifted(profile_fn, delay):
-    """Case profile of one channel, its onsets delayed by `delay` s."""
-    if profile_fn is no_fault:
-        return no_fault()
-    if profile_fn is case1:
-        return Step(20.0 + delay, 0.5) + Step(50.0 + delay, 1.0)
-    return Step(20.0 + delay, 0.5) + ExponentialApproach(50.0 + delay, 1.0,
-                                                         0.15)
+class _Delayed(FaultProfile):
+    """``profile(t - delay)``: a profile whose every change comes `delay` s later."""
+
+    def __init__(self, profile, delay):
+        self.profile = profile
+        self.delay = as_scalar(delay, 'delay', nonnegative=True)
+        self.change_times = tuple(c + self.delay for c in profile.change_times)
+
+    def __call__(self, t):
+        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
+        return self.profile(np.asarray(t, dtype=float) - self.delay)
+
+    def at(self, t):
+        """Value at one time `t` (see :meth:`FaultProfile.at`)."""
+        return self.profile.at(t - self.delay)
+
+    def __repr__(self):
+        return f"({self.profile!r}) delayed {self.delay:g} s"
 
 
 def scenario_faults(model, scenario):
@@ -679,7 +689,7 @@ def scenario_faults(model, scenario):
     check_scenario(scenario)
     base = {'case1': case1, 'case2': case2, 'case2-disturbed': case2,
             'nofault': no_fault}[scenario]
-    return [base() if j == 0 else _shifted(base, j * SCENARIO_CHANNEL_STAGGER)
+    return [base() if j == 0 else _Delayed(base(), j * SCENARIO_CHANNEL_STAGGER)
             for j in range(model.l)]
 
 
@@ -690,9 +700,8 @@ def disturbance_direction(model):
     indistinguishable from a fault.  The direction is chosen from the model:
 
     1. the last state equation that no fault enters (a zero row of ``E``):
-       the unit vector :math:`e_k` of the largest such ``k`` (for the robot,
-       whose fault enters :math:`\dot\omega_m` only, the link's
-       :math:`\dot\omega_1`, a load torque);
+       the unit vector :math:`e_k` of the largest such ``k`` (a load on
+       that state's equation);
     2. otherwise the last unit vector :math:`e_k` not in span(E), projected
        onto the orthogonal complement of span(E) and normalised.
 
@@ -751,8 +760,7 @@ def scenario_noise_std(model):
     """Standard deviation of the ``case2-disturbed`` measurement noise, per output.
 
     A model that knows its sensors declares it as the attribute
-    ``sensor_noise_std`` (shape (p,)); the robot's is
-    :data:`~ncsftc_control.robot.ROBOT_SENSOR_NOISE_STD`.  Otherwise
+    ``sensor_noise_std`` (shape (p,)).  Otherwise
     :data:`SCENARIO_NOISE_RELATIVE_STD` times :func:`output_ranges`.
 
     Parameters
@@ -783,15 +791,13 @@ def scenario_exogenous(model, scenario, seed=0):
       disturbance it used): Case 2 plus
 
       - a load disturbance along :func:`disturbance_direction` (outside
-        span(E), so a disturbance and not a fault; for the robot a torque
-        on the link, :math:`\dot\omega_1`):
+        span(E), so a disturbance and not a fault):
         :math:`0.02 (\sin(0.7 t + \phi_1) + 0.5 \sin(2.3 t + \phi_2) +
         0.25 \sin(6.1 t + \phi_3))` with seeded phases
         (:data:`SCENARIO_DISTURBANCE`); a model whose ``E`` has rank ``n``
         has no such direction and raises ``ValueError``;
       - measurement noise of standard deviation :func:`scenario_noise_std`
-        (the model's ``sensor_noise_std``, for the robot 0.5 mrad on
-        :math:`\theta_m` and 2 mrad/s on :math:`\omega_m`; otherwise
+        (the model's ``sensor_noise_std`` if it declares one, otherwise
         5e-4 times each output's range), a new sample every
         :data:`~ncsftc_control.defaults.DEFAULT_H` s.
 

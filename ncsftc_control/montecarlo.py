@@ -591,7 +591,7 @@ def plot_bands(result, signal='track_err', cases=None, ax=None):
         ax.fill_between(b['t'], lo, hi, color=line.get_color(), alpha=0.25,
                         label=f"{name} (5-95 %)")
     ax.set_xlabel('t (s)')
-    ax.set_ylabel({'track_err': r'$\theta_m - \sin t$ (rad)',
+    ax.set_ylabel({'track_err': r'$y_0 - y_{d,0}$',
                    'fhat': r'$\hat f$'}[signal])
     ax.legend(fontsize='small')
     return ax
