@@ -49,6 +49,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 import numpy as np
 
 from ._validation import as_scalar, check_scenario, check_scenarios, finite_or_none, reject_kwargs
+from .defaults import DEFAULT_STEP
 from .design import LoopGains, regulator_feedforward, sine_exosystem
 from .faults import SCENARIOS
 from .robot import PAPER_GAINS, single_link_robot
@@ -72,7 +73,7 @@ PAPER_DT = 0.002
 PAPER_TAU1 = 0.01
 
 #: Step of the stored trajectories (s); continuous runs are sampled at it.
-STEP = 0.01
+STEP = DEFAULT_STEP
 
 #: The paper's tracking windows (s): after the last fault change (60-100 s,
 #: Figures 6-9) and before the first (5-20 s, Figures 4-5), in the order of

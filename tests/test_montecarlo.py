@@ -185,6 +185,26 @@ def test_cli_montecarlo(tmp_path):
     assert (out / 'track_err_bands.png').exists()
 
 
+def test_cli_montecarlo_all_runs_diverged(tmp_path):
+    """Every run diverges (the filter design on an Exp(1) channel, see test_local_study).
+
+    The JSON then has no metric statistics (null), not means over diverged runs.
+    """
+    from ncsftc_control.cli import main
+    js = tmp_path / 'mc.json'
+    rc = main(['montecarlo', '--runs', '3', '--network', 'exp', '--duration', '4',
+               '--json', str(js), '--no-progress'])
+    assert rc == 0
+    data = json.loads(js.read_text())
+    assert data['stable_fraction'] == 0.0
+    assert (data['stable_runs'], data['diverged_runs']) == (0, 3)
+    for name in ('fault_est_final_abs_err', 'peak_u', 'track_rms_5_20[0]'):
+        assert data['metrics'][name] == {'mean': None, 'p05': None, 'p50': None,
+                                         'p95': None}, name
+    assert all(r['diverged'] for r in data['per_run'])
+    assert data['metrics']['diverged_at']['mean'] is not None
+
+
 def test_cli_montecarlo_bad_input(tmp_path, capsys):
     from ncsftc_control.cli import main
     js = str(tmp_path / 'x.json')
