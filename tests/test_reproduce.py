@@ -173,8 +173,12 @@ def test_case1_rows_and_targets_are_the_documented_ones(case1_full, doc):
     table = res['table'].splitlines()
     for config in ('ftc', 'noftc'):
         prefix = f'| case1 | {config} |'
-        ours = next(ln for ln in table if ln.startswith(prefix))
-        assert ours == _doc_row(path, prefix)
+        ours = next(ln for ln in table if ln.startswith(prefix)).split('|')
+        theirs = _doc_row(path, prefix).split('|')
+        # column 4, the final error, is at round-off (1e-16) in both: its
+        # digits are not a result; every other column reads as documented
+        assert float(ours[4]) < 1e-14 and float(theirs[4]) < 1e-14
+        assert ours[:4] + ours[5:] == theirs[:4] + theirs[5:]
     md = (out / 'results.md').read_text()
     assert res['table'] in md and res['targets_table'] in md
     met = {tg['target']: tg for tg in res['targets']}
@@ -183,8 +187,12 @@ def test_case1_rows_and_targets_are_the_documented_ones(case1_full, doc):
                    'case1: RMS of Y1 - Yd1 over 60-100 s < 0.05',
                    'case1: RMS of Y1 at least 10x smaller than noftc'):
         assert met[target]['met'] is True
-        row = f"| {target} | {met[target]['measured']} | yes |"
-        assert row == _doc_row(path, f'| {target} |')
+        doc_row = _doc_row(path, f'| {target} |')
+        if 'final abs error' in target:      # round-off digits (see above)
+            assert float(met[target]['measured']) < 1e-14
+            assert float(doc_row.split('|')[2]) < 1e-14 and doc_row.endswith('| yes |')
+        else:
+            assert f"| {target} | {met[target]['measured']} | yes |" == doc_row
     # the numbers the README's summary table quotes
     ftc, noftc = res['runs']
     np.testing.assert_allclose(ftc['fault_est_settle_s'], [2.48, 2.47], atol=1e-9)
