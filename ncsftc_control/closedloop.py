@@ -22,6 +22,7 @@ from control import InputOutputSystem, interconnect, nlsys
 from ._batching import mark_batched
 from ._validation import as_scalar, check_dt, reject_kwargs
 from .controllers import create_ftc_iosystem
+from .defaults import DEFAULT_TAU1
 from .delay import create_delay_iosystem
 from .design import LoopGains, default_exosystem, design_pole_placement
 from .faults import create_fault_iosystem, scenario_exogenous
@@ -36,7 +37,7 @@ __all__ = ['create_ncs_iosystem', 'default_gains', 'loop_blocks',
 _GAIN_CACHE = {}
 
 
-def default_gains(model, tau1=0.01):
+def default_gains(model, tau1=DEFAULT_TAU1):
     """Default loop gains: the LMI design if available, else pole placement.
 
     The LMI design (:func:`ncsftc_control.lmi.design_lmi`) is used when
@@ -206,12 +207,12 @@ def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
     check_model(model)
     dt = check_dt(dt)
     if gains is None:
-        gains = default_gains(model, 0.01 if tau1 is None else tau1)
+        gains = default_gains(model, DEFAULT_TAU1 if tau1 is None else tau1)
     elif isinstance(gains, str):
         if gains != 'pole placement':
             raise ValueError("gains must be a LoopGains, None or 'pole "
                              f"placement'; received {gains!r}")
-        gains = design_pole_placement(model, tau1=0.01 if tau1 is None else tau1)
+        gains = design_pole_placement(model, tau1=DEFAULT_TAU1 if tau1 is None else tau1)
     elif not isinstance(gains, LoopGains):
         raise TypeError(f"gains must be a LoopGains; received "
                         f"{type(gains).__name__}")

@@ -25,6 +25,7 @@ from control import disk_margins, margin, place, series, ss, stability_margins
 from control.exception import ControlMIMONotImplemented
 
 from ._validation import as_matrix, as_scalar, reject_kwargs
+from .defaults import DEFAULT_TAU1
 from .model import check_model, pbh_observable
 
 __all__ = ['LoopGains', 'place_joint_observer', 'place_state_feedback',
@@ -58,8 +59,9 @@ def sine_exosystem(omega=1.0):
 
 
 #: Learning period :math:`\tau_1` (s) of every design by default: the
-#: sampling period of the learning law (10).
-LEARNING_PERIOD = 0.01
+#: sampling period of the learning law (10); the package's one default
+#: (:data:`~ncsftc_control.defaults.DEFAULT_TAU1`).
+LEARNING_PERIOD = DEFAULT_TAU1
 #: Decay-rate span (1/s) of the default pole sets of
 #: :func:`design_pole_placement` (observer and controller).
 POLE_PLACEMENT_RATES = (3.0, 6.0)
