@@ -86,6 +86,7 @@ from scipy.optimize import minimize
 from ._validation import as_matrix, as_scalar, reject_kwargs
 from .design import default_exosystem, default_poles, regulator_feedforward
 from .errors import LMIInfeasibleError
+from .model import check_model
 
 __all__ = ['AdaptiveObserverGains', 'PIGains', 'design_adaptive_observer',
            'adaptive_joint_matrix', 'certify_adaptive_observer',
