@@ -340,6 +340,7 @@ def _cmd_montecarlo(args):
 def _cmd_montecarlo_actuators(args, model, gains, net):
     # montecarlo --scenario loe|stuck and/or --limits UMAX: the batch engine
     # with the plant's actuator limits and faults and the observer on ua
+    from ._validation import finite_or_none
     from .actuator_study import actuator_scenario_faults
     from .actuators import ActuatorLimits
     from .batch import simulate_batch
@@ -370,7 +371,7 @@ def _cmd_montecarlo_actuators(args, model, gains, net):
         metrics[name] = ({'mean': float(ok.mean()),
                           **{f'p{q:02d}': float(np.percentile(ok, q))
                              for q in (5, 50, 95)}} if ok.size else None)
-    report = _finite_or_none({
+    report = finite_or_none({
         'runs': args.runs, 'seed': args.seed, 'scenario': args.scenario,
         'limits': args.limits, 'network': args.network,
         'mean_delay_s': args.mean_delay, 'duration_s': args.duration,
