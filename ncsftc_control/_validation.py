@@ -98,12 +98,78 @@ def as_scalar(value, name, *, positive=False, nonnegative=False,
     return float(value)
 
 
-def check_dt(dt, name="dt"):
-    """Validate a python-control timebase: 0 (continuous), > 0, or True."""
-    if dt is None or dt is True:
-        return dt
-    dt = as_scalar(dt, name, nonnegative=True)
-    return dt
+#: Blocks of the package that may take ``dt=None`` (no state: they fit
+#: either timebase).  Every block with a state needs ``dt=0`` or ``dt > 0``.
+STATIC_BLOCKS = ('ftc', 'fault', 'reference', 'residual')
+
+
+def check_dt(dt, name="dt", *, block=None):
+    """Validate a timebase: 0 (continuous), a sample time > 0, or None.
+
+    Booleans are rejected (python-control reads ``dt=True`` as "sampled,
+    unspecified step", which the blocks would have to guess).  ``None``
+    (either timebase) is accepted only for a static block: give the name of
+    a block with a state as `block` and ``None`` is rejected too.
+    """
+    if isinstance(dt, (bool, np.bool_)):
+        raise ControlArgument(
+            f"{name} must be 0 (continuous time) or a sample time > 0; "
+            f"received the boolean {dt!r}")
+    if dt is None:
+        if block is not None:
+            raise ValueError(
+                f"{name} must be 0 (continuous time) or a sample time > 0 for "
+                f"the {block} block, which has a state; dt=None (either "
+                "timebase) is accepted only by the static blocks "
+                f"({', '.join(STATIC_BLOCKS)}); received dt=None")
+        return None
+    return as_scalar(dt, name, nonnegative=True)
+
+
+def check_time_vector(T, name="T", *, dt=None):
+    """Return `T` as a float array after checking it is a usable time vector.
+
+    The one check of every simulation entry point: a finite, strictly
+    increasing 1-D array with at least two samples; with a sampled system
+    (`dt` > 0) evenly spaced with step `dt`, as python-control steps a
+    sampled system once per sample.
+    """
+    try:
+        arr = np.asarray(T, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ControlArgument(
+            f"{name} must be a 1-D array of times; received "
+            f"{type(T).__name__} ({exc})") from None
+    if arr.ndim != 1:
+        raise ValueError(
+            f"{name} must be a 1-D array of times; received shape {arr.shape}")
+    if arr.size < 2:
+        raise ValueError(
+            f"{name} must have at least 2 samples (a start and an end time); "
+            f"received {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        k = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise ValueError(
+            f"{name} must have finite entries; received {float(arr[k])!r} at "
+            f"index {k}")
+    steps = np.diff(arr)
+    if np.any(steps <= 0):
+        k = int(np.flatnonzero(steps <= 0)[0])
+        raise ValueError(
+            f"{name} must be strictly increasing; received {name}[{k}]="
+            f"{float(arr[k])!r} followed by {name}[{k + 1}]="
+            f"{float(arr[k + 1])!r}")
+    if dt is not None and dt is not True and dt > 0:
+        tol = 1e-9 * max(1.0, float(np.max(np.abs(arr))))
+        bad = np.abs(steps - dt) > tol
+        if np.any(bad):
+            k = int(np.flatnonzero(bad)[0])
+            raise ValueError(
+                f"{name} must be evenly spaced with the sampled system's step "
+                f"dt={dt!r} (a sampled system advances one sample per step); "
+                f"received the step {float(steps[k])!r} between {name}[{k}] and "
+                f"{name}[{k + 1}]")
+    return arr
 
 
 def multiple_of(value, base, value_name, base_name, rtol=1e-9):
@@ -148,6 +214,129 @@ def signal_labels(value, name, default):
             f"{name} must list {count} labels ({', '.join(default)}); "
             f"received {len(value)}: {list(value)}")
     return list(value)
+
+
+# --- run-time parameters -------------------------------------------------
+#
+# A block declares the run-time parameters it reads as a schema, key ->
+# validator, with ``declare_params``; ``check_params`` validates a parameter
+# dict against every block of a system before a simulation starts, with the
+# same checks as the construction arguments.  A key no block declares is an
+# error when every block of the system declares its parameters (a typo such as
+# ``'delay_lamda'`` would otherwise be ignored); a system with a block that
+# declares nothing (a user's own ``nlsys``, which may read any key) passes
+# such keys through, as python-control does.
+
+def param_scalar(*, positive=False, nonnegative=False):
+    """Validator of a real run-time parameter (see :func:`declare_params`)."""
+    def check(value, name):
+        return as_scalar(value, name, positive=positive,
+                         nonnegative=nonnegative)
+    return check
+
+
+def param_matrix(shape):
+    """Validator of a matrix run-time parameter of the given shape."""
+    def check(value, name):
+        return as_matrix(value, name, shape, allow_empty=True)
+    return check
+
+
+def declare_params(sys, schema):
+    """Attach the schema (key -> validator) of `sys`'s run-time parameters.
+
+    The block's own default parameters (``sys.params``) are validated now.
+    Returns `sys`.
+    """
+    sys._ncs_param_schema = dict(schema)
+    for key, value in sys.params.items():
+        if key in schema:
+            sys.params[key] = schema[key](value, f"params[{key!r}]")
+    return sys
+
+
+def block_params(schema, defaults, params, block):
+    """Defaults updated with a factory's `params`, validated by `schema`.
+
+    Raises for a key the block does not read (naming the keys it reads).
+    """
+    out = dict(defaults)
+    if params is None:
+        return out
+    if not isinstance(params, dict):
+        raise ControlArgument(
+            f"params must be a dict of run-time parameters; received "
+            f"{type(params).__name__}")
+    for key, value in params.items():
+        if key not in schema:
+            raise ValueError(
+                f"params: the {block} block has no run-time parameter "
+                f"{key!r}{_suggest(key, schema)}; its parameters are "
+                f"{sorted(schema)}")
+        out[key] = schema[key](value, f"params[{key!r}]")
+    return out
+
+
+def _leaves(sys, passed):
+    # (leaf block, the parameters python-control hands it) for every block,
+    # following InterconnectedSystem._update_params.
+    syslist = getattr(sys, 'syslist', None)
+    if syslist is None:
+        yield sys, {**sys.params, **passed}
+        return
+    for sub in syslist:
+        yield from _leaves(sub, {**sub.params, **sys.params, **passed})
+
+
+def check_params(sys, params, name="params"):
+    """Validate run-time `params` for every block of `sys` before a run.
+
+    Each block that declares its parameters (:func:`declare_params`) has the
+    values it will read checked by its validators: those given in `params`
+    and those it takes from the system's own parameter dicts.  Returns the
+    dict (empty for None).
+    """
+    from control import StateSpace
+    if params is None:
+        params = {}
+    if not isinstance(params, dict):
+        raise ControlArgument(
+            f"{name} must be a dict of run-time parameters (key -> value); "
+            f"received {type(params).__name__}")
+    for key in params:
+        if not isinstance(key, str):
+            raise ControlArgument(
+                f"{name} keys must be str; received the key {key!r}")
+    known, open_ended = set(), False
+    for blk, local in _leaves(sys, params):
+        schema = getattr(blk, '_ncs_param_schema', None)
+        if schema is None:
+            if isinstance(blk, StateSpace):
+                continue
+            open_ended = True
+            known |= set(blk.params)
+            continue
+        known |= set(schema)
+        for key, check in schema.items():
+            if key in local:
+                where = (f"{name}[{key!r}]" if key in params
+                         else f"the parameter {key!r}")
+                check(local[key], f"{where} (block {blk.name!r})")
+    unknown = [key for key in params if key not in known]
+    if unknown and not open_ended:
+        key = unknown[0]
+        raise ValueError(
+            f"{name} has the key {key!r}, which no block of "
+            f"{getattr(sys, 'name', 'the system')!r} reads"
+            f"{_suggest(key, known)}; the run-time parameters are "
+            f"{sorted(known)}")
+    return params
+
+
+def _suggest(key, choices):
+    import difflib
+    near = difflib.get_close_matches(key, sorted(choices), n=1)
+    return f" (did you mean {near[0]!r}?)" if near else ""
 
 
 def bind_params(build):

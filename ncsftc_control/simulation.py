@@ -14,7 +14,7 @@ import numpy as np
 from control import InterconnectedSystem, NonlinearIOSystem, StateSpace, input_output_response
 from scipy.integrate import solve_ivp
 
-from ._validation import as_scalar, check_dt
+from ._validation import as_scalar, check_dt, check_params, check_time_vector
 from .closedloop import create_ncs_iosystem
 from .errors import SimulationDivergedError
 from .faults import SCENARIOS, fault_change_times
@@ -38,15 +38,22 @@ def time_vector(duration, step):
     Returns
     -------
     ndarray
+        The samples ``k * step``, ``k = 0 .. duration / step``.
+
+    Raises
+    ------
+    ValueError
+        If `duration` is not a positive multiple of `step` (at least one
+        step), or either is not finite and > 0.
 
     """
     duration = as_scalar(duration, 'duration', positive=True)
     step = as_scalar(step, 'step', positive=True)
     n = int(round(duration / step))
-    if abs(n * step - duration) > 1e-9 * max(1.0, duration):
-        raise ValueError(f"duration must be a multiple of the step {step}; "
-                         f"received duration={duration}")
-    return np.arange(n + 1) * step
+    if n < 1 or abs(n * step - duration) > 1e-9 * max(1.0, duration):
+        raise ValueError(f"duration must be a positive multiple of the step "
+                         f"{step}; received duration={duration}")
+    return check_time_vector(np.arange(n + 1) * step, 'T')
 
 
 #: Solver settings of :func:`simulate` in continuous time: with the loop
@@ -358,7 +365,13 @@ def simulate(sys, T, U=0, X0=0, params=None, *, method=None, rtol=None,
         :func:`control.input_output_response`; `U` is linearly interpolated
         between the points of `T`, as there.
     params : dict, optional
-        Parameter overrides.
+        Run-time parameter overrides.  Every block of the package declares
+        the parameters it reads; their values are checked before the run
+        as the blocks' construction arguments are (``delay_lam`` > 0,
+        ``plant_divergence_bound`` > 0, gain matrices of the right shape
+        and finite, ...).  A key that no block reads raises ``ValueError``
+        (with the nearest known key) unless the system holds a block that
+        declares nothing (a user's own block, which may read any key).
     method, rtol, atol : optional
         Solver, relative and absolute tolerance; default
         :data:`SOLVER_DEFAULTS` (DOP853, 1e-7, 1e-10).
@@ -379,9 +392,15 @@ def simulate(sys, T, U=0, X0=0, params=None, *, method=None, rtol=None,
 
     Raises
     ------
+    ValueError
+        If `T` is not a finite, strictly increasing time vector of at
+        least 2 samples (evenly spaced with step ``sys.dt`` for a sampled
+        system), or `U`, `X0` or `params` are not valid for `sys`.
     SimulationDivergedError
         If the state leaves the plant's divergence bound or a result is not
-        finite.
+        finite.  Its ``response`` attribute holds the run up to the
+        divergence: the samples of `T` before ``time`` that were computed,
+        all finite (every engine truncates the same way).
 
     Examples
     --------
@@ -393,30 +412,114 @@ def simulate(sys, T, U=0, X0=0, params=None, *, method=None, rtol=None,
     0.5
 
     """
+    T, X0, U, params, ivp = _check_simulate_args(
+        sys, T, U, X0, params, engine, method, rtol, atol, max_step, breaks,
+        solve_ivp_kwargs)
+    run = _simulate_ct if (engine == 'python-control' or not isinstance(
+        sys, InterconnectedSystem)) else _simulate_fast
+    try:
+        resp = run(sys, T, X0, U, params, ivp, breaks)
+    except SimulationDivergedError as exc:
+        if getattr(exc, 'response', None) is None:
+            exc.response = _response_before(sys, T, X0, U, params, ivp,
+                                            breaks, exc.time, run)
+        raise
+    states = np.atleast_2d(resp.states)
+    bad = ~np.all(np.isfinite(states), axis=0)
+    if bad.any():
+        k = int(np.argmax(bad))
+        exc = SimulationDivergedError(T[k], float('inf'), float('nan'),
+                                      sys.name)
+        exc.response = _head(resp, k)
+        raise exc
+    return resp
+
+
+def _check_simulate_args(sys, T, U, X0, params, engine, method, rtol, atol,
+                         max_step, breaks, solve_ivp_kwargs):
+    # Every argument of simulate checked before any work.
+    from control import InputOutputSystem
+    if not isinstance(sys, InputOutputSystem):
+        raise TypeError("sys must be a python-control system; received "
+                        f"{type(sys).__name__}")
     if engine not in ('fast', 'python-control'):
         raise ValueError("engine must be 'fast' or 'python-control'; "
                          f"received {engine!r}")
-    T = np.asarray(T, dtype=float)
-    if T.ndim != 1 or T.size < 2 or np.any(np.diff(T) <= 0):
-        raise ValueError("T must be an increasing 1-D time vector with at "
-                         f"least 2 points; received shape {T.shape}")
+    sampled = sys.isdtime(strict=True)
+    T = check_time_vector(T, 'T', dt=sys.dt if sampled else None)
+    params = check_params(sys, params)
+    X0 = _state_vector(sys, X0)
+    _input_array(sys, T, U)
     ivp = dict(SOLVER_DEFAULTS)
+    if solve_ivp_kwargs is not None and not isinstance(solve_ivp_kwargs, dict):
+        raise TypeError("solve_ivp_kwargs must be a dict; received "
+                        f"{type(solve_ivp_kwargs).__name__}")
     ivp.update(solve_ivp_kwargs or {})
     for key, val in (('method', method), ('rtol', rtol), ('atol', atol),
                      ('max_step', max_step)):
         if val is not None:
             ivp[key] = val
-    if engine == 'python-control' or not isinstance(sys, InterconnectedSystem):
-        resp = _simulate_ct(sys, T, X0, U, params, ivp, breaks)
-    else:
-        resp = _simulate_fast(sys, T, X0, U, params, ivp, breaks)
-    states = np.atleast_2d(resp.states)
-    bad = ~np.all(np.isfinite(states), axis=0)
-    if bad.any():
-        k = int(np.argmax(bad))
-        raise SimulationDivergedError(T[k], float('inf'), float('nan'),
-                                      sys.name)
-    return resp
+    for key in ('rtol', 'atol', 'max_step', 'first_step'):
+        if key in ivp and not (key == 'atol' and np.ndim(ivp[key])):
+            ivp[key] = as_scalar(ivp[key], key, positive=True)
+    if breaks is not None and breaks is not False:
+        try:
+            extra = np.asarray(breaks, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise TypeError("breaks must be False or an array of times; "
+                            f"received {type(breaks).__name__}") from None
+        if not np.all(np.isfinite(extra)):
+            raise ValueError(f"breaks must be finite times; received {extra!r}")
+    return T, X0, U, params, ivp
+
+
+def _state_vector(sys, X0):
+    # X0: a scalar (every state) or one finite value per state.
+    try:
+        x = np.asarray(X0, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError("X0 must be a number or an array of "
+                        f"{sys.nstates} numbers; received "
+                        f"{type(X0).__name__}") from None
+    if x.ndim == 0:
+        x = np.full(sys.nstates, float(x))
+    x = x.reshape(-1) if x.size == sys.nstates else x
+    if x.shape != (sys.nstates,):
+        raise ValueError(f"X0 must have {sys.nstates} entries (one per state "
+                         f"of {sys.name!r}); received shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        k = int(np.flatnonzero(~np.isfinite(x))[0])
+        raise ValueError(f"X0 must have finite entries; received {x[k]!r} "
+                         f"for the state {sys.state_labels[k]!r}")
+    return x
+
+
+def _head(resp, k):
+    # The first k samples of a response.
+    from control import TimeResponseData
+    ninp = np.atleast_2d(resp.inputs).shape[0] if resp.inputs is not None \
+        and np.size(resp.inputs) else 0
+    return TimeResponseData(
+        resp.time[:k], np.atleast_2d(resp.outputs)[:, :k],
+        np.atleast_2d(resp.states)[:, :k],
+        np.atleast_2d(resp.inputs)[:, :k] if ninp else np.zeros((0, k)),
+        issiso=False, output_labels=resp.output_labels,
+        input_labels=resp.input_labels, state_labels=resp.state_labels,
+        sysname=resp.sysname, title=resp.title, return_x=True)
+
+
+def _response_before(sys, T, X0, U, params, ivp, breaks, time, run):
+    # The run on the samples before `time`, for an engine that cannot stop
+    # where the divergence is detected (python-control's own loop).
+    keep = int(np.sum(T < time))
+    while keep >= 2:
+        Uk = (np.asarray(U)[..., :keep] if np.ndim(U)
+              and np.shape(U)[-1] == T.size else U)
+        try:
+            return run(sys, T[:keep], X0, Uk, params, ivp, breaks)
+        except SimulationDivergedError as exc:
+            keep = min(keep - 1, int(np.sum(T < exc.time)))
+    return None
 
 
 def _pieces(sys, T, breaks):
@@ -499,7 +602,12 @@ def _simulate_fast(sys, T, X0, U, params, ivp, breaks):
         Xs = np.empty((sys.nstates, T.size))
         for k, t in enumerate(T):
             Xs[:, k] = x
-            y, x = ev.step(t, x, ufun(t) if nu else ())
+            try:
+                y, x = ev.step(t, x, ufun(t) if nu else ())
+            except SimulationDivergedError as exc:
+                exc.response = _response(sys, T[:k], Y[:, :k], Xs[:, :k],
+                                         Uf[:, :k], params)
+                raise
             Y[:, k] = y
         success, message = True, None
     else:
@@ -520,15 +628,75 @@ def _simulate_fast(sys, T, X0, U, params, ivp, breaks):
                 t_eval = np.append(t_eval, b)
             elif not t_eval.size:
                 t_eval = np.array([b])
-            sol = solve_ivp(rhs, (a, b), x, t_eval=t_eval, vectorized=False,
-                            **ivp)
+            try:
+                sol = _solve_piece(rhs, a, b, x, t_eval, ivp)
+            except SimulationDivergedError as exc:
+                # keep the samples the solver had reached (all finite)
+                reached = min(exc.partial.shape[1], sel.size)
+                Xs[:, sel[:reached]] = exc.partial[:, :reached]
+                done = int(np.sum(T < a)) + reached
+                exc.response = _outputs_of(sys, ev, T[:done], Xs[:, :done],
+                                           Uf[:, :done], ufun, nu, params)
+                raise
             if not sol.success:
                 raise RuntimeError("solve_ivp failed: " + sol.message)
             Xs[:, sel] = sol.y[:, :sel.size]
             x = sol.y[:, -1]
-        Y = np.empty((sys.noutputs, T.size))
-        for k, t in enumerate(T):
-            Y[:, k] = ev.output(t, Xs[:, k], ufun(t) if nu else ())
+        return _outputs_of(sys, ev, T, Xs, Uf, ufun, nu, params,
+                           success=success, message=message)
+    return _response(sys, T, Y, Xs, Uf, params, success, message)
+
+
+def _solve_piece(rhs, a, b, x, t_eval, ivp):
+    """:func:`scipy.integrate.solve_ivp` on ``(a, b)``, step by step.
+
+    The same solver, steps and dense-output interpolation as
+    :func:`~scipy.integrate.solve_ivp` with `t_eval` (so the same numbers);
+    if the right-hand side raises :class:`SimulationDivergedError` the
+    exception gets ``partial``, the states at the `t_eval` samples reached.
+    """
+    from scipy.integrate._ivp.ivp import METHODS
+    from scipy.optimize import OptimizeResult
+    opts = dict(ivp)
+    method = opts.pop('method', 'RK45')
+    method = METHODS.get(method, method) if isinstance(method, str) else method
+    if isinstance(method, str):
+        raise ValueError(f"method must be one of {sorted(METHODS)}; received "
+                         f"{method!r}")
+    solver = method(rhs, float(a), x, float(b), vectorized=False, **opts)
+    ys, i = [], 0
+    status, message = None, ''
+    try:
+        while status is None:
+            message = solver.step() or ''
+            if solver.status == 'finished':
+                status = 0
+            elif solver.status == 'failed':
+                status = -1
+                break
+            j = int(np.searchsorted(t_eval, solver.t, side='right'))
+            if j > i:
+                ys.append(solver.dense_output()(t_eval[i:j]))
+                i = j
+    except SimulationDivergedError as exc:
+        if not ys and t_eval.size and t_eval[0] == a:
+            ys = [np.reshape(x, (-1, 1))]     # the initial state is known
+        exc.partial = (np.hstack(ys) if ys else np.zeros((np.size(x), 0)))
+        raise
+    return OptimizeResult(y=np.hstack(ys) if ys else np.zeros((np.size(x), 0)),
+                          success=status >= 0, message=message)
+
+
+def _outputs_of(sys, ev, T, Xs, Uf, ufun, nu, params, success=True,
+                message=None):
+    Y = np.empty((sys.noutputs, T.size))
+    for k, t in enumerate(T):
+        Y[:, k] = ev.output(t, Xs[:, k], ufun(t) if nu else ())
+    return _response(sys, T, Y, Xs, Uf, params, success, message)
+
+
+def _response(sys, T, Y, Xs, Uf, params, success=True, message=None):
+    from control import TimeResponseData
     return TimeResponseData(
         T, Y, Xs, Uf, params=params, issiso=sys.issiso(),
         output_labels=sys.output_labels, input_labels=sys.input_labels,
@@ -569,6 +737,9 @@ class ScenarioResult:
         Truncated at the divergence time if the run diverged.
     diverged : bool
     diverged_at : float or None
+        Time at which the divergence was detected (s).
+    diverged_norm : float or None
+        State norm at that time (``SimulationDivergedError.norm``).
     metrics : dict
         ``fault_est_settle_s``, ``fault_est_final_abs_err``,
         ``track_rms_60_100``, ``track_rms_5_20``, ``peak_u``, ``diverged``.
@@ -586,6 +757,7 @@ class ScenarioResult:
     diverged: bool = False
     diverged_at: float = None
     metrics: dict = field(default_factory=dict)
+    diverged_norm: float = None
 
 
 def compute_metrics(t, y, yd, f, fhat, u, change_times, diverged):
@@ -670,29 +842,42 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
     T = time_vector(duration, dt if dt else step)
     exo = clsys.syslist[0]
     changes = fault_change_times(getattr(exo, 'fault_profiles', []))
-    diverged_at = None
+    diverged_at = norm = None
     try:
         resp = simulate(clsys, T, max_step=max_step)
-        t = T
-        out = {k: signal_block(resp, k) for k in ('y', 'yd', 'fhat', 'f', 'u')}
     except SimulationDivergedError as exc:
-        diverged_at = exc.time
-        t = T[T < exc.time] if np.any(T < exc.time) else T[:2]
-        out = _rerun_truncated(clsys, t, max_step)
+        diverged_at, norm = exc.time, exc.norm
+        resp = exc.response
+    t, out = _scenario_signals(clsys, resp)
     res = ScenarioResult(scenario=scenario, config=config, t=t,
                          diverged=diverged_at is not None,
-                         diverged_at=diverged_at, **out)
-    res.metrics = compute_metrics(t, res.y, res.yd, res.f, res.fhat, res.u,
-                                  changes, res.diverged)
+                         diverged_at=diverged_at, diverged_norm=norm, **out)
+    res.metrics = _run_metrics(res, changes)
     return res
 
 
-def _rerun_truncated(clsys, t, max_step):
-    # Re-run up to just before the divergence so the trajectory is returned.
-    try:
-        resp = simulate(clsys, t, max_step=max_step)
-        return {k: signal_block(resp, k) for k in ('y', 'yd', 'fhat', 'f', 'u')}
-    except SimulationDivergedError:
-        nan = np.full((1, t.size), np.nan)
-        return {k: nan for k in ('y', 'yd', 'fhat', 'f', 'u')}
+def _run_metrics(res, changes):
+    # The metrics of a run; a run that diverged before its second sample has
+    # every metric None (the same keys).
+    if res.t.size >= 2:
+        return compute_metrics(res.t, res.y, res.yd, res.f, res.fhat, res.u,
+                               changes, res.diverged)
+    two = np.array([0.0, 1.0])
+    keys = compute_metrics(two, *(np.zeros((max(len(getattr(res, k)), 1), 2))
+                                  for k in ('y', 'yd', 'f', 'fhat', 'u')),
+                           [], True)
+    out = dict.fromkeys(keys)
+    out['diverged'] = True
+    return out
+
+
+def _scenario_signals(clsys, resp):
+    # Time and signal blocks of a (possibly truncated, possibly empty) run;
+    # every block keeps its number of rows.
+    names = ('y', 'yd', 'fhat', 'f', 'u')
+    if resp is not None:
+        return resp.time, {k: signal_block(resp, k) for k in names}
+    rows = {k: sum(lab.split('[')[0] == k for lab in clsys.output_labels)
+            for k in names}
+    return np.zeros(0), {k: np.zeros((rows[k], 0)) for k in names}
 

@@ -140,7 +140,7 @@ def test_breaks_and_errors(robot, pp_gains):
     np.testing.assert_allclose(br, np.arange(1, 100) * 0.01, atol=1e-12)
     with pytest.raises(ValueError, match="engine must be 'fast' or 'python-control'"):
         nc.simulate(cl, [0, 1], engine='numba')
-    with pytest.raises(ValueError, match='T must be an increasing 1-D time vector'):
+    with pytest.raises(ValueError, match='T must be strictly increasing'):
         nc.simulate(cl, [1, 0])
     with pytest.raises(TypeError, match='sys must be a control.InterconnectedSystem'):
         LoopEvaluator(cl.syslist[2])
