@@ -22,7 +22,17 @@ import numpy as np
 from control import nlsys
 
 from ._batching import mark_batched
-from ._validation import as_matrix, as_vector, bind_params, check_dt, reject_kwargs, signal_labels
+from ._validation import (
+    as_matrix,
+    as_vector,
+    bind_params,
+    block_params,
+    check_dt,
+    declare_params,
+    param_matrix,
+    reject_kwargs,
+    signal_labels,
+)
 from .model import check_model
 
 __all__ = ['create_ftc_iosystem', 'create_pi_ftc_iosystem']
@@ -114,10 +124,14 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
 
     inputs = signal_labels(inputs, 'inputs', _controller_inputs(nb, l, p, q))
     outputs = signal_labels(outputs, 'outputs', [f'u[{k}]' for k in range(m)])
-    defaults = {'ftc_L2': L20, 'ftc_L3': L30, 'ftc_D': D0, 'ftc_N': N0}
-    defaults.update(params or {})
+    schema = {'ftc_L2': param_matrix((m, nb)), 'ftc_L3': param_matrix((m, l)),
+              'ftc_D': param_matrix((m, p)), 'ftc_N': param_matrix((m, q))}
+    defaults = block_params(
+        schema, {'ftc_L2': L20, 'ftc_L3': L30, 'ftc_D': D0, 'ftc_N': N0},
+        params, 'ftc')
     sys = nlsys(None, outfcn, inputs=inputs, outputs=outputs,
                 name=name, dt=dt, params=defaults)
+    declare_params(sys, schema)
     return mark_batched(sys, feedthrough=range(sys.ninputs))
 
 
@@ -181,10 +195,7 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
     """
     reject_kwargs(kwargs)
     check_model(model)
-    dt = check_dt(dt)
-    if dt is True or dt is None:
-        raise ValueError("dt must be 0 or a positive sample time for the PI "
-                         f"law (it has a state); received dt={dt!r}")
+    dt = check_dt(dt, block='PI law')
     aug = model.augmented()
     nb, m, p, l = aug.nbar, model.m, model.p, model.l
     rows = [int(i) for i in as_vector(tracked, 'tracked')]
@@ -223,8 +234,11 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
         return out
 
     inputs = signal_labels(inputs, 'inputs', _controller_inputs(nb, l, p, q))
-    defaults = {'pi_Kp': Kp0, 'pi_Ki': Ki0, 'pi_L3': L30, 'pi_N': N0}
-    defaults.update(params or {})
+    schema = {'pi_Kp': param_matrix((m, nb)), 'pi_Ki': param_matrix((m, r)),
+              'pi_L3': param_matrix((m, l)), 'pi_N': param_matrix((m, q))}
+    defaults = block_params(
+        schema, {'pi_Kp': Kp0, 'pi_Ki': Ki0, 'pi_L3': L30, 'pi_N': N0},
+        params, 'PI law')
     sys = nlsys(updfcn, outfcn, inputs=inputs,
                 outputs=signal_labels(outputs, 'outputs',
                                       [f'u[{k}]' for k in range(m)]),
@@ -232,6 +246,7 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
                                      [f'q[{i}]' for i in range(r)]),
                 name=name, dt=dt, params=defaults)
     # u depends directly on xhat, fhat and w; ym and yd enter only q
+    declare_params(sys, schema)
     return mark_batched(sys, feedthrough=[*range(nb + l), *range(i_w, i_w + q)])
 
 

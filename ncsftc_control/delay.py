@@ -10,7 +10,16 @@ from control import nlsys
 
 from ._batching import mark_batched
 from ._integrate import exp_filter_coefficients
-from ._validation import as_scalar, bind_params, check_dt, reject_kwargs, signal_labels
+from ._validation import (
+    as_scalar,
+    bind_params,
+    block_params,
+    check_dt,
+    declare_params,
+    param_scalar,
+    reject_kwargs,
+    signal_labels,
+)
 from .model import check_model
 
 __all__ = ['create_delay_iosystem']
@@ -55,7 +64,7 @@ def create_delay_iosystem(model, *, lam=None, inputs=None, outputs=None,
     """
     reject_kwargs(kwargs)
     check_model(model)
-    dt = check_dt(dt)
+    dt = check_dt(dt, block='delay')
     lam0 = model.lam if lam is None else as_scalar(lam, 'lam', positive=True)
     m = model.m
 
@@ -78,12 +87,13 @@ def create_delay_iosystem(model, *, lam=None, inputs=None, outputs=None,
         return z.copy()
 
     labels = [f'z[{k}]' for k in range(m)]
-    defaults = {'delay_lam': lam0}
-    defaults.update(params or {})
+    schema = {'delay_lam': param_scalar(positive=True)}
+    defaults = block_params(schema, {'delay_lam': lam0}, params, 'delay')
     sys = nlsys(updfcn, outfcn,
                 inputs=signal_labels(inputs, 'inputs',
                                      [f'u[{k}]' for k in range(m)]),
                 outputs=signal_labels(outputs, 'outputs', labels),
                 states=signal_labels(states, 'states', labels),
                 name=name, dt=dt, params=defaults)
+    declare_params(sys, schema)
     return mark_batched(sys, feedthrough=())

@@ -173,7 +173,7 @@ def create_delay_model_iosystem(model, dist=None, *, order=None,
     """
     reject_kwargs(kwargs)
     check_model(model)
-    dt = check_dt(dt)
+    dt = check_dt(dt, block='delay model')
     dist = Exponential(model.lam) if dist is None else dist
     Af, Bf, Cf, Df = _filter_matrices(dist, order, method, model.m)
     m = model.m

@@ -22,8 +22,11 @@ from ._validation import (
     as_matrix,
     as_scalar,
     as_vector,
+    block_params,
     check_dt,
+    declare_params,
     no_inputs,
+    param_scalar,
     reject_kwargs,
     signal_labels,
 )
@@ -698,10 +701,11 @@ def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
                             [f'f[{j}]' for j in range(l)]
                             + [f'd[{i}]' for i in range(nd)]
                             + [f'v[{i}]' for i in range(nv)])
-    defaults = {'fault_scale': 1.0}
-    defaults.update(params or {})
+    schema = {'fault_scale': param_scalar()}
+    defaults = block_params(schema, {'fault_scale': 1.0}, params, 'fault')
     sys = nlsys(None, outfcn, inputs=0, outputs=outputs, name=name,
                 dt=dt, params=defaults)
+    declare_params(sys, schema)
     sys.fault_profiles = profiles
     sys.disturbance = disturbance
     sys.noise = noise

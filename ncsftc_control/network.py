@@ -952,6 +952,7 @@ def create_network_iosystem(model, *, h=0.01, delay=None, loss=None,
                 inputs=inputs or [f'u[{k}]' for k in range(m)],
                 outputs=outputs or [f'z[{k}]' for k in range(m)],
                 states=states, name=name, dt=dt, params=dict(params or {}))
+    sys._ncs_param_schema = {}    # reads no run-time parameters
     sys.channel = chans if batch else chan
     return mark_batched(sys, feedthrough=(), runs=R if batch else None)
 

@@ -33,8 +33,12 @@ from ._validation import (
     as_scalar,
     as_vector,
     bind_params,
+    block_params,
     check_dt,
+    declare_params,
     multiple_of,
+    param_matrix,
+    param_scalar,
     reject_kwargs,
     signal_labels,
 )
@@ -127,7 +131,7 @@ def create_learning_observer_iosystem(
     """
     reject_kwargs(kwargs)
     check_model(model)
-    dt = check_dt(dt)
+    dt = check_dt(dt, block='learning observer')
     if innovation not in ('held', 'continuous'):
         raise ValueError("innovation must be 'held' or 'continuous'; "
                          f"received {innovation!r}")
@@ -146,8 +150,10 @@ def create_learning_observer_iosystem(
         eps = ym - Cb @ xh
         return Ab @ xh + gb(t, xh) + Bb @ u + Eb @ Z + Lg @ eps
 
-    defaults = {'obs_L': L0, 'obs_K1': K10, 'obs_K2': K20}
-    defaults.update(params or {})
+    schema = {'obs_L': param_matrix((nb, p)), 'obs_K1': param_matrix((l, l)),
+              'obs_K2': param_matrix((l, p))}
+    defaults = block_params(schema, {'obs_L': L0, 'obs_K1': K10, 'obs_K2': K20},
+                            params, 'learning observer')
 
     if dt == 0:
         if not np.allclose(K10, np.eye(l), rtol=0, atol=1e-12):
@@ -222,6 +228,7 @@ def create_learning_observer_iosystem(
     sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
                 states=signal_labels(states, 'states', state_labels),
                 name=name, dt=dt, params=defaults)
+    declare_params(sys, schema)
     return mark_batched(sys, feedthrough=())
 
 
@@ -286,7 +293,7 @@ def create_adaptive_observer_iosystem(
     """
     reject_kwargs(kwargs)
     check_model(model)
-    dt = check_dt(dt)
+    dt = check_dt(dt, block='adaptive observer')
     if dt is True:
         raise ValueError("dt must be a number (0 or > 0) for the adaptive "
                          "observer; received dt=True")
@@ -330,10 +337,15 @@ def create_adaptive_observer_iosystem(
     states = signal_labels(states, 'states',
                            [f'xhat[{i}]' for i in range(nb)]
                            + [f'eta[{j}]' for j in range(l)])
-    defaults = {'aobs_L': L0, 'aobs_Gamma': G0, 'aobs_F': F0, 'aobs_sigma': s0}
-    defaults.update(params or {})
+    schema = {'aobs_L': param_matrix((nb, p)), 'aobs_Gamma': param_matrix((l, l)),
+              'aobs_F': param_matrix((l, p)),
+              'aobs_sigma': param_scalar(positive=True)}
+    defaults = block_params(
+        schema, {'aobs_L': L0, 'aobs_Gamma': G0, 'aobs_F': F0, 'aobs_sigma': s0},
+        params, 'adaptive observer')
     sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
                 states=states, name=name, dt=dt, params=defaults)
+    declare_params(sys, schema)
     return mark_batched(sys, feedthrough=range(p))    # fhat <- ym directly
 
 

@@ -13,7 +13,16 @@ from control import nlsys
 
 from ._batching import mark_batched
 from ._integrate import rk4_step
-from ._validation import as_scalar, bind_params, check_dt, reject_kwargs, signal_labels
+from ._validation import (
+    as_scalar,
+    bind_params,
+    block_params,
+    check_dt,
+    declare_params,
+    param_scalar,
+    reject_kwargs,
+    signal_labels,
+)
 from .errors import SimulationDivergedError
 from .model import check_model
 
@@ -64,7 +73,7 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
     """
     reject_kwargs(kwargs)
     check_model(model)
-    dt = check_dt(dt)
+    dt = check_dt(dt, block='plant')
     bound0 = as_scalar(divergence_bound, 'divergence_bound', positive=True)
     n, m, p, l = model.n, model.m, model.p, model.l
     A, C = model.A, model.C
@@ -126,9 +135,11 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
         outputs, 'outputs',
         [f'y[{i}]' for i in range(p)] + [f'ym[{i}]' for i in range(p)])
     states = signal_labels(states, 'states', [f'x[{i}]' for i in range(n)])
-    defaults = {'plant_divergence_bound': bound0}
-    defaults.update(params or {})
+    schema = {'plant_divergence_bound': param_scalar(positive=True)}
+    defaults = block_params(schema, {'plant_divergence_bound': bound0},
+                            params, 'plant')
     sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
                 states=states, name=plant_name, dt=dt, params=defaults)
+    declare_params(sys, schema)
     return mark_batched(sys, feedthrough=range(i_v, i_v + nv),
                         state_norm=state_norm)

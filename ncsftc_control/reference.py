@@ -15,7 +15,16 @@ import scipy.linalg
 from control import nlsys
 
 from ._batching import mark_batched
-from ._validation import as_matrix, as_vector, check_dt, no_inputs, reject_kwargs, signal_labels
+from ._validation import (
+    as_matrix,
+    as_vector,
+    block_params,
+    check_dt,
+    declare_params,
+    no_inputs,
+    reject_kwargs,
+    signal_labels,
+)
 
 __all__ = ['create_reference_iosystem']
 
@@ -46,7 +55,8 @@ def create_reference_iosystem(S=None, Q=None, w0=None, *, inputs=None,
     dt : None, 0 or float, optional
         Static block; ``None`` (default) fits either timebase.
     params : dict, optional
-        Default parameters (none are used).
+        None or empty: the block has no run-time parameters (any key raises
+        ``ValueError``).
 
     Returns
     -------
@@ -98,7 +108,8 @@ def create_reference_iosystem(S=None, Q=None, w0=None, *, inputs=None,
     outputs = signal_labels(outputs, 'outputs',
                             [f'yd[{i}]' for i in range(p)]
                             + [f'w[{i}]' for i in range(q)])
-    sys = nlsys(None, outfcn, inputs=0, outputs=outputs,
-                name=name, dt=dt, params=dict(params or {}))
+    sys = nlsys(None, outfcn, inputs=0, outputs=outputs, name=name, dt=dt,
+                params=block_params({}, {}, params, 'reference'))
+    declare_params(sys, {})      # no run-time parameters
     return mark_batched(sys, feedthrough=())
 

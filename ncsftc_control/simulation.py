@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from control import InterconnectedSystem, input_output_response
-from scipy.integrate import solve_ivp
 
 from ._validation import as_scalar, check_dt, check_params, check_time_vector
 from .closedloop import create_ncs_iosystem
@@ -337,7 +336,6 @@ def _simulate_ct(sys, T, X0, U, params, ivp, breaks):
 
 
 def _simulate_fast(sys, T, X0, U, params, ivp, breaks):
-    from control import TimeResponseData
     from control.nlsys import _process_vector_argument
     X0, _ = _process_vector_argument(X0, "X0", sys.nstates)
     X0 = np.asarray(X0, dtype=float)
