@@ -2,6 +2,15 @@
 """The ``ncsftc`` command line: ``simulate``, ``design``, and the other jobs.
 
 Each subcommand is one ``_cmd_*`` function registered in :func:`build_parser`.
+
+Every command checks its arguments and output paths before any work and
+answers a bad one with a one-line usage error and exit status 2 (no
+traceback).  The folder of an output file must exist (it is not created);
+a folder given with ``--out`` is created if missing (its parent must exist);
+a path that is a folder where a file is expected is refused.  Outputs are
+written to temporary files in their target folders and renamed into place
+together at the end, so a failing command leaves none of them and never
+truncates an existing file.
 """
 
 import argparse
@@ -13,44 +22,231 @@ import numpy as np
 __all__ = ['main', 'build_parser']
 
 
-def _write_json(path, data):
-    # Serialise first, then write a temporary file and rename it: a failure
-    # never truncates an existing file or leaves half a JSON.
-    import os
-    import tempfile
-    text = json.dumps(data, indent=2, default=_json_default) + '\n'
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix='.ncsftc-', suffix='.json', dir=folder)
-    try:
-        with os.fdopen(fd, 'w', encoding='utf-8') as fh:
-            fh.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+class _UsageError(Exception):
+    """A usage error: printed as one line, exit status 2."""
 
 
 def _usage_error(command, message):
-    print(f"ncsftc {command}: error: {message}", file=sys.stderr)
+    print(f"ncsftc {command}: error: {_one_line(message)}", file=sys.stderr)
     return 2
+
+
+def _one_line(message):
+    return ' '.join(str(message).split())
+
+
+def _check_file(path, option, *, created=()):
+    """Raise _UsageError unless `path` can be written as a file.
+
+    Its folder must exist and be writable (it is not created), unless it is
+    one of the folders in `created` (an --out folder the command creates).
+    """
+    import os
+    if path is None:
+        return
+    if os.path.isdir(path):
+        raise _UsageError(f"argument {option}: expected a file path; received the "
+                     f"folder {path!r}")
+    folder = os.path.dirname(os.path.abspath(path))
+    if folder in [os.path.abspath(c) for c in created if c]:
+        return
+    if not os.path.isdir(folder):
+        raise _UsageError(f"argument {option}: expected a file in an existing "
+                     f"folder (folders of files are not created); received "
+                     f"{path!r}")
+    if not os.access(folder, os.W_OK):
+        raise _UsageError(f"argument {option}: expected a file in a writable "
+                     f"folder; received {path!r}")
+
+
+def _check_folder(path, option):
+    """Raise _UsageError unless `path` is a writable folder or can be created in one."""
+    import os
+    if path is None:
+        return
+    out = os.path.abspath(path)
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise _UsageError(f"argument {option}: expected a folder; received the file "
+                     f"{path!r}")
+    target = out if os.path.isdir(out) else os.path.dirname(out)
+    if not os.path.isdir(target) or not os.access(target, os.W_OK):
+        raise _UsageError(f"argument {option}: expected a folder that exists or can "
+                     f"be created in an existing, writable folder; received "
+                     f"{path!r}")
 
 
 def _json_path_problem(path, option='--json'):
     """None if `path` can be written as a file, else the one-line reason."""
-    import os
-    if path is None:
-        return None
-    folder = os.path.dirname(os.path.abspath(path))
-    if os.path.isdir(path):
-        return f"argument {option}: expected a file path; received the folder {path!r}"
-    if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
-        return (f"argument {option}: expected a file in an existing, writable "
-                f"folder; received {path!r}")
+    try:
+        _check_file(path, option)
+    except _UsageError as exc:
+        return str(exc)
     return None
+
+
+class _Outputs:
+    """A command's output files, staged and written together at the end.
+
+    Each file is first written to a temporary file in its target folder
+    (``.ncsftc-*``); :meth:`commit` renames them all into place, so a
+    command that fails leaves no partial output and never truncates an
+    existing file.  A missing folder given with ``--out`` is created (and
+    removed again if the command fails before writing into it).
+    """
+
+    def __init__(self):
+        self._staged, self._made = [], []
+
+    def _temp(self, path):
+        import os
+        import tempfile
+        folder = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(folder):
+            os.makedirs(folder)
+            self._made.append(folder)
+        suffix = os.path.splitext(path)[1]
+        fd, tmp = tempfile.mkstemp(prefix='.ncsftc-', suffix=suffix, dir=folder)
+        os.close(fd)
+        self._staged.append((tmp, os.fspath(path)))
+        return tmp
+
+    def text(self, path, text):
+        """Stage `text` for the file `path`."""
+        with open(self._temp(path), 'w', encoding='utf-8') as fh:
+            fh.write(text)
+
+    def json(self, path, data):
+        """Stage `data` as JSON (serialised first: an error writes nothing)."""
+        if path is not None:
+            self.text(path, json.dumps(data, indent=2, default=_json_default)
+                      + '\n')
+
+    def npz(self, path, **arrays):
+        """Stage arrays as an ``.npz`` archive written to exactly `path`."""
+        with open(self._temp(path), 'wb') as fh:
+            np.savez(fh, **arrays)
+
+    def figure(self, fig, path, **kwargs):
+        """Stage a matplotlib figure (format from the file's extension)."""
+        import os
+        fmt = os.path.splitext(path)[1].lstrip('.') or 'png'
+        fig.savefig(self._temp(path), format=fmt, **kwargs)
+
+    def file(self, src, path):
+        """Stage the existing file `src` (moved into place at commit)."""
+        import os
+        os.replace(src, self._temp(path))
+
+    def commit(self):
+        """Rename every staged file into place."""
+        import os
+        umask = os.umask(0)
+        os.umask(umask)
+        for tmp, final in self._staged:
+            os.chmod(tmp, 0o666 & ~umask)
+            os.replace(tmp, final)
+        self._staged, self._made = [], []
+
+    def discard(self):
+        """Remove the staged files (and the folders made for them)."""
+        import os
+        for tmp, _ in self._staged:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        for folder in reversed(self._made):
+            if os.path.isdir(folder) and not os.listdir(folder):
+                os.rmdir(folder)
+        self._staged, self._made = [], []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if kind is None:
+            self.commit()
+        else:
+            self.discard()
+        return False
+
+
+def _write_json(path, data):
+    # Serialise first, then a temporary file renamed into place.
+    with _Outputs() as out:
+        out.json(path, data)
+
+
+#: Schemes of dask.distributed addresses accepted by ``--scheduler``.
+_SCHEMES = ('tcp', 'tls', 'ws', 'wss', 'ucx')
+
+
+def _scheduler_address(text):
+    """The argparse type of ``--scheduler``: ``[scheme://]host:port``."""
+    import re
+    m = re.fullmatch(r'(?:([a-z]+)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+)'
+                     r':([0-9]{1,5})', text.strip())
+    if not m or (m.group(1) and m.group(1) not in _SCHEMES) \
+            or not 0 < int(m.group(3)) < 65536:
+        raise argparse.ArgumentTypeError(
+            "expected a dask scheduler address [scheme://]host:port with "
+            f"scheme one of {', '.join(_SCHEMES)} and port 1-65535 (e.g. "
+            f"tcp://127.0.0.1:8786); received {text!r}")
+    return text.strip()
+
+
+def _connect(command, address):
+    """A client of the scheduler `address` (None: in-process), or _UsageError."""
+    if address is None:
+        return None
+    from .montecarlo import connect_scheduler
+    try:
+        return connect_scheduler(address, timeout=5.0)
+    except (ConnectionError, OSError, TimeoutError) as exc:
+        raise _UsageError(f"argument --scheduler: {exc}") from None
+
+
+def _close(client):
+    if client is not None:
+        client.close(timeout=2)
+
+
+def _check_timebase(dt, tau1, duration, network=None, *, step=0.01):
+    """Raise _UsageError unless the loop can run: dt divides tau1, h and duration."""
+    from ._validation import multiple_of
+    if dt:
+        try:
+            multiple_of(tau1, dt, 'tau1', 'dt')
+        except ValueError:
+            raise _UsageError(f"argument --dt: expected a sample time that divides "
+                         f"the learning period --tau1={tau1:g} (tau1/dt an "
+                         f"integer); received {dt:g}") from None
+        h = getattr(network, 'h', None)
+        if h is not None:
+            try:
+                multiple_of(h, dt, 'h', 'dt')
+            except ValueError:
+                raise _UsageError(f"argument --dt: expected a sample time that "
+                             f"divides the channel's period h={h:g}; received "
+                             f"{dt:g}") from None
+    base = dt if dt else step
+    try:
+        multiple_of(duration, base, 'duration', 'dt')
+    except ValueError:
+        raise _UsageError(f"argument --duration: expected a multiple of "
+                     f"{'--dt' if dt else 'the output step'}={base:g}; "
+                     f"received {duration:g}") from None
+
+
+def _loop_gains(args, model, gains):
+    """The gains of the run: --gains, or the default design for --tau1."""
+    from .closedloop import default_gains
+    tau1 = getattr(args, 'tau1', None)
+    if gains is not None:
+        if tau1 is not None and not np.isclose(tau1, gains.tau1):
+            raise _UsageError(f"argument --tau1: the design in --gains has "
+                         f"tau1={gains.tau1:g}; received {tau1:g} (omit "
+                         "--tau1 or design for it)")
+        return gains
+    return default_gains(model) if tau1 is None else default_gains(model, tau1)
 
 
 def _model_and_gains(args):
@@ -100,6 +296,18 @@ def _positive_float(text):
     return val
 
 
+def _sample_time(text):
+    try:
+        val = float(text)
+    except ValueError:
+        val = None
+    if val is None or not np.isfinite(val) or val < 0:
+        raise argparse.ArgumentTypeError(
+            "expected 0 (continuous time) or a positive sample time; "
+            f"received {text!r}")
+    return val
+
+
 def _nonneg_int(text):
     try:
         val = int(text)
@@ -124,17 +332,34 @@ def _positive_int(text):
     return val
 
 
+def _default_tau1():
+    import inspect
+
+    from .closedloop import default_gains
+    return inspect.signature(default_gains).parameters['tau1'].default
+
+
+def _tau1_of(args, gains):
+    if getattr(args, 'tau1', None) is not None:
+        return args.tau1
+    return gains.tau1 if gains is not None else _default_tau1()
+
+
 def _cmd_simulate(args):
-    for path, opt in ((args.json, '--json'), (args.npz, '--npz')):
-        problem = _json_path_problem(path, opt)
-        if problem:
-            return _usage_error('simulate', problem)
+    _check_file(args.json, '--json')
+    _check_file(args.npz, '--npz')
     loaded = _model_and_gains(args)
     if isinstance(loaded, str):
-        return _usage_error('simulate', loaded)
+        raise _UsageError(loaded)
     args.model, args.gains_obj = loaded
-    if (getattr(args, 'engine', 'interconnect') != 'interconnect'
-            or getattr(args, 'network', 'mean') != 'mean'):
+    engine = (getattr(args, 'engine', 'interconnect') != 'interconnect'
+              or getattr(args, 'network', 'mean') != 'mean')
+    from .network import network_spec
+    net = network_spec(args.network) if engine else None
+    dt = 0.01 if engine and args.dt == 0 else args.dt
+    _check_timebase(dt, _tau1_of(args, args.gains_obj), args.duration, net)
+    args.gains_obj = _loop_gains(args, args.model, args.gains_obj)
+    if engine:
         return _cmd_simulate_engine(args)
     from .faults import SCENARIOS  # noqa: F401 - validated by argparse
     from .simulation import run_scenario
@@ -143,12 +368,13 @@ def _cmd_simulate(args):
     metrics = dict(res.metrics)
     metrics.update({'scenario': args.scenario, 'duration_s': args.duration,
                     'seed': args.seed, 'dt': args.dt,
+                    'tau1': args.gains_obj.tau1,
                     'diverged_at': res.diverged_at})
-    if args.json:
-        _write_json(args.json, metrics)
-    if args.npz:
-        np.savez(args.npz, t=res.t, y=res.y, fhat=res.fhat, u=res.u,
-                 f=res.f, yd=res.yd)
+    with _Outputs() as out:
+        out.json(args.json, metrics)
+        if args.npz:
+            out.npz(args.npz, t=res.t, y=res.y, fhat=res.fhat, u=res.u,
+                    f=res.f, yd=res.yd)
     print(json.dumps(metrics, indent=2, default=_json_default))
     return 1 if res.diverged else 0
 
@@ -157,11 +383,10 @@ def _cmd_simulate_engine(args):
     # simulate --engine batch and/or --network NAME: one run of the sampled
     # loop, by the batched engine or through interconnect.
     from .batch import simulate_batch, simulate_interconnect
-    from .closedloop import default_gains
     from .network import network_spec
     from .simulation import compute_metrics
     model = args.model
-    gains = default_gains(model) if args.gains_obj is None else args.gains_obj
+    gains = args.gains_obj
     dt, note = args.dt, None
     if dt == 0:
         dt = 0.01
@@ -192,15 +417,16 @@ def _cmd_simulate_engine(args):
         metrics = compute_metrics(out['t'], out['y'], out['yd'], out['f'],
                                   out['fhat'], out['u'], changes, diverged)
     metrics.update({'scenario': args.scenario, 'duration_s': args.duration,
-                    'seed': args.seed, 'dt': dt, 'engine': args.engine,
-                    'network': args.network, 'diverged_at': diverged_at})
+                    'seed': args.seed, 'dt': dt, 'tau1': gains.tau1,
+                    'engine': args.engine, 'network': args.network,
+                    'diverged_at': diverged_at})
     if note:
         metrics['note'] = note
-    if args.json:
-        _write_json(args.json, metrics)
-    if args.npz:
-        np.savez(args.npz, t=out['t'], y=out['y'], fhat=out['fhat'],
-                 u=out['u'], f=out['f'], yd=out['yd'])
+    with _Outputs() as staged:
+        staged.json(args.json, metrics)
+        if args.npz:
+            staged.npz(args.npz, t=out['t'], y=out['y'], fhat=out['fhat'],
+                       u=out['u'], f=out['f'], yd=out['yd'])
     print(json.dumps(metrics, indent=2, default=_json_default))
     return 1 if diverged else 0
 
@@ -231,36 +457,28 @@ def _network_rho(model, gains, net):
 
 
 def _cmd_montecarlo(args):
-    from .closedloop import default_gains
     from .montecarlo import Case, plot_bands, run_monte_carlo
     from .network import network_spec
-    problem = _json_path_problem(args.json)
-    if problem:
-        return _usage_error('montecarlo', problem)
-    if args.out:
-        import os
-        out = os.path.abspath(args.out)
-        if os.path.exists(out) and not os.path.isdir(out):
-            return _usage_error('montecarlo', "argument --out: expected a "
-                                f"folder; received the file {args.out!r}")
-        if not os.path.exists(out) and not os.access(os.path.dirname(out), os.W_OK):
-            return _usage_error('montecarlo', "argument --out: expected a folder "
-                                f"that exists or can be created; received {args.out!r}")
+    _check_folder(args.out, '--out')
+    _check_file(args.json, '--json', created=[args.out])
     loaded = _model_and_gains(args)
     if isinstance(loaded, str):
-        return _usage_error('montecarlo', loaded)
+        raise _UsageError(loaded)
     model, gains = loaded
     net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
-    case = Case(name=f"{args.scenario}/{args.network}", scenario=args.scenario,
-                network=net, gains=gains, model=model)
+    _check_timebase(args.dt, _tau1_of(args, gains), args.duration, net)
+    client = _connect('montecarlo', args.scheduler)
     try:
+        gains = _loop_gains(args, model, gains)
+        case = Case(name=f"{args.scenario}/{args.network}",
+                    scenario=args.scenario, network=net, gains=gains,
+                    model=model)
         res = run_monte_carlo([case], runs=args.runs, seed=args.seed,
                               duration=args.duration, dt=args.dt,
-                              scheduler=args.scheduler,
+                              scheduler=client,
                               progress=not args.no_progress)
-    except ConnectionError as exc:
-        print(f"ncsftc montecarlo: error: {exc}", file=sys.stderr)
-        return 2
+    finally:
+        _close(client)
     summary = res.summary(case.name)
     metrics = {name: {k: s[k] for k in ('mean', 'p05', 'p50', 'p95')}
                for name, s in summary['metrics'].items()}
@@ -270,35 +488,35 @@ def _cmd_montecarlo(args):
     report = {'runs': args.runs, 'seed': args.seed, 'scenario': args.scenario,
               'network': args.network, 'mean_delay_s': args.mean_delay,
               'protocol': args.protocol if args.network != 'mean' else None,
-              'duration_s': args.duration, 'dt': args.dt,
+              'duration_s': args.duration, 'dt': args.dt, 'tau1': gains.tau1,
               'engine': res.engine, 'wall_s': res.wall_s,
               'simulated_s': res.simulated_s,
               'stable_fraction': summary['stable_fraction'],
               'metrics': metrics, 'failed': res.failed, 'per_run': per_run}
-    rho, why = _network_rho(model, gains if gains is not None
-                            else default_gains(model), net)
+    rho, why = _network_rho(model, gains, net)
     report['rho'] = rho
     report['mean_square_stable'] = None if rho is None else bool(rho < 1)
     if why:
         report['rho_note'] = why
     report = _finite_or_none(report)
-    _write_json(args.json, report)
-    if args.out:
-        import os
+    with _Outputs() as out:
+        out.json(args.json, report)
+        if args.out:
+            import os
 
-        import matplotlib
-        matplotlib.use('Agg')
-        import matplotlib.pyplot as plt
-        os.makedirs(args.out, exist_ok=True)
-        for signal in ('track_err', 'fhat'):
-            ax = plot_bands(res, signal)
-            ax.set_title(f"{case.name}: {args.runs} runs")
-            ax.figure.savefig(os.path.join(args.out, f'{signal}_bands.png'),
-                              dpi=120, bbox_inches='tight')
-            plt.close(ax.figure)
-        b = res.bands[case.name]
-        np.savez(os.path.join(args.out, 'bands.npz'), t=b['t'],
-                 track_err=b['track_err'], fhat=b['fhat'])
+            import matplotlib
+            matplotlib.use('Agg')
+            import matplotlib.pyplot as plt
+            for signal in ('track_err', 'fhat'):
+                ax = plot_bands(res, signal)
+                ax.set_title(f"{case.name}: {args.runs} runs")
+                out.figure(ax.figure, os.path.join(args.out,
+                                                   f'{signal}_bands.png'),
+                           dpi=120, bbox_inches='tight')
+                plt.close(ax.figure)
+            b = res.bands[case.name]
+            out.npz(os.path.join(args.out, 'bands.npz'), t=b['t'],
+                    track_err=b['track_err'], fhat=b['fhat'])
     print(json.dumps({k: report[k] for k in ('runs', 'seed', 'scenario',
                                              'network', 'wall_s',
                                              'stable_fraction', 'rho')},
@@ -308,78 +526,59 @@ def _cmd_montecarlo(args):
 
 def _cmd_diagnose(args):
     # Checks the arguments and output paths first (one-line error, exit 2),
-    # then calibrates, measures, and writes the JSON (and plots) atomically.
+    # then calibrates, measures, and writes the JSON and plots together.
     import os
-    prog = 'ncsftc diagnose: error:'
-
-    def fail(msg):
-        print(f"{prog} {msg}", file=sys.stderr)
-        return 2
-
     if args.scenario == 'nofault':
-        return fail("argument --scenario: expected a scenario with a fault "
-                    "(case1, case2, case2-disturbed); received 'nofault'")
-    folder = os.path.dirname(os.path.abspath(args.json))
-    if os.path.isdir(args.json) or not os.path.isdir(folder) \
-            or not os.access(folder, os.W_OK):
-        return fail("argument --json: expected a file path in an existing, "
-                    f"writable folder; received {args.json!r}")
-    if args.out:
-        out = os.path.abspath(args.out)
-        parent = os.path.dirname(out)
-        if os.path.exists(out) and not os.path.isdir(out):
-            return fail("argument --out: expected a folder; received the "
-                        f"file {args.out!r}")
-        if not os.path.exists(out) and (not os.path.isdir(parent)
-                                        or not os.access(parent, os.W_OK)):
-            return fail("argument --out: expected a folder that exists or "
-                        f"can be created; received {args.out!r}")
+        raise _UsageError("argument --scenario: expected a scenario with a fault "
+                     "(case1, case2, case2-disturbed); received 'nofault'")
+    _check_folder(args.out, '--out')
+    _check_file(args.json, '--json', created=[args.out])
     for name in ('hold', 'isolation_delay'):
         val = getattr(args, name)
         if not np.isfinite(val) or val < 0:
-            return fail(f"argument --{name.replace('_', '-')}: expected a "
-                        f"number >= 0; received {val}")
-    steps = args.duration / args.dt
-    if args.duration <= args.window or abs(steps - round(steps)) > 1e-9 * steps:
-        return fail("argument --duration: expected a multiple of --dt longer "
-                    f"than --window; received {args.duration}")
-    from .closedloop import default_gains
+            raise _UsageError(f"argument --{name.replace('_', '-')}: expected a "
+                         f"number >= 0; received {val}")
+    if args.duration <= args.window:
+        raise _UsageError("argument --duration: expected a multiple of --dt longer "
+                     f"than --window; received {args.duration}")
     from .diagnosis import FilterEvaluator
-    from .diagnosis_study import Diagnoser, diagnosis_report, write_json_atomic
+    from .diagnosis_study import Diagnoser, diagnosis_report
     from .network import network_spec
     from .robot import single_link_robot
     model = single_link_robot()
     net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
+    _check_timebase(args.dt, _tau1_of(args, None), args.duration, net)
     dg = Diagnoser(FilterEvaluator(), hold=args.hold,
                    isolation_delay=args.isolation_delay)
+    client = _connect('diagnose', args.scheduler)
     try:
         report, study, _ = diagnosis_report(
             model, scenario=args.scenario, runs=args.runs, seed=args.seed,
             network=net, far_per_hour=args.far_per_hour,
-            gains=default_gains(model), duration=args.duration, dt=args.dt,
-            diagnoser=dg, window=args.window, scheduler=args.scheduler,
+            gains=_loop_gains(args, model, None), duration=args.duration,
+            dt=args.dt, diagnoser=dg, window=args.window, scheduler=client,
             network_name=args.network)
-    except ConnectionError as exc:
-        return fail(str(exc))
+    finally:
+        _close(client)
     report['mean_delay_s'] = args.mean_delay
     report['protocol'] = args.protocol if args.network != 'mean' else None
-    if args.out:
-        import matplotlib
-        matplotlib.use('Agg')
-        import matplotlib.pyplot as plt
+    with _Outputs() as out:
+        if args.out:
+            import matplotlib
+            matplotlib.use('Agg')
+            import matplotlib.pyplot as plt
 
-        from .diagnosis_study import plot_detection_time, plot_roc, savefig_atomic
-        os.makedirs(args.out, exist_ok=True)
-        for name, plot in (('roc.png', plot_roc),
-                           ('detection_time.png', plot_detection_time)):
-            ax = plot(study)
-            ax.set_title(f"{args.scenario}/{args.network}: {args.runs} runs")
-            savefig_atomic(ax.figure, os.path.join(args.out, name), dpi=120,
+            from .diagnosis_study import plot_detection_time, plot_roc
+            for name, plot in (('roc.png', plot_roc),
+                               ('detection_time.png', plot_detection_time)):
+                ax = plot(study)
+                ax.set_title(f"{args.scenario}/{args.network}: {args.runs} runs")
+                out.figure(ax.figure, os.path.join(args.out, name), dpi=120,
                            bbox_inches='tight')
-            plt.close(ax.figure)
-        report['plots'] = [os.path.join(args.out, n)
-                           for n in ('roc.png', 'detection_time.png')]
-    write_json_atomic(args.json, report)
+                plt.close(ax.figure)
+            report['plots'] = [os.path.join(args.out, n)
+                               for n in ('roc.png', 'detection_time.png')]
+        out.json(args.json, _finite_or_none(report))
     print(json.dumps({k: report[k] for k in (
         'runs', 'threshold', 'false_alarm_rate_per_hour',
         'detection_probability', 'detection_time_s', 'wall_s')}, indent=2))
@@ -387,9 +586,7 @@ def _cmd_diagnose(args):
 
 
 def _cmd_design(args):
-    problem = _json_path_problem(args.json)
-    if problem:
-        return _usage_error('design', problem)
+    _check_file(args.json, '--json')
     if args.network is None:
         from .lmi import design_report
         report = design_report()
@@ -420,16 +617,13 @@ def _cmd_design(args):
                        'protocol': args.protocol, 'scenario': args.scenario,
                        'rho_max': args.rho_max, 'start': des.start,
                        'design_wall_s': des.wall_s})
-    if args.json:
-        _write_json(args.json, report)
+    _write_json(args.json, report)
     print(json.dumps(report, indent=2, default=_json_default))
     return 0
 
 
 def _cmd_analyze(args):
-    problem = _json_path_problem(args.json)
-    if problem:
-        return _usage_error('analyze', problem)
+    _check_file(args.json, '--json')
     if args.network == 'mean':
         return _usage_error('analyze', "argument --network: the analysis needs "
                             "a packet channel; received 'mean'")
@@ -479,19 +673,52 @@ def _cmd_analyze(args):
 
 
 def _cmd_reproduce(args):
+    # The figures, tables and JSON are made in a temporary folder inside the
+    # target folder and moved into place together at the end.
+    import os
+    import shutil
+    import tempfile
+
     from .faults import SCENARIOS
     from .reproduce import CONFIGS, reproduce
-    out = reproduce(args.out, args.json, duration=args.duration,
-                    scenarios=args.scenarios or SCENARIOS,
-                    configs=args.configs or CONFIGS, seed=args.seed,
-                    design=args.design.replace('-', ' '), jobs=args.jobs,
-                    progress=not args.no_progress)
+    _check_folder(args.out, '--out')
+    _check_file(args.json, '--json', created=[args.out])
+    with _Outputs() as staged:
+        root = os.path.abspath(args.out)
+        if not os.path.isdir(root):
+            os.makedirs(root)
+            staged._made.append(root)
+        work = tempfile.mkdtemp(prefix='.ncsftc-', dir=root)
+        try:
+            json_tmp = os.path.join(work, '.results-json') if args.json else None
+            out = reproduce(work, json_tmp, duration=args.duration,
+                            scenarios=args.scenarios or SCENARIOS,
+                            configs=args.configs or CONFIGS, seed=args.seed,
+                            design=args.design.replace('-', ' '),
+                            jobs=args.jobs, progress=not args.no_progress)
+            if json_tmp:
+                staged.file(json_tmp, args.json)
+            for folder, _, files in os.walk(work):
+                for name in files:
+                    src = os.path.join(folder, name)
+                    staged.file(src, os.path.join(
+                        root, os.path.relpath(src, work)))
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
     print(out['table'])
     print(out['targets_table'])
     print(f"{len(out['figures'])} figures in {args.out}; "
           f"{len(out['runs'])} runs in {out['elapsed_s']:.1f} s")
     return 1 if any(run['diverged'] for run in out['runs']
                     if run['config'] != 'paper-gains') else 0
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser with one-line usage errors (exit status 2)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {_one_line(message)} (see "
+                     f"{self.prog} --help)\n")
 
 
 def build_parser():
@@ -505,7 +732,7 @@ def build_parser():
     from . import __version__
     from .faults import SCENARIOS
     from .network import NETWORKS, PROTOCOLS
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog='ncsftc',
         description='Integrated fault diagnosis and fault-tolerant control '
                     'of a networked single-link robot (python-control).')
@@ -519,8 +746,12 @@ def build_parser():
                      help='length of the run in seconds (default 100)')
     sim.add_argument('--seed', type=_nonneg_int, default=0,
                      help='seed of the disturbance and noise (default 0)')
-    sim.add_argument('--dt', type=float, default=0.0,
-                     help='0 for continuous time (default) or a sample time')
+    sim.add_argument('--dt', type=_sample_time, default=0.0,
+                     help='0 for continuous time (default) or a sample time '
+                          'that divides --tau1')
+    sim.add_argument('--tau1', type=_positive_float, default=None,
+                     metavar='S', help='learning period of the observer (s); '
+                                       'default that of the design (0.01)')
     sim.add_argument('--json', metavar='F', help='write the metrics to F')
     sim.add_argument('--npz', metavar='F',
                      help='write t, y, fhat, u (shape (signals, samples)) to F')
@@ -607,10 +838,14 @@ def build_parser():
                     metavar='SECONDS',
                     help='mean packet delay (for mean: 1/lambda of the filter)')
     mc.add_argument('--protocol', choices=PROTOCOLS, default='newest')
-    mc.add_argument('--scheduler', metavar='ADDRESS',
-                    help='dask.distributed scheduler (default: in-process)')
+    mc.add_argument('--scheduler', metavar='ADDRESS', type=_scheduler_address,
+                    help='dask.distributed scheduler [scheme://]host:port '
+                         '(default: in-process)')
     mc.add_argument('--duration', type=_positive_float, default=100.0)
-    mc.add_argument('--dt', type=_positive_float, default=0.01)
+    mc.add_argument('--dt', type=_positive_float, default=0.01,
+                    help='sample time, a divisor of --tau1 (default 0.01)')
+    mc.add_argument('--tau1', type=_positive_float, default=None, metavar='S',
+                    help='learning period (s); default that of the design')
     mc.add_argument('--gains', metavar='FILE',
                     help='gains from a design JSON (ncsftc design --json)')
     mc.add_argument('--json', metavar='F', required=True)
@@ -636,10 +871,14 @@ def build_parser():
                     metavar='SECONDS')
     dg.add_argument('--window', type=_positive_float, default=10.0,
                     metavar='SECONDS', help='detection window after the onset')
-    dg.add_argument('--scheduler', metavar='ADDRESS',
-                    help='dask.distributed scheduler (default: in-process)')
+    dg.add_argument('--scheduler', metavar='ADDRESS', type=_scheduler_address,
+                    help='dask.distributed scheduler [scheme://]host:port '
+                         '(default: in-process)')
     dg.add_argument('--duration', type=_positive_float, default=100.0)
-    dg.add_argument('--dt', type=_positive_float, default=0.01)
+    dg.add_argument('--dt', type=_positive_float, default=0.01,
+                    help='sample time, a divisor of --tau1 (default 0.01)')
+    dg.add_argument('--tau1', type=_positive_float, default=None, metavar='S',
+                    help='learning period (s); default that of the design')
     dg.add_argument('--json', metavar='F', required=True)
     dg.add_argument('--out', metavar='DIR',
                     help='write roc.png and detection_time.png to DIR')
@@ -663,10 +902,13 @@ def main(argv=None):
     """
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, 'dt', 0) is not None and getattr(args, 'dt', 0) < 0:
-        parser.error(f"argument --dt: expected 0 or a positive number; "
-                     f"received {args.dt}")
-    return args.func(args)
+    try:
+        return args.func(args)
+    except _UsageError as exc:
+        return _usage_error(args.command, exc)
+    except (ValueError, TypeError) as exc:
+        # an argument the library refused: one line, no traceback
+        return _usage_error(args.command, exc)
 
 
 if __name__ == '__main__':  # pragma: no cover
