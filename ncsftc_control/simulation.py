@@ -245,7 +245,7 @@ def _state_vector(sys, X0):
                          f"of {sys.name!r}); received shape {x.shape}")
     if not np.all(np.isfinite(x)):
         k = int(np.flatnonzero(~np.isfinite(x))[0])
-        raise ValueError(f"X0 must have finite entries; received {x[k]!r} "
+        raise ValueError(f"X0 must have finite entries; received {float(x[k])!r} "
                          f"for the state {sys.state_labels[k]!r}")
     return x
 

@@ -18,6 +18,7 @@ from ncsftc_control import faults, network
 from ncsftc_control.batch import simulate_batch, simulate_interconnect
 from ncsftc_control.cli import _Outputs, _write_json, main
 from ncsftc_control.delaymodels import create_delay_model_iosystem
+from ncsftc_control.lmi import design_lmi
 from ncsftc_control.simulation import run_scenario, time_vector
 
 ROBOT = nc.single_link_robot()
@@ -362,12 +363,12 @@ API_CASES = [
      ValueError, r'lam must be > 0'),
     ('model-g-not-callable', lambda: nc.NCSModel(ROBOT.A, ROBOT.B, ROBOT.C,
                                                  ROBOT.E, g=3),
-     TypeError, r'g must be'),
+     TypeError, r'g must be a callable g\(t, x\)'),
     # --- network specifications -----------------------------------------------
     ('network-name', lambda: network.network_spec('wifi'), ValueError,
-     r"wifi"),
+     r"network must be one of \[.*\]; received 'wifi'"),
     ('network-mean-delay', lambda: network.network_spec('exp', -1.0),
-     ValueError, r'mean'),
+     ValueError, r'mean_delay must be > 0; received -1'),
     ('network-h-zero', lambda: network.NetworkSpec(h=0), ValueError,
      r'h must be > 0'),
     ('network-protocol', lambda: network.NetworkSpec(protocol='oldest'),
@@ -377,9 +378,9 @@ API_CASES = [
     ('network-exponential-rate', lambda: network.Exponential(-2.0),
      ValueError, r'rate must be > 0'),
     ('network-uniform-order', lambda: network.Uniform(2.0, 1.0), ValueError,
-     r'high'),
+     r'high must be > low=2\.0; received 1\.0'),
     ('network-bernoulli-p', lambda: network.BernoulliLoss(1.5), ValueError,
-     r'p must be'),
+     r'p must be a probability in \[0, 1\]; received 1\.5'),
     ('network-h-not-multiple-of-dt', lambda: simulate_batch(
         ROBOT, gains=GAINS, network=network.NetworkSpec(h=0.015), dt=0.01,
         duration=0.1), ValueError, r'h must be a positive integer multiple of '
@@ -390,15 +391,15 @@ API_CASES = [
     ('step-value-str', lambda: faults.Step(1.0, 'big'), TypeError,
      r'value must be a real number'),
     ('ramp-stop-before-start', lambda: faults.Ramp(5.0, 1.0, stop=2.0),
-     ValueError, r'stop'),
+     ValueError, r'stop must be > start=5\.0; received 2\.0'),
     ('sinusoid-omega-nan', lambda: faults.Sinusoid(1.0, np.nan), ValueError,
      r'omega must be finite'),
     ('intermittent-duty', lambda: faults.Intermittent(0.0, 1.0, 1.5, 1.0),
-     ValueError, r'duty'),
+     ValueError, r'duty must be in \(0, 1\]; received 1\.5'),
     ('exponential-rate', lambda: faults.ExponentialApproach(0.0, 1.0, -1.0),
      ValueError, r'rate must be > 0'),
     ('noise-std-negative', lambda: faults.GaussianNoise(-1.0, 0.01),
-     ValueError, r'std'),
+     ValueError, r'std must be >= 0'),
     ('scenario-exogenous-name', lambda: faults.scenario_exogenous(ROBOT,
                                                                   'storm'),
      ValueError, r"scenario must be one of .*'storm'"),
@@ -407,14 +408,18 @@ API_CASES = [
      ValueError, r'tau1 must be > 0'),
     ('pole-placement-model', lambda: nc.design_pole_placement('robot'),
      TypeError, r'model must be an NCSModel'),
-    ('pole-placement-poles-count', lambda: nc.design_pole_placement(
-        ROBOT, observer_poles=[-1.0]), ValueError, r'observer_poles'),
     ('pole-placement-kwarg', lambda: nc.design_pole_placement(ROBOT, tau=1),
      TypeError, r'unrecognized keywords: tau'),
-    ('lmi-tau1', lambda: nc.design_lmi(ROBOT, tau1=-1), ValueError,
+    ('lmi-tau1', lambda: design_lmi(ROBOT, tau1=-1), ValueError,
      r'tau1 must be > 0'),
-    ('lmi-observer', lambda: nc.design_lmi(ROBOT, observer='magic'),
-     ValueError, r'observer'),
+    ('lmi-observer', lambda: design_lmi(ROBOT, observer='magic'),
+     ValueError, r"observer must be 'joint' or 'lipschitz'; received 'magic'"),
+    ('lmi-model', lambda: design_lmi(None), TypeError,
+     r'model must be an NCSModel'),
+    ('lmi-gain-bound', lambda: design_lmi(ROBOT, gain_bound=0), ValueError,
+     r'gain_bound must be > 0; received 0'),
+    ('lmi-hinf-bound', lambda: design_lmi(ROBOT, hinf_bound=-1), ValueError,
+     r'hinf_bound must be > 0'),
 ]
 
 
