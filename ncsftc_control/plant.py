@@ -13,7 +13,16 @@ from control import nlsys
 
 from ._batching import mark_batched
 from ._integrate import rk4_step
-from ._validation import as_scalar, bind_params, check_dt, reject_kwargs, signal_labels
+from ._validation import (
+    as_scalar,
+    bind_params,
+    block_params,
+    check_dt,
+    declare_params,
+    param_scalar,
+    reject_kwargs,
+    signal_labels,
+)
 from .errors import SimulationDivergedError
 from .model import check_model
 
@@ -75,7 +84,7 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
     """
     reject_kwargs(kwargs)
     check_model(model)
-    dt = check_dt(dt)
+    dt = check_dt(dt, block='plant')
     bound0 = as_scalar(divergence_bound, 'divergence_bound', positive=True)
     stage = None
     if limits is not None or actuator_faults is not None:
@@ -147,10 +156,12 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
         + ([f'ua[{k}]' for k in range(m)] if stage is not None else []))
     states = signal_labels(states, 'states', [f'x[{i}]' for i in range(n)]
                            + (stage.state_labels if stage is not None else []))
-    defaults = {'plant_divergence_bound': bound0}
-    defaults.update(params or {})
+    schema = {'plant_divergence_bound': param_scalar(positive=True)}
+    defaults = block_params(schema, {'plant_divergence_bound': bound0},
+                            params, 'plant')
     sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
                 states=states, name=plant_name, dt=dt, params=defaults)
+    declare_params(sys, schema)
     return mark_batched(sys, feedthrough=ft, state_norm=state_norm)
 
 
