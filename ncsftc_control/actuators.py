@@ -45,7 +45,14 @@ import numpy as np
 from control import nlsys
 
 from ._batching import mark_batched
-from ._validation import as_matrix, as_scalar, check_dt, reject_kwargs, signal_labels
+from ._validation import (
+    as_matrix,
+    as_scalar,
+    block_params,
+    check_dt,
+    reject_kwargs,
+    signal_labels,
+)
 from .faults import Constant, FaultProfile
 
 __all__ = ['ActuatorLimits', 'ActuatorFault', 'LossOfEffectiveness',
@@ -583,7 +590,7 @@ def create_effectiveness_estimator_iosystem(
     dt : float, optional
         Sample time (> 0).
     params : dict, optional
-        Default parameters (none used at run time).
+        Must be empty or None: the block has no run-time parameters.
 
     Returns
     -------
@@ -650,7 +657,7 @@ def create_effectiveness_estimator_iosystem(
     states = signal_labels(states, 'states', [f'M[{i}]' for i in range(nM)]
                            + [f'b[{i}]' for i in range(q)])
     sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs, states=states,
-                name=name, dt=dt, params=dict(params or {}))
+                name=name, dt=dt, params=block_params({}, {}, params, name))
     return mark_batched(sys, feedthrough=())
 
 
@@ -826,7 +833,7 @@ def create_actuator_iosystem(m, *, limits=None, faults=None, inputs=None,
         (a continuous-time rate limiter is a different, stiff system; sample
         the loop instead).
     params : dict, optional
-        Default parameters (none used at run time).
+        Must be empty or None: the block has no run-time parameters.
 
     Returns
     -------
@@ -866,7 +873,7 @@ def create_actuator_iosystem(m, *, limits=None, faults=None, inputs=None,
     outputs = signal_labels(outputs, 'outputs', [f'ua[{k}]' for k in range(m)]
                             + [f'za[{k}]' for k in range(m)])
     state_labels = stage.state_labels
-    defaults = dict(params or {})
+    defaults = block_params({}, {}, params, name)
     if state_labels:
         sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
                     states=signal_labels(states, 'states', state_labels),

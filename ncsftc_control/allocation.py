@@ -48,7 +48,17 @@ from control import nlsys
 from scipy import sparse
 
 from ._batching import mark_batched
-from ._validation import as_matrix, as_scalar, check_dt, reject_kwargs, signal_labels
+from ._validation import (
+    as_matrix,
+    as_scalar,
+    as_vector,
+    block_params,
+    check_dt,
+    declare_params,
+    param_scalar,
+    reject_kwargs,
+    signal_labels,
+)
 from .actuators import ActuatorLimits
 from .model import NCSModel
 
@@ -608,8 +618,10 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
         in_labels += [f'khat[{k}]' for k in range(m)]
     inputs = signal_labels(inputs, 'inputs', in_labels)
     outputs = signal_labels(outputs, 'outputs', [f'u[{k}]' for k in range(m)])
-    defaults = {'alloc_khat': zeros_m.copy(), 'alloc_eps': eps0}
-    defaults.update(params or {})
+    schema = {'alloc_khat': lambda value, key: as_vector(value, key, m),
+              'alloc_eps': param_scalar(nonnegative=True)}
+    defaults = block_params(schema, {'alloc_khat': zeros_m.copy(), 'alloc_eps': eps0},
+                            params, 'allocation')
     if sampled:
         states = signal_labels(states, 'states', [f'uprev[{k}]' for k in range(m)])
         sys = nlsys(cached, cached, inputs=inputs, outputs=outputs,
@@ -620,6 +632,7 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
                              f"allocation is static; received {states!r}")
         sys = nlsys(None, cached, inputs=inputs, outputs=outputs, name=name,
                     dt=dt, params=defaults)
+    declare_params(sys, schema)
     sys.allocation_stats = stats
     sys._osqp = solver
     mark_batched(sys, feedthrough=range(len(inputs)))

@@ -201,3 +201,20 @@ def test_batched_loop_matches_osqp_loop():
     for r in range(2):
         np.testing.assert_allclose(YR[..., r], Y1, atol=1e-5)
     assert sys.allocation.allocation_stats.fallbacks == 0
+
+
+def test_run_time_parameters():
+    # alloc_khat as a parameter: the same as the khat input
+    T = thruster_matrix()
+    k = np.array([0.6, 0.0, 0.0, 0.0])
+    by_param = create_allocation_iosystem(T, eps=1e-8, params={'alloc_khat': k})
+    by_input = create_allocation_iosystem(T, eps=1e-8, effectiveness='input')
+    unom = np.array([0.5, 0.3, -0.2, 0.1])
+    np.testing.assert_allclose(
+        by_param.outfcn(0.0, np.zeros(0), unom, by_param.params),
+        by_input.outfcn(0.0, np.zeros(0), np.concatenate([unom, k]), by_input.params),
+        atol=1e-6)
+    with pytest.raises(ValueError, match="has no run-time parameter 'alloc_kaht'"):
+        create_allocation_iosystem(T, params={'alloc_kaht': k})
+    with pytest.raises(ValueError, match=r"alloc_khat.*length 4"):
+        create_allocation_iosystem(T, params={'alloc_khat': [0.1, 0.2]})
