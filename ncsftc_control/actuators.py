@@ -143,6 +143,12 @@ class ActuatorLimits:
         """
         shape = (np.shape(like) if like is not None else
                  np.shape(uprev) if uprev is not None else (self.m,))
+        if len(shape) == 1:                      # one run: no broadcasting
+            if uprev is None or dt is None or not self.has_rate:
+                return self.umin.copy(), self.umax.copy()
+            step = self.rate * dt
+            hi = np.minimum(self.umax, uprev + step)
+            return np.minimum(np.maximum(self.umin, uprev - step), hi), hi
         col = (slice(None),) + (None,) * (len(shape) - 1)
         lo = np.broadcast_to(self.umin[col], shape)
         hi = np.broadcast_to(self.umax[col], shape)

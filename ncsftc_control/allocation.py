@@ -110,7 +110,7 @@ class AllocationStats:
         return f"AllocationStats({self.as_dict()})"
 
 
-def allocation_qp_terms(B, W2, v, khat, uprev, eps):
+def allocation_qp_terms(B, W2, v, khat, uprev, eps, *, G=None, BtW2=None):
     r"""Hessian and linear term of the allocation QP, one run or many.
 
     Parameters
@@ -127,6 +127,8 @@ def allocation_qp_terms(B, W2, v, khat, uprev, eps):
         Previous input (the target of the :math:`\epsilon` term).
     eps : float
         Weight of :math:`\|u - u_{prev}\|^2`.
+    G, BtW2 : ndarray, optional
+        :math:`B^T W^T W B` and :math:`B^T W^T W`, if already computed.
 
     Returns
     -------
@@ -138,12 +140,14 @@ def allocation_qp_terms(B, W2, v, khat, uprev, eps):
     """
     m = B.shape[1]
     # B_e^T W^T W B_e = diag(s) G diag(s) with G = B^T W^T W B, s = 1 - khat
-    G = B.T @ W2 @ B
+    BtW2 = B.T @ W2 if BtW2 is None else BtW2
+    G = BtW2 @ B if G is None else G
     s_ = 1.0 - khat
-    Bv = B.T @ (W2 @ v)
+    Bv = BtW2 @ v
     if np.ndim(v) == 1:
-        return (2.0 * (G * np.outer(s_, s_) + eps * np.eye(m)),
-                -2.0 * (s_ * Bv + eps * uprev))
+        H = G * np.outer(s_, s_)
+        H.flat[::m + 1] += eps
+        return 2.0 * H, -2.0 * (s_ * Bv + eps * uprev)
     sT = s_.T                                                  # (R, m)
     H = 2.0 * (G[None] * sT[:, :, None] * sT[:, None, :] + eps * np.eye(m))
     c = -2.0 * (sT * Bv.T + eps * uprev.T)
@@ -538,6 +542,8 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
                          f"dt={dt!r}")
     W0 = np.eye(nv) if W is None else as_matrix(W, 'W', (nv, nv))
     W2 = W0.T @ W0
+    BtW20 = Bm.T @ W2
+    G0 = BtW20 @ Bm
     eps0 = as_scalar(eps, 'eps', nonnegative=True)
     if method not in ('qp', 'pinv'):
         raise ValueError(f"method must be 'qp' or 'pinv'; received {method!r}")
@@ -584,10 +590,10 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
             return pinv_allocation(Bm, v, khat, lo, hi)
         if unom.ndim == 2:
             stats.batched += 1
-            H, c = allocation_qp_terms(Bm, W2, v, khat, uprev, eps_g)
+            H, c = allocation_qp_terms(Bm, W2, v, khat, uprev, eps_g, G=G0, BtW2=BtW20)
             sol, _ = solve_box_qp(H, c, lo.T, hi.T)
             return sol.T
-        H, c = allocation_qp_terms(Bm, W2, v, khat, uprev, eps_g)
+        H, c = allocation_qp_terms(Bm, W2, v, khat, uprev, eps_g, G=G0, BtW2=BtW20)
         sol, ok = solver.solve(H, c, lo, hi)
         if ok:
             return sol
