@@ -54,6 +54,7 @@ from .actuators import (
     StuckAt,
     create_actuator_iosystem,
     create_effectiveness_estimator_iosystem,
+    create_isolating_estimator_iosystem,
 )
 from .allocation import create_allocation_iosystem
 from .controllers import create_ftc_iosystem
@@ -155,10 +156,13 @@ def hovercraft_loop(variant='qp', *, faults=None, limits=None, gains=None,
         Weight of the allocation's rate term.
     forgetting : float, optional
         Forgetting factor of the effectiveness estimator.
-    effectiveness : {'estimated', 'true'}, optional
-        Where :math:`\hat k` comes from: the recursive estimator (default)
-        or the true faults (a stuck or floating actuator counts as a total
-        loss; a perfect isolation, the best the allocation can do).
+    effectiveness : {'estimated', 'isolated', 'true'}, optional
+        Where :math:`\hat k` comes from: the recursive joint estimator
+        (default, :func:`~ncsftc_control.actuators.create_effectiveness_estimator_iosystem`),
+        the isolating estimator
+        (:func:`~ncsftc_control.actuators.create_isolating_estimator_iosystem`), or
+        the true faults (a stuck or floating actuator counts as a total loss;
+        a perfect isolation, the best the allocation can do).
 
     Returns
     -------
@@ -191,13 +195,16 @@ def hovercraft_loop(variant='qp', *, faults=None, limits=None, gains=None,
     if effectiveness == 'estimated':
         estimator = create_effectiveness_estimator_iosystem(
             full, forgetting=forgetting, dt=dt)
+    elif effectiveness == 'isolated':
+        estimator = create_isolating_estimator_iosystem(full, forgetting=forgetting,
+                                                        dt=dt)
     elif effectiveness == 'true':
         estimator = _static(lambda t, x, u, params: _true_loss(faults, t, u),
                             [f'ua[{k}]' for k in range(4)],
                             [f'khat[{k}]' for k in range(4)], 'effectiveness', ())
     else:
-        raise ValueError("effectiveness must be 'estimated' or 'true'; received "
-                         f"{effectiveness!r}")
+        raise ValueError("effectiveness must be 'estimated', 'isolated' or 'true'; "
+                         f"received {effectiveness!r}")
     with_khat = variant in ('pinv', 'qp')
     fin = 'fres' if with_khat else 'fhat'
     ftc = create_ftc_iosystem(
@@ -301,7 +308,7 @@ def _metrics(T, Y, limits, ref_rms=None):
 
 
 def run_hovercraft_study(duration=100.0, variants=VARIANTS, dt=0.01,
-                         effectiveness=('estimated', 'true')):
+                         effectiveness=('estimated', 'isolated', 'true')):
     r"""Run the study: fault-free QP loop, then each variant with the faults.
 
     Parameters

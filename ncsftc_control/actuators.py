@@ -58,7 +58,8 @@ from .faults import Constant, FaultProfile
 __all__ = ['ActuatorLimits', 'ActuatorFault', 'LossOfEffectiveness',
            'LockInPlace', 'StuckAt', 'Float', 'ActuatorFaultSet',
            'estimate_effectiveness', 'create_effectiveness_estimator_iosystem',
-           'create_actuator_iosystem', 'ActuatorStage', 'actuator_stage']
+           'create_actuator_iosystem', 'ActuatorStage', 'actuator_stage',
+           'create_isolating_estimator_iosystem']
 
 
 def _per_input(value, name, m, default):
@@ -891,3 +892,128 @@ def create_actuator_iosystem(m, *, limits=None, faults=None, inputs=None,
     sys.limits = stage.limits
     sys.actuator_faults = stage.faults
     return sys
+
+
+def create_isolating_estimator_iosystem(
+        model, *, max_faulty=2, forgetting=0.998, penalty=0.02,
+        regularization=1e-6, inputs=None, outputs=None, states=None,
+        name='effectiveness', dt=0.01, params=None, **kwargs):
+    r"""Effectiveness by isolation: the few faulty actuators that explain :math:`\hat f`.
+
+    Every actuator fault of the module's table is :math:`b_j(\theta_{0,j} -
+    k_j u_{a,j})`, so :math:`-E\hat f \approx \sum_{j \in S} b_j (k_j u_{a,j}
+    - s_j)` for the set S of faulty actuators.  With exponentially weighted
+    statistics of the regressor :math:`\Phi = [B\,\mathrm{diag}(u_a), -B]`
+    and :math:`y = -E \hat f` (as
+    :func:`create_effectiveness_estimator_iosystem`), each hypothesis S of at
+    most `max_faulty` actuators is fitted (2 parameters per actuator) and
+    scored by its residual plus ``penalty * |S| * y'y``; the output is the
+    loss of the best hypothesis (0 for the others), clipped to [0, 1].  With
+    only two parameters per suspected actuator (the offset along
+    :math:`b_j`, not a free offset) the fit stays identifiable where the
+    joint regression is not.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant (its B and E).
+    max_faulty : int, optional
+        Largest number of simultaneously faulty actuators considered.
+    forgetting : float, optional
+        :math:`\rho \in (0, 1]` per sample.
+    penalty : float, optional
+        Weight of the hypothesis size (a fraction of :math:`y^T y`).
+    regularization : float, optional
+        Ridge :math:`\delta > 0` of each fit.
+    inputs, outputs, states : str or list of str, optional
+        Labels.  Defaults: inputs ``fhat[j]``, ``ua[k]``; outputs
+        ``khat[k]``; states ``M[i]`` (upper triangle), ``b[i]``, ``yy``.
+    name : str, optional
+        Default ``'effectiveness'``.
+    dt : float, optional
+        Sample time (> 0).
+    params : dict, optional
+        Must be empty or None.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        With ``hypotheses`` (the tuples of actuators considered).
+
+    """
+    import itertools
+    reject_kwargs(kwargs)
+    from .model import check_model
+    check_model(model)
+    dt = check_dt(dt)
+    if not (isinstance(dt, float) and dt > 0):
+        raise ValueError(f"dt must be a positive sample time; received {dt!r}")
+    rho = as_scalar(forgetting, 'forgetting', positive=True)
+    if rho > 1:
+        raise ValueError(f"forgetting must be in (0, 1]; received {rho}")
+    lam = as_scalar(penalty, 'penalty', nonnegative=True)
+    delta = as_scalar(regularization, 'regularization', positive=True)
+    Bm, Em = model.B, model.E
+    m, l = model.m, model.l
+    kmax = as_scalar(max_faulty, 'max_faulty', integer=True, positive=True)
+    hyps = [S for size in range(1, min(kmax, m) + 1)
+            for S in itertools.combinations(range(m), size)]
+    q = 2 * m
+    iu = np.triu_indices(q)
+    nM = iu[0].size
+
+    def unpack(x):
+        R = x.shape[1:]
+        M = np.zeros((q, q) + R)
+        M[iu] = x[:nM]
+        M[iu[1], iu[0]] = x[:nM]
+        return M, x[nM:nM + q], x[nM + q]
+
+    def updfcn(t, x, u, params):
+        fh, ua = u[:l], u[l:l + m]
+        M, b, yy = unpack(x)
+        y = -Em @ fh
+        if x.ndim == 1:
+            Phi = np.hstack([Bm * ua, -Bm])
+            M = rho * M + Phi.T @ Phi
+            b = rho * b + Phi.T @ y
+        else:
+            Phi = np.concatenate([Bm[:, :, None] * ua[None], np.broadcast_to(
+                -Bm[:, :, None], Bm.shape + ua.shape[1:])], axis=1)
+            M = rho * M + np.einsum('niR,njR->ijR', Phi, Phi)
+            b = rho * b + np.einsum('niR,nR->iR', Phi, y)
+        yy = rho * yy + np.einsum('n...,n...->...', y, y)
+        return np.concatenate([M[iu], b, np.reshape(yy, (1,) + np.shape(yy))])
+
+    def outfcn(t, x, u, params):
+        M, b, yy = unpack(x)
+        batch = x.ndim == 2
+        R = x.shape[1] if batch else 1
+        Mr = np.moveaxis(M, -1, 0) if batch else M[None]
+        br = b.T if batch else b[None]
+        yyr = np.atleast_1d(yy)
+        best = yyr.copy()                       # the empty hypothesis
+        khat = np.zeros((R, m))
+        for S in hyps:
+            idx = np.array(list(S) + [j + m for j in S])
+            sub = Mr[:, idx[:, None], idx[None, :]] + delta * np.eye(idx.size)
+            theta = np.linalg.solve(sub, br[:, idx, None])[:, :, 0]
+            score = yyr - np.einsum('ri,ri->r', br[:, idx], theta) + lam * len(S) * yyr
+            better = score < best
+            if np.any(better):
+                best = np.where(better, score, best)
+                kk = np.zeros((R, m))
+                kk[:, list(S)] = theta[:, :len(S)]
+                khat = np.where(better[:, None], kk, khat)
+        khat = np.clip(khat, 0.0, 1.0)
+        return khat.T if batch else khat[0]
+
+    inputs = signal_labels(inputs, 'inputs', [f'fhat[{j}]' for j in range(l)]
+                           + [f'ua[{k}]' for k in range(m)])
+    outputs = signal_labels(outputs, 'outputs', [f'khat[{k}]' for k in range(m)])
+    states = signal_labels(states, 'states', [f'M[{i}]' for i in range(nM)]
+                           + [f'b[{i}]' for i in range(q)] + ['yy'])
+    sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs, states=states,
+                name=name, dt=dt, params=block_params({}, {}, params, name))
+    sys.hypotheses = hyps
+    return mark_batched(sys, feedthrough=())

@@ -141,3 +141,34 @@ def test_effectiveness_estimator_block_matches_batch_lsq():
         create_effectiveness_estimator_iosystem(model, forgetting=1.5)
     with pytest.raises(ValueError, match="dt must be a positive sample time"):
         create_effectiveness_estimator_iosystem(model, dt=0)
+
+
+def test_isolating_estimator_finds_the_faulty_actuators():
+    # synthetic exact fault estimates (E f = B (a - ua)) of a 60 % loss on
+    # thruster 1 and thruster 3 stuck at 0.2 N: the best hypothesis of at most
+    # two actuators is {1, 3} with k = [0, 0.6, 0, 1]
+    from ncsftc_control.actuators import create_isolating_estimator_iosystem
+    model = hovercraft()
+    T = thruster_matrix()
+    rng = np.random.default_rng(11)
+    fs = ActuatorFaultSet(4, [LossOfEffectiveness(1, 0, 0.6), StuckAt(3, 0, 0.2)])
+    blk = create_isolating_estimator_iosystem(model, forgetting=1.0, dt=0.01)
+    assert len(blk.hypotheses) == 4 + 6
+    x = np.zeros(blk.nstates)
+    X = np.zeros((blk.nstates, 2))
+    for _ in range(200):
+        ua = rng.uniform(-1, 1, 4)
+        fhat = (fs.deliver(1.0, ua, np.zeros(4)) - ua) @ T.T
+        u = np.concatenate([fhat, ua])
+        x = blk.updfcn(0.0, x, u, {})
+        X = blk.updfcn(0.0, X, np.stack([u, u], axis=1), {})
+    np.testing.assert_allclose(blk.outfcn(0.0, x, np.zeros(7), {}), [0, 0.6, 0, 1.0],
+                               atol=1e-4)
+    np.testing.assert_allclose(blk.outfcn(0.0, X, np.zeros((7, 2)), {})[:, 0],
+                               blk.outfcn(0.0, x, np.zeros(7), {}), atol=1e-10)
+    # no fault: the empty hypothesis, zero loss
+    blk0 = create_isolating_estimator_iosystem(model, dt=0.01)
+    x0 = np.zeros(blk0.nstates)
+    for _ in range(50):
+        x0 = blk0.updfcn(0.0, x0, np.concatenate([np.zeros(3), rng.uniform(-1, 1, 4)]), {})
+    np.testing.assert_array_equal(blk0.outfcn(0.0, x0, np.zeros(7), {}), np.zeros(4))
