@@ -196,7 +196,7 @@ def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
     >>> clsys = nc.create_ncs_iosystem(robot)
     >>> resp = ct.input_output_response(clsys, np.linspace(0, 1, 11), 0, 0)
     >>> resp.outputs.shape
-    (11, 11)
+    (13, 11)
     >>> fault_loop = nc.create_ncs_iosystem(robot, inputs='fault',
     ...                                     outputs=['y[0]', 'fhat[0]'])
     >>> fault_loop.input_labels

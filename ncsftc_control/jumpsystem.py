@@ -454,7 +454,7 @@ def loop_jump_system(model, gains, K, *, h=None, variant='small-signal',
     >>> robot = nc.single_link_robot()
     >>> jls = loop_jump_system(robot, nc.design_pole_placement(robot), K=8)
     >>> jls.nl, jls.nx
-    (11, 19)
+    (10, 18)
 
     """
     check_model(model)

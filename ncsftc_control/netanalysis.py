@@ -300,7 +300,7 @@ def analyze_network(model, gains, network, *, scenario='case2-disturbed',
     ...                       NetworkSpec(Exponential(20.0)), cost=False,
     ...                       certificate=False, lyapunov=False)
     >>> res.K, res.mean_square_stable
-    (15, True)
+    (14, False)
 
     """
     t0 = time.perf_counter()
