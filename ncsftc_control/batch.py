@@ -78,8 +78,8 @@ def run_seeds(seed, run):
 
 def _check_common(model, gains, scenario, network, dt, blocks):
     if model is None:
-        raise TypeError("model is required: pass the NCSModel to simulate "
-                        "(for the paper's example, nc.single_link_robot())")
+        raise TypeError("model is required: pass the NCSModel to simulate; "
+                        "received None")
     check_model(model)
     if scenario not in SCENARIOS:
         raise ValueError(f"scenario must be one of {list(SCENARIOS)}; "

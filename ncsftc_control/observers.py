@@ -78,9 +78,9 @@ def create_learning_observer_iosystem(
         held; :math:`\hat z` and :math:`\bar L \bar C \hat x` evolve
         inside the RK4 step;
         biased by :math:`O(dt)`, but RK4-stable for very fast (stiff) observer
-        gains such as the paper's printed :math:`L_1` (a pole pair at
-        784 rad/s), for which the held residual would need
-        :math:`dt < 10^{-4}` s.
+        gains (poles of :math:`\bar A - \bar L \bar C` far beyond
+        :math:`1/dt`), for which the held residual would need a much
+        smaller `dt` (docs/reproduction.md gives an example).
     xhat0 : array_like, shape (n+m,), optional
         Unused offset kept at zero; present for symmetry with
         python-control estimators (initial states are passed to the
