@@ -31,7 +31,42 @@ __all__ = []
 
 
 def mark_batched(sys, *, feedthrough=None, state_norm=None, runs=None):
-    """Mark `sys` as following the batch convention; return it."""
+    """Declare that a block's functions accept a trailing runs axis.
+
+    Use it on a block of your own whose update and output functions work on
+    states ``(nx, R)`` and inputs ``(nu, R)`` as well as on one run, so that
+    :func:`~ncsftc_control.batch.simulate_batch` evaluates it for all runs
+    at once instead of one run at a time.
+
+    Parameters
+    ----------
+    sys : control.NonlinearIOSystem
+        The block.
+    feedthrough : iterable of int, optional
+        Indices of the inputs that reach the outputs directly (a superset
+        is safe; omitted, they are found by probing the output function).
+    state_norm : callable, optional
+        ``state_norm(t, x, params) -> (norms, bound)``: the divergence test
+        of a plant block, applied by the engine before each update.
+    runs : int, optional
+        For a block built for R runs at once (its realisation differs
+        between runs), R.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        `sys` itself, marked.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import control as ct
+    >>> from ncsftc_control.batch import mark_batched
+    >>> gain = ct.nlsys(None, lambda t, x, u, params: 2.0 * u, inputs=1,
+    ...                 outputs=1, dt=None)
+    >>> mark_batched(gain, feedthrough=[0]) is gain
+    True
+    """
     sys._ncs_batched = True
     if feedthrough is not None:
         sys._ncs_feedthrough = sorted(int(k) for k in feedthrough)

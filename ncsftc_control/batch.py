@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from control import InputOutputSystem
 
-from ._batching import stack_runs
+from ._batching import mark_batched, stack_runs
 from ._validation import as_scalar, multiple_of
 from .closedloop import create_ncs_iosystem
 from .design import LoopGains
@@ -43,7 +43,7 @@ from .network import FilterSpec, NetworkSpec
 from .simulation import compute_metrics, signal_block, simulate, time_vector
 
 __all__ = ['simulate_batch', 'simulate_interconnect', 'BatchResult',
-           'run_seeds', 'SIGNALS']
+           'run_seeds', 'mark_batched', 'SIGNALS', 'BLOCKS']
 
 #: Signals a batch can store, each of shape (runs, signals, samples).
 SIGNALS = ('y', 'yd', 'f', 'fhat', 'u', 'z')
