@@ -253,7 +253,7 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
                    gains=None, network=None, duration=100.0, dt=0.01,
                    compensation=True, divergence_bound=1e6,
                    store=('y', 'fhat', 'u'), metrics=True, chunk_size=256,
-                   progress=None, fault=None, **blocks):
+                   progress=None, fault=None, windows=None, **blocks):
     r"""Simulate many runs of a sampled loop at once.
 
     Parameters
@@ -291,6 +291,10 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
     fault : str, FaultProfile or list of FaultProfile, optional
         Overrides the scenario's fault (as in :func:`create_ncs_iosystem`);
         the scenario's disturbance and noise are kept.
+    windows : sequence of (t0, t1), optional
+        RMS windows of the metrics (default: derived from `duration` and the
+        fault's change times, as :func:`~ncsftc_control.simulation.compute_metrics`
+        does; a diverged run keeps the windows of the full run).
     **blocks : InputOutputSystem, optional
         Replacements of the loop's ``plant``, ``delay``, ``observer``,
         ``controller``, ``reference`` or ``exogenous`` block, as in
@@ -378,7 +382,8 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
                                                       'u')}
                 res.metrics.append(compute_metrics(
                     T[:nk], sig['y'], sig['yd'], sig['f'], sig['fhat'],
-                    sig['u'], changes, k >= 0))
+                    sig['u'], changes, k >= 0, windows=windows,
+                    duration=float(T[-1] - T[0])))
         if progress is not None:
             progress(sel.stop - sel.start)
     res.wall_s = time.perf_counter() - t_start
