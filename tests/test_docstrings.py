@@ -1,0 +1,340 @@
+# test_docstrings.py - numpydoc validation of every public name
+"""numpydoc validation of the docstring of every public name.
+
+As python-control checks its own docstrings (``control/tests/docstrings_test.py``),
+every name listed in a module's ``__all__`` (the functions and classes, and each
+class's own public methods and properties) is validated with
+:func:`numpydoc.validate.validate`.  Each object is one test case, so a failure
+names the object and prints every error found in its docstring.
+
+Checked codes (:data:`CODES`): the substantive ones (a parameter or a return
+value without a description, a parameter without a type, undocumented or
+unknown parameters, a summary in the third person), and a few that cost
+nothing to keep (a missing docstring or summary, a summary that does not start
+with a capital letter or end with a period, a space before the colon of a
+parameter).
+"""
+
+import dataclasses
+import importlib
+import inspect
+import pkgutil
+import warnings
+
+import numpydoc.docscrape
+import numpydoc.validate
+import pytest
+
+import ncsftc_control
+
+# The codes this test enforces (numpydoc.validate.ERROR_MSGS has the texts).
+# Not enforced: ES01 (extended summary), EX01 (examples), SA01 (See Also),
+# GL02/GL03 (blank lines around the closing quotes) and RT01 (a Returns
+# section on properties and methods that return something).
+CODES = (
+    # substantive
+    'RT03',  # return value has no description
+    'PR01',  # parameters not documented
+    'PR07',  # parameter has no description
+    'SS05',  # summary starts with a third-person verb
+    'PR04',  # parameter has no type
+    'RT02',  # first line of Returns should contain only the type
+    'PR08',  # parameter description does not start with a capital letter
+    'RT04',  # return description does not start with a capital letter
+    # cheap to keep
+    'PR02',  # unknown (documented but absent) parameters
+    'PR03',  # parameters documented in another order than the signature's
+    'PR05', 'PR06',  # type ends with '.'; 'integer'/'boolean'/'string'
+    'PR09', 'RT05',  # parameter / return description does not end with '.'
+    'PR10',  # no space before the colon in 'name : type'
+    'GL01', 'GL05', 'GL06', 'GL07', 'GL09', 'GL10',  # layout, sections, directives
+    'GL08',  # no docstring
+    'SS01', 'SS02', 'SS03', 'SS04', 'SS06',  # the one-line summary
+    'SA02', 'SA03', 'SA04',  # See Also entries
+    'YD01',  # generator without a Yields section
+)
+
+
+def _modules():
+    """Return the package and its public modules (and private ones exporting names)."""
+    mods = [ncsftc_control]
+    for info in sorted(pkgutil.iter_modules(ncsftc_control.__path__), key=lambda m: m.name):
+        mod = importlib.import_module(f'ncsftc_control.{info.name}')
+        if not info.name.startswith('_') or getattr(mod, '__all__', None):
+            mods.append(mod)
+    return mods
+
+
+def _class_members(cls):
+    """Yield ``(name, member)`` for the public methods and properties `cls` defines."""
+    for name, member in vars(cls).items():
+        if name.startswith('_'):
+            continue
+        if isinstance(member, (staticmethod, classmethod)):
+            member = member.__func__
+        if inspect.isfunction(member) or isinstance(member, property):
+            yield name, member
+
+
+def public_objects():
+    """Return the dotted path of every public function, class, method and property.
+
+    Each object is listed once, under the module that defines it (names a module
+    re-exports, as the package's ``__init__`` does, are checked where they are
+    defined).
+
+    Returns
+    -------
+    list of str
+        The paths, sorted, in the form ``numpydoc.validate.validate`` imports.
+    """
+    paths = set()
+    for mod in _modules():
+        for name in mod.__all__:
+            obj = getattr(mod, name)
+            if not (inspect.isfunction(obj) or inspect.isclass(obj)):
+                continue  # data (PAPER_GAINS, SCENARIOS, __version__)
+            if not obj.__module__.startswith('ncsftc_control'):
+                continue
+            path = f'{obj.__module__}.{obj.__qualname__}'
+            paths.add(path)
+            if inspect.isclass(obj):
+                paths.update(f'{path}.{member}' for member, _ in _class_members(obj))
+    return sorted(paths)
+
+
+def _dataclass_fields(cls, doc):
+    """Check a dataclass's fields: documented under Parameters or Attributes.
+
+    A dataclass's generated ``__init__`` takes its fields, which the house style
+    documents as Attributes; numpydoc looks only under Parameters, so its PR01
+    and PR02 are replaced by this check, and the field entries get the
+    parameter checks (type, description).
+    """
+    errors = []
+    documented = {}
+    for section in ('Parameters', 'Other Parameters', 'Attributes'):
+        for entry in doc[section]:
+            for name in entry.name.split(','):
+                documented[name.strip()] = entry
+    fields = [f.name for f in dataclasses.fields(cls) if f.init]
+    missing = [name for name in fields if name not in documented]
+    if missing:
+        errors.append(('PR01', f'Fields {missing} not documented'))
+    unknown = [name.strip() for entry in doc['Parameters'] for name in entry.name.split(',')
+               if name.strip() not in fields]
+    if unknown:
+        errors.append(('PR02', f'Unknown parameters {unknown}'))
+    for name in fields:
+        entry = documented.get(name)
+        if entry is None:
+            continue
+        desc = ' '.join(entry.desc).strip()
+        if not entry.type:
+            errors.append(('PR04', f'Field "{name}" has no type'))
+        if not desc:
+            errors.append(('PR07', f'Field "{name}" has no description'))
+        elif not desc[0].isupper() and desc[0].isalpha():
+            errors.append(('PR08', f'Field "{name}" description should start with a capital'))
+    return errors
+
+
+def _errors(path, codes=CODES):
+    """Return the ``(code, message)`` pairs numpydoc reports for `path` among `codes`."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')  # docstring-parsing warnings: Sphinx reports them
+        result = numpydoc.validate.validate(path)
+        errors = result['errors']
+        obj = numpydoc.validate.Validator._load_obj(path)
+        if inspect.isclass(obj) and dataclasses.is_dataclass(obj):
+            errors = [e for e in errors if e[0] not in ('PR01', 'PR02', 'PR03')]
+            errors += _dataclass_fields(obj, numpydoc.docscrape.ClassDoc(
+                obj, config={'show_class_members': False}))
+    return [(code, msg) for code, msg in errors if codes is None or code in codes]
+
+
+def _check(path):
+    errors = _errors(path)
+    if errors:
+        pytest.fail(f'{path}:\n' + '\n'.join(f'  {code} {msg}' for code, msg in errors),
+                    pytrace=False)
+
+
+@pytest.mark.parametrize('path', public_objects())
+def test_numpydoc(path):
+    _check(path)
+
+
+def test_every_module_has_all():
+    # the house style: every public module declares its public names
+    for mod in _modules():
+        assert isinstance(getattr(mod, '__all__', None), list), mod.__name__
+        missing = [name for name in mod.__all__ if not hasattr(mod, name)]
+        assert not missing, f'{mod.__name__}.__all__ lists undefined names {missing}'
+
+
+def test_collects_package_names():
+    # the collection reaches functions, classes, methods and properties of every module
+    paths = public_objects()
+    for expected in ('ncsftc_control.closedloop.create_ncs_iosystem',
+                     'ncsftc_control.agechain.AgeChain',
+                     'ncsftc_control.errors.SimulationDivergedError'):
+        assert expected in paths
+    assert any(p.startswith('ncsftc_control.diagnosis.') and p.count('.') == 3 for p in paths)
+    assert len(paths) > 100
+
+
+# Docstrings that each break one code: the check must report it.
+def _bad_rt03(x):
+    """Scale a number.
+
+    Parameters
+    ----------
+    x : float
+        The number.
+
+    Returns
+    -------
+    float
+    """
+    return 2 * x
+
+
+def _bad_pr01(x, y):
+    """Add two numbers.
+
+    Parameters
+    ----------
+    x : float
+        The first number.
+
+    Returns
+    -------
+    float
+        The sum.
+    """
+    return x + y
+
+
+def _bad_pr07(x):
+    """Scale a number.
+
+    Parameters
+    ----------
+    x : float
+
+    Returns
+    -------
+    float
+        Twice `x`.
+    """
+    return 2 * x
+
+
+def _bad_ss05(x):
+    """Scales a number.
+
+    Parameters
+    ----------
+    x : float
+        The number.
+
+    Returns
+    -------
+    float
+        Twice `x`.
+    """
+    return 2 * x
+
+
+def _bad_pr04(x):
+    """Scale a number.
+
+    Parameters
+    ----------
+    x
+        The number.
+
+    Returns
+    -------
+    float
+        Twice `x`.
+    """
+    return 2 * x
+
+
+def _bad_rt02(x):
+    """Scale a number.
+
+    Parameters
+    ----------
+    x : float
+        The number.
+
+    Returns
+    -------
+    y : float
+        Twice `x`.
+    """
+    return 2 * x
+
+
+def _bad_pr08(x):
+    """Scale a number.
+
+    Parameters
+    ----------
+    x : float
+        the number.
+
+    Returns
+    -------
+    float
+        Twice `x`.
+    """
+    return 2 * x
+
+
+def _bad_rt04(x):
+    """Scale a number.
+
+    Parameters
+    ----------
+    x : float
+        The number.
+
+    Returns
+    -------
+    float
+        twice `x`.
+    """
+    return 2 * x
+
+
+def _good(x):
+    """Scale a number.
+
+    Parameters
+    ----------
+    x : float
+        The number.
+
+    Returns
+    -------
+    float
+        Twice `x`.
+    """
+    return 2 * x
+
+
+@pytest.mark.parametrize('code', ['RT03', 'PR01', 'PR07', 'SS05', 'PR04', 'RT02', 'PR08', 'RT04'])
+def test_check_fails_on_broken_docstring(code):
+    path = f'{__name__}._bad_{code.lower()}'
+    assert [c for c, _ in _errors(path)] == [code]
+    with pytest.raises(pytest.fail.Exception, match=rf'_bad_{code.lower()}:\n  {code} '):
+        _check(path)
+
+
+def test_check_passes_good_docstring():
+    assert _errors(f'{__name__}._good') == []
+    _check(f'{__name__}._good')
