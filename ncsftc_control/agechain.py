@@ -307,6 +307,8 @@ def age_chain(network, *, model=None, dt=None, tail=1e-9, max_states=4096):
     Returns
     -------
     AgeChain
+        The chain: transition matrix, stationary distribution and the age
+        of the applied packet in each state.
 
     Raises
     ------

@@ -69,10 +69,13 @@ def create_residual_iosystem(model, *, inputs=None, outputs=None,
         System name (default ``'residual'``).
     dt : None, 0 or float, optional
         Static block; ``None`` (default) fits either timebase.
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
 
     Returns
     -------
     control.NonlinearIOSystem
+        The static residual block.
 
     Examples
     --------
@@ -170,6 +173,7 @@ class FaultSignature:
         Returns
         -------
         dict
+            Every attribute but ``system``, arrays as nested lists.
         """
         out = {}
         for key, val in self.__dict__.items():
@@ -252,6 +256,7 @@ def hinf_norm(A, B, C, D, dt=0, tol=1e-10):
     Returns
     -------
     float
+        The :math:`H_\infty` norm.
     """
     A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, D))
     if dt:
@@ -353,10 +358,14 @@ def fault_signature(model, gains, *, residuals='fhat', dt=0, tol=1e-6,
         0 (default): the continuous loop; ``dt > 0``: the sampled loop.
     tol : float, optional
         Gains at or below `tol` count as zero in the structure matrices.
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
 
     Returns
     -------
     FaultSignature
+        Structure, DC and :math:`H_\infty` gains, fault-to-noise gap and
+        isolability of the residuals.
 
     Examples
     --------
@@ -449,10 +458,12 @@ class FilterEvaluator:
         Parameters
         ----------
         dt : float
+            Sample time (s), or 0 for continuous time.
 
         Returns
         -------
         int
+            1 (the filter state ``re``).
         """
         return 1
 
@@ -514,10 +525,12 @@ class FilterEvaluator:
         Parameters
         ----------
         dt : float
+            Sample time (s), or 0 for continuous time.
 
         Returns
         -------
         float
+            The bound.
         """
         self._check_dt(dt)
         return self.alpha + self.beta / ((1 - self.gamma) if dt else self.gamma)
@@ -555,15 +568,17 @@ class RMSEvaluator:
             self._nwin(dt)
 
     def nstates(self, dt):
-        """States per residual channel: N - 1 (sampled) or 1 (continuous).
+        """Count the states per residual channel: N - 1 (sampled) or 1 (continuous).
 
         Parameters
         ----------
         dt : float
+            Sample time (s), or 0 for continuous time.
 
         Returns
         -------
         int
+            The number of states.
         """
         return max(self._nwin(dt) - 1, 0) if dt else 1
 
@@ -620,10 +635,12 @@ class RMSEvaluator:
         Parameters
         ----------
         dt : float
+            Sample time (s), or 0 for continuous time.
 
         Returns
         -------
         float
+            1.0 (a windowed RMS never exceeds the peak of `r`).
         """
         self._check_dt(dt)
         return 1.0
@@ -654,12 +671,16 @@ def create_evaluator_iosystem(evaluator=None, nr=1, *, inputs=None,
     states : str or list of str, optional
         Default ``'re[{i}]'`` (filter) or ``'rbuf[{i}]'`` (RMS).
     name : str, optional
+        System name (default ``'evaluator'``).
     dt : float, optional
         0 (continuous, default) or the sample time.
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
 
     Returns
     -------
     control.NonlinearIOSystem
+        The evaluator block.
 
     Examples
     --------
@@ -812,10 +833,12 @@ class Decision:
         Parameters
         ----------
         dt : float
+            Sample time (s).
 
         Returns
         -------
         (int, int)
+            ``round(hold / dt)`` and ``round(isolation_delay / dt)``.
         """
         return (int(round(self.hold / dt)),
                 int(round(self.isolation_delay / dt)))
@@ -839,7 +862,10 @@ class Decision:
         state : ndarray, shape (..., 2 nr + 2)
             The next state.
         alarm : ndarray of bool, shape (..., nr)
+            Alarm of each channel at this sample.
         isolated : ndarray of int, shape (...)
+            Isolation decision: ``j + 1`` (fault `j` isolated), 0 (no
+            alarm) or -1 (not isolable, or not decided yet).
         """
         nr = self.nr
         count, latched = state[..., :nr], state[..., nr:2 * nr] > 0
@@ -865,11 +891,16 @@ def isolate(alarm, signature):
     Parameters
     ----------
     alarm : array_like of bool, shape (..., nr)
+        Alarm patterns.
     signature : array_like of bool, shape (nr, l)
+        Which residuals each fault reaches (a structure matrix of
+        :class:`FaultSignature`).
 
     Returns
     -------
     ndarray of int, shape (...)
+        ``j + 1`` where the pattern equals the column of fault `j` and of
+        no other fault, 0 where no residual alarms, -1 otherwise.
     """
     alarm = np.asarray(alarm, dtype=bool)
     sig = np.asarray(signature, dtype=bool)
@@ -905,6 +936,7 @@ def create_decision_iosystem(decision, *, inputs=None, outputs=None,
         (seconds above), ``latched[i]`` (seconds in alarm), ``since``
         (seconds since the first alarm).
     name : str, optional
+        System name (default ``'decision'``).
     dt : float, optional
         0 (continuous, default) or the sample time.  In continuous time the
         hold timer is :math:`\dot c = 1` above the threshold and
@@ -912,10 +944,13 @@ def create_decision_iosystem(decision, *, inputs=None, outputs=None,
         :math:`c \ge` ``hold``, and ``isolated`` is the isolation of the
         current pattern once ``since >= isolation_delay`` (not frozen);
         simulate with a step limit (the decision times are resolved to it).
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
 
     Returns
     -------
     control.NonlinearIOSystem
+        The decision block.
 
     Examples
     --------
@@ -987,19 +1022,21 @@ def create_decision_iosystem(decision, *, inputs=None, outputs=None,
 
 
 def decide(theta, decision, dt=0.01):
-    """Alarms of evaluated residual arrays, with the decision block's step.
+    """Compute the alarms of evaluated residual arrays with the decision block's step.
 
     Parameters
     ----------
     theta : array_like, shape (..., nr, N)
         Evaluated residuals sampled every `dt`.
     decision : Decision
+        Thresholds, hold time, latching, signature and isolation delay.
     dt : float, optional
         Sample time (> 0).
 
     Returns
     -------
     alarm : ndarray of bool, shape (..., nr, N)
+        Alarm of each channel at each sample.
     isolated : ndarray of int, shape (..., N)
         The block's ``isolated`` output.
     """
@@ -1034,6 +1071,7 @@ def held_statistic(theta, hold, dt):
     Parameters
     ----------
     theta : array_like, shape (..., N)
+        Evaluated residual sampled every `dt`.
     hold : float
         Hold time (s), >= 0.
     dt : float
@@ -1042,6 +1080,7 @@ def held_statistic(theta, hold, dt):
     Returns
     -------
     ndarray, shape (..., N)
+        The windowed minima :math:`m_k`.
     """
     theta = np.asarray(theta, dtype=float)
     hold = as_scalar(hold, 'hold', nonnegative=True)
@@ -1075,18 +1114,25 @@ def create_accommodating_ftc_iosystem(model, gains, decision, *,
     Parameters
     ----------
     model : NCSModel
+        The plant.
     gains : LoopGains
+        Loop gains (``L2``, ``L3``, ``D``, ``feedforward``).
     decision : Decision
         One threshold per fault channel.
     evaluator : FilterEvaluator or RMSEvaluator, optional
         Default ``FilterEvaluator()``.
     name : str, optional
+        System name (default ``'ftc'``).
     dt : float, optional
         0 (continuous) or the sample time of the loop.
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
 
     Returns
     -------
     control.InterconnectedSystem
+        The gated law: inputs ``xhat[i]``, ``fhat[j]``, ``ym[i]``,
+        ``yd[i]``, ``w[i]``; outputs ``u[k]``, ``alarm[j]``, ``isolated``.
     """
     reject_kwargs(kwargs)
     from .controllers import create_ftc_iosystem
@@ -1151,6 +1197,7 @@ def peak_to_peak_gain(sys, *, horizon=None, step=None):
     Returns
     -------
     ndarray, shape (noutputs, ninputs)
+        The gains :math:`\|h_{ik}\|_1`.
     """
     A, B, C, D = (np.asarray(sys.A), np.asarray(sys.B), np.asarray(sys.C),
                   np.asarray(sys.D))
@@ -1206,7 +1253,7 @@ def _bound(value, name, size):
 
 def analytic_threshold(model, gains, bounds, *, evaluator=None,
                        residuals='fhat', dt=0, **kwargs):
-    r"""Thresholds no bounded disturbance/noise can exceed (linearised loop).
+    r"""Compute thresholds no bounded disturbance or noise can exceed (linearised loop).
 
     With :math:`|d_k(t)| \le \bar d_k` and :math:`|v_k(t)| \le \bar v_k`,
     residual :math:`i` of the linearised loop started at rest satisfies
@@ -1217,7 +1264,9 @@ def analytic_threshold(model, gains, bounds, *, evaluator=None,
     Parameters
     ----------
     model : NCSModel
+        The plant.
     gains : LoopGains
+        Loop gains.
     bounds : dict
         ``'d'``: bound(s) on the process disturbance (scalar or shape (n,));
         ``'v'``: bound(s) on the measurement noise (scalar or shape (p,)).
@@ -1225,8 +1274,12 @@ def analytic_threshold(model, gains, bounds, *, evaluator=None,
     evaluator : FilterEvaluator or RMSEvaluator, optional
         Default ``FilterEvaluator()``.
     residuals : {'fhat', 'eps', 'both'}, optional
+        The fault estimates ``fhat[j]`` (default), the output residual
+        ``eps[i]``, or both (``fhat`` first).
     dt : float, optional
         0 (continuous loop, default) or the sample time.
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
 
     Returns
     -------

@@ -85,6 +85,7 @@ def wilson_interval(k, n, z=_Z95):
     Returns
     -------
     (float, float)
+        Lower and upper bounds.
     """
     n = as_scalar(n, 'n', integer=True, positive=True)
     k = as_scalar(k, 'k', integer=True, nonnegative=True)
@@ -111,6 +112,7 @@ def rate_per_hour(p, duration):
     Returns
     -------
     float or ndarray
+        Alarms per hour.
     """
     p = np.asarray(p, dtype=float)
     with np.errstate(divide='ignore'):
@@ -155,10 +157,13 @@ class Diagnoser:
         Parameters
         ----------
         threshold : float or array_like
+            Threshold of each residual (a scalar applies to all).
 
         Returns
         -------
         Decision
+            The decision with this diagnoser's hold time, latching and
+            isolation delay.
         """
         return Decision(threshold, hold=self.hold, latch=self.latch,
                         isolation_delay=self.isolation_delay)
@@ -169,11 +174,15 @@ class Diagnoser:
         Parameters
         ----------
         fhat : ndarray, shape (R, l, N)
+            Fault estimates of `R` runs, sampled every `dt`.
         dt : float
+            Sample time (s).
 
         Returns
         -------
         ndarray, shape (R, l, N)
+            The smallest evaluated residual over each hold window
+            (:func:`~ncsftc_control.diagnosis.held_statistic`).
         """
         return held_statistic(evaluate(fhat, self.evaluator, dt), self.hold, dt)
 
@@ -319,9 +328,13 @@ class ThresholdResult:
     blocks : int
         Blocks per residual.
     runs, seed : int
+        Fault-free runs and their base seed.
     duration : float
+        Run length (s).
     wall_s : float
+        Wall time of the calibration (s).
     engine : str
+        ``'local'`` or the address of the dask scheduler the runs ran on.
     """
 
     threshold: np.ndarray
@@ -365,7 +378,7 @@ def calibrate_threshold(model=None, *, gains=None, far_per_hour=0.01,
                         diagnoser=None, block_s=None, tail='gumbel',
                         bootstrap=200, chunk_size=100, scheduler=None,
                         **kwargs):
-    r"""Thresholds giving a target false-alarm rate per hour, from fault-free runs.
+    r"""Calibrate thresholds for a target false-alarm rate per hour from fault-free runs.
 
     The fault-free runs have the scenario's disturbance and noise and no
     fault.  For residual :math:`j` the target is ``far_per_hour / l``; over
@@ -401,6 +414,7 @@ def calibrate_threshold(model=None, *, gains=None, far_per_hour=0.01,
     duration, dt : float, optional
         Run length and sample time (s).
     diagnoser : Diagnoser, optional
+        Evaluation and decision (default ``Diagnoser()``).
     block_s : float, optional
         Block length (s), a multiple of `dt`; default `duration` (one block
         per run).  The false-alarm rate of :func:`diagnosis_study` counts
@@ -418,10 +432,13 @@ def calibrate_threshold(model=None, *, gains=None, far_per_hour=0.01,
         Runs per task.
     scheduler : str or distributed.Client, optional
         None: in-process.
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
 
     Returns
     -------
     ThresholdResult
+        The thresholds, their bootstrap intervals and the tail fits.
     """
     reject_kwargs(kwargs)
     t0 = time.perf_counter()
@@ -474,12 +491,16 @@ class DiagnosisStudy:
     Attributes
     ----------
     threshold : ndarray, shape (l,)
+        Threshold of each residual ``fhat[j]``.
     false_alarm_rate_per_hour : float
+        Measured false-alarm rate (from the fraction of fault-free runs
+        with an alarm).
     false_alarm_ci95 : (float, float)
         Wilson 95 % interval, as a rate per hour.
     false_alarm_runs : int
         Fault-free runs with an alarm.
     fault_free_runs : int
+        Fault-free runs that did not diverge.
     faults : list of dict
         Per (channel, size): ``channel``, ``size``, ``runs``,
         ``detection_probability``, ``detection_ci95``,
@@ -499,10 +520,14 @@ class DiagnosisStudy:
     runs : dict
         Per-run arrays (fault-free and per fault case).
     onset, window, duration, faulty_duration : float
+        Fault onset, detection window, and the lengths of the fault-free
+        and of the faulty runs (s).
     diverged : int
         Runs that diverged (excluded from the rates).
     wall_s : float
+        Wall time of the study (s).
     engine : str
+        ``'local'`` or the address of the dask scheduler the runs ran on.
     """
 
     threshold: np.ndarray
@@ -528,6 +553,7 @@ class DiagnosisStudy:
         Returns
         -------
         dict
+            Every attribute but ``runs``, arrays as lists.
         """
         out = {k: v for k, v in self.__dict__.items() if k != 'runs'}
         for k, v in out.items():
@@ -574,9 +600,11 @@ def diagnosis_study(model=None, *, threshold, gains=None, runs=1000, seed=0,
     threshold : float, array_like of shape (l,) or ThresholdResult
         Thresholds of the residuals ``fhat[j]``.
     gains : LoopGains, optional
+        Default :func:`~ncsftc_control.default_gains`.
     runs : int, optional
         Fault-free runs.
     seed : int, optional
+        Base seed of the runs (default 0).
     faulty_runs : int, optional
         Runs per fault case (default `runs`).
     fault_sizes : sequence of float, optional
@@ -588,16 +616,25 @@ def diagnosis_study(model=None, *, threshold, gains=None, runs=1000, seed=0,
     scenario : str, optional
         Its disturbance and noise are used.
     network : None, 'mean', FilterSpec or NetworkSpec, optional
+        The mean-value filter (default) or a packet channel.
     duration, dt : float, optional
+        Length of the fault-free runs and sample time (s).
     diagnoser : Diagnoser, optional
+        Evaluation and decision (default ``Diagnoser()``).
     roc_scales : array_like, optional
         Threshold scalings of the ROC curve (default 0.5-3).
     chunk_size : int, optional
+        Runs per task.
     scheduler : str or distributed.Client, optional
+        Dask scheduler address or client; None (default) runs in-process.
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
 
     Returns
     -------
     DiagnosisStudy
+        Rates, intervals, detection times, the confusion matrix and the ROC
+        curve.
     """
     reject_kwargs(kwargs)
     t0 = time.perf_counter()
@@ -703,16 +740,19 @@ def _column(decision, l):
 
 # ---------------------------------------------------------------- plots
 def plot_roc(study, ax=None):
-    """ROC curve: detection probability against false-alarm rate per hour.
+    """Plot the ROC curve: detection probability against false-alarm rate per hour.
 
     Parameters
     ----------
     study : DiagnosisStudy
+        The study (from :func:`diagnosis_study`).
     ax : matplotlib.axes.Axes, optional
+        Axes to draw on (default: new ``pyplot`` axes).
 
     Returns
     -------
     matplotlib.axes.Axes
+        The axes drawn on.
     """
     import matplotlib.pyplot as plt
     if not isinstance(study, DiagnosisStudy):
@@ -735,16 +775,19 @@ def plot_roc(study, ax=None):
 
 
 def plot_detection_time(study, ax=None):
-    """Detection time (median and 5-95 %) against fault size, per channel.
+    """Plot the detection time (median and 5-95 %) against fault size, per channel.
 
     Parameters
     ----------
     study : DiagnosisStudy
+        The study (from :func:`diagnosis_study`).
     ax : matplotlib.axes.Axes, optional
+        Axes to draw on (default: new ``pyplot`` axes).
 
     Returns
     -------
     matplotlib.axes.Axes
+        The axes drawn on.
     """
     import matplotlib.pyplot as plt
     if not isinstance(study, DiagnosisStudy):
@@ -792,18 +835,28 @@ def diagnosis_report(model=None, *, scenario='case2-disturbed', runs=1000,
     scenario : str, optional
         A scenario with a fault (not ``'nofault'``).
     runs, seed : int, optional
+        Runs of each set (default 1000) and the base seed (default 0).
     network : None, FilterSpec or NetworkSpec, optional
+        The mean-value filter (default) or a packet channel.
     far_per_hour : float, optional
         Target false-alarm rate.
     gains : LoopGains, optional
+        Default :func:`~ncsftc_control.default_gains`.
     duration, dt : float, optional
+        Run length and sample time (s).
     diagnoser : Diagnoser, optional
+        Evaluation and decision (default ``Diagnoser()``).
     fault_sizes : sequence of float, optional
+        Step sizes of the faulty runs (default: the size the scenario's
+        fault jumps to).
     window : float, optional
         Detection window (s).
     scheduler : str or distributed.Client, optional
+        Dask scheduler address or client; None (default) runs in-process.
     network_name : str, optional
         Label stored in the report.
+    **kwargs
+        Unrecognised keywords raise ``TypeError``.
 
     Returns
     -------
@@ -812,7 +865,9 @@ def diagnosis_report(model=None, *, scenario='case2-disturbed', runs=1000,
         ``ci95``), ``detection_probability``, ``detection_time_s``
         (``p05``, ``p50``, ``p95``), ``confusion`` and more.
     study : DiagnosisStudy
+        The false-alarm, detection and isolation study.
     calibration : ThresholdResult
+        The calibration of the thresholds.
     """
     reject_kwargs(kwargs)
     from .faults import fault_change_times, scenario_exogenous
@@ -924,7 +979,9 @@ def write_json_atomic(path, data):
     Parameters
     ----------
     path : str or os.PathLike
+        Output file.
     data : dict
+        JSON-serialisable data.
     """
     def write(tmp):
         with open(tmp, 'w', encoding='utf-8') as fh:
@@ -939,7 +996,9 @@ def savefig_atomic(fig, path, **kwargs):
     Parameters
     ----------
     fig : matplotlib.figure.Figure
+        The figure.
     path : str or os.PathLike
+        Output file; its suffix gives the format (default PNG).
     **kwargs
         Passed to ``fig.savefig``.
     """

@@ -150,6 +150,7 @@ class JumpLinearSystem:
         Returns
         -------
         ndarray, shape (nx, nx)
+            The mode's state matrix :math:`A_s`.
 
         """
         age = as_scalar(age, 'age', integer=True, nonnegative=True)
@@ -195,6 +196,7 @@ class JumpLinearSystem:
         Returns
         -------
         ndarray, shape (S, nx, c)
+            The products :math:`A_s M_s`.
 
         """
         nl, m, K = self.nl, self.m, self.K
@@ -217,11 +219,14 @@ class JumpLinearSystem:
         Parameters
         ----------
         M : ndarray, shape (S, nx, c)
+            Stacked matrices.
         age : ndarray of int, shape (S,)
+            Age (1 .. K; 0 for "nothing applied") of each slice's mode.
 
         Returns
         -------
         ndarray, shape (S, nx, c)
+            The products :math:`A_s^T M_s`.
 
         """
         nl, m, K = self.nl, self.m, self.K
@@ -244,11 +249,14 @@ class JumpLinearSystem:
         Parameters
         ----------
         M : ndarray, shape (S, r, nx)
+            Stacked matrices.
         age : ndarray of int, shape (S,)
+            Age (1 .. K; 0 for "nothing applied") of each slice's mode.
 
         Returns
         -------
         ndarray, shape (S, r, nx)
+            The products :math:`M_s A_s^T`.
 
         """
         # M A^T = (A M^T)^T: the structure lives in :meth:`apply` alone
@@ -260,11 +268,14 @@ class JumpLinearSystem:
         Parameters
         ----------
         M : ndarray, shape (S, r, nx)
+            Stacked matrices.
         age : ndarray of int, shape (S,)
+            Age (1 .. K; 0 for "nothing applied") of each slice's mode.
 
         Returns
         -------
         ndarray, shape (S, r, nx)
+            The products :math:`M_s A_s`.
 
         """
         # M A = (A^T M^T)^T: the structure lives in :meth:`apply_transpose`
@@ -281,13 +292,16 @@ class JumpLinearSystem:
         Parameters
         ----------
         Q : ndarray, shape (S, nx, nx)
+            Stacked symmetric matrices.
         age : ndarray of int, shape (S,), entries 1 .. K
+            Age of each slice's mode.
         out : ndarray, shape (S, nx, nx), optional
             Where to write the result (not `Q` itself).
 
         Returns
         -------
         ndarray, shape (S, nx, nx)
+            The products :math:`A_s Q_s A_s^T` (in `out` if given).
 
         """
         nl, m = self.nl, self.m
@@ -318,13 +332,16 @@ class JumpLinearSystem:
         Parameters
         ----------
         V : ndarray, shape (S, nx, nx)
+            Stacked symmetric matrices.
         age : ndarray of int, shape (S,), entries 1 .. K
+            Age of each slice's mode.
         out : ndarray, shape (S, nx, nx), optional
             Where to write the result (not `V` itself).
 
         Returns
         -------
         ndarray, shape (S, nx, nx)
+            The products :math:`A_s^T V_s A_s` (in `out` if given).
 
         """
         nl, m = self.nl, self.m
@@ -444,6 +461,8 @@ def loop_jump_system(model, gains, K, *, h=None, variant='small-signal',
     Returns
     -------
     JumpLinearSystem
+        The loop's modes (one per age of the applied input) and its input
+        and output matrices.
 
     Examples
     --------

@@ -94,7 +94,18 @@ class MomentOperator:
         self._scratch = None
 
     def products(self, Q):
-        r""":math:`A_s Q_s A_s^T` for every mode (Q of shape (S, nx, nx))."""
+        r"""Compute :math:`A_s Q_s A_s^T` for every mode.
+
+        Parameters
+        ----------
+        Q : ndarray, shape (S, nx, nx)
+            Stacked matrices, one per state of the chain.
+
+        Returns
+        -------
+        ndarray, shape (S, nx, nx)
+            The products, stacked.
+        """
         return self.jls.congruence(Q, self.age)
 
     def _buffer(self, like):
@@ -104,7 +115,20 @@ class MomentOperator:
         return self._scratch
 
     def mix(self, Y, out=None):
-        r""":math:`\sum_i P_{ij} Y_i` for every j (stacked on the first axis)."""
+        r"""Compute :math:`\sum_i P_{ij} Y_i` for every j.
+
+        Parameters
+        ----------
+        Y : ndarray, shape (S, ...)
+            Stacked arrays, one per state of the chain (first axis).
+        out : ndarray, shape (S, ...), optional
+            Where to write the result.
+
+        Returns
+        -------
+        ndarray, shape (S, ...)
+            The mixtures, stacked on the first axis (`out` if given).
+        """
         S = self.S
         Yf = Y.reshape(S, -1)
         res = np.empty_like(Y) if out is None else out
@@ -123,7 +147,20 @@ class MomentOperator:
         return res
 
     def mix_transpose(self, V, out=None):
-        r""":math:`\sum_j P_{ij} V_j` for every i (stacked on the first axis)."""
+        r"""Compute :math:`\sum_j P_{ij} V_j` for every i.
+
+        Parameters
+        ----------
+        V : ndarray, shape (S, ...)
+            Stacked arrays, one per state of the chain (first axis).
+        out : ndarray, shape (S, ...), optional
+            Where to write the result.
+
+        Returns
+        -------
+        ndarray, shape (S, ...)
+            The mixtures, stacked on the first axis (`out` if given).
+        """
         S = self.S
         Vf = V.reshape(S, -1)
         res = np.empty_like(V) if out is None else out
@@ -165,12 +202,14 @@ class MomentOperator:
         Parameters
         ----------
         V : ndarray, shape (S, nx, nx)
+            Stacked symmetric matrices, one per state of the chain.
         out : ndarray, shape (S, nx, nx), optional
             Where to write the result (not `V`).
 
         Returns
         -------
         ndarray, shape (S, nx, nx)
+            :math:`\mathcal T^*(V)`, stacked (`out` if given).
 
         """
         self.applications += 1
@@ -191,6 +230,7 @@ def spectral_radius(op, *, pi=None, lift=25, warm=150, tol=1e-6, maxiter=400,
     Parameters
     ----------
     op : MomentOperator
+        The second-moment operator.
     pi : ndarray, shape (S,), optional
         Stationary distribution; the power iteration starts from
         :math:`Q_s = \pi_s I` (uniform if omitted).
@@ -214,6 +254,7 @@ def spectral_radius(op, *, pi=None, lift=25, warm=150, tol=1e-6, maxiter=400,
     Returns
     -------
     rho : float
+        The spectral radius (per step).
     info : dict
         ``eigvec`` (the Perron eigenvector, stacked (S, nx, nx)), ``method``,
         ``applications``.
@@ -273,6 +314,8 @@ def lyapunov_certificate(op, *, check_every=25, maxiter=20000, target=0.5):
     Parameters
     ----------
     op : MomentOperator
+        The second-moment operator :math:`\mathcal T` (its adjoint is
+        iterated).
     check_every : int, optional
         Iterations between checks.
     maxiter : int, optional
@@ -410,6 +453,7 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
     op : MomentOperator
         Must be mean-square stable.
     jls : JumpLinearSystem
+        The jump system of `op` (its input and output matrices).
     pi : ndarray, shape (S,)
         Stationary distribution of the chain.
     sinusoids : sequence of (omega, What)
@@ -421,11 +465,9 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
     tol : float, optional
         Relative tolerance of the fixed point :math:`\bar Q = \mathcal T(\bar Q) + R`.
     maxiter : int, optional
+        Largest number of fixed-point iterations.
     Q0 : ndarray, shape (S, nx, nx), optional
         Start of the fixed point (e.g. the moment of a nearby design).
-    outputs : dict, optional
-        Further outputs ``name -> (C, D)`` (``C X + D w``) whose
-        time-averaged second moments are returned in ``output_covs``.
     rho : float, optional
         The operator's spectral radius.  If given, the iteration stops when
         the geometric tail of the error covariance, estimated from the last
@@ -433,6 +475,9 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
         relative, and the result includes that tail (an extrapolation that
         removes the slowest error direction; for searches, where a few
         digits suffice).
+    outputs : dict, optional
+        Further outputs ``name -> (C, D)`` (``C X + D w``) whose
+        time-averaged second moments are returned in ``output_covs``.
 
     Returns
     -------
@@ -534,10 +579,16 @@ def top_lyapunov_exponent(jls, chain_P, age, pi, *, steps=20000, paths=16,
     Parameters
     ----------
     jls : JumpLinearSystem
+        The jump system (its modes :math:`A_s`).
     chain_P : ndarray, shape (S, S)
+        Transition matrix of the age chain.
     age : ndarray of int, shape (S,)
+        Age of the applied input in each state of the chain.
     pi : ndarray, shape (S,)
+        Stationary distribution of the chain (the paths start from it).
     steps, paths, seed, burn : int, optional
+        Steps per path, number of paths, seed of the random generator, and
+        the steps discarded at the start of each path.
 
     Returns
     -------

@@ -83,7 +83,9 @@ class NetworkAnalysis:
     variant : str
         Linearisation used.
     protocol : str
+        The channel's protocol, 'newest' or 'last'.
     h : float
+        Sampling period (s).
     info : dict
         Solver details (eigenvalue method, operator applications, the chain
         and the jump system).
@@ -112,6 +114,11 @@ class NetworkAnalysis:
         Returns
         -------
         dict
+            The attributes (``h`` as ``h_s``, the certificate's ``ok``,
+            ``min_margin``, ``min_eig_V`` and ``iterations``), with the
+            predicted fault-estimate RMS, the eigenvalue method and the
+            number of operator applications from ``info``.
+
 
         """
         return {
@@ -193,8 +200,13 @@ def stationary_inputs(model, gains, jls, scenario='case2-disturbed', *,
     Parameters
     ----------
     model : NCSModel
+        The model the loop is built with.
     gains : LoopGains
+        Loop gains (the reference exosystem ``S``, ``Q``).
     jls : JumpLinearSystem
+        The loop as a jump system (from
+        :func:`~ncsftc_control.jumpsystem.loop_jump_system`), whose
+        ``inputs`` order the result.
     scenario : str, optional
         One of :data:`~ncsftc_control.SCENARIOS`.
     fault : bool, optional
@@ -205,6 +217,7 @@ def stationary_inputs(model, gains, jls, scenario='case2-disturbed', *,
     sinusoids : list of (omega, What)
         In the order of ``jls.inputs``.
     noise_cov : ndarray, shape (nw, nw)
+        Covariance of the white inputs per step (the measurement noise).
 
     """
     if scenario not in SCENARIOS:
@@ -291,6 +304,8 @@ def analyze_network(model, gains, network, *, scenario='case2-disturbed',
     Returns
     -------
     NetworkAnalysis
+        Spectral radius, certificate, predicted tracking RMS and Lyapunov
+        exponent.
 
     Examples
     --------

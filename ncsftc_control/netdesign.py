@@ -64,12 +64,15 @@ def effective_rate_model(model, rate):
     Parameters
     ----------
     model : NCSModel
+        The plant model.
     rate : float
         Rate of the observer's network model (1/s).
 
     Returns
     -------
     NCSModel
+        The same plant (``A``, ``B``, ``C``, ``E``, ``g``, ``gamma``) with
+        ``lam = rate``.
 
     """
     check_model(model)
@@ -199,6 +202,8 @@ def design_for_network(model, network, *, scenario='case2-disturbed',
     Returns
     -------
     NetworkDesign
+        The certified gains, the model to build the loop with and the exact
+        analysis of the design on the channel.
 
     Raises
     ------
@@ -328,9 +333,11 @@ def design_to_dict(gains, model_lam=None, analysis=None):
     Parameters
     ----------
     gains : LoopGains
+        The gains.
     model_lam : float, optional
         Rate of the observer's network model the gains were designed with.
     analysis : NetworkAnalysis or dict, optional
+        The design's analysis on the channel, written under ``analysis``.
 
     Returns
     -------
@@ -347,7 +354,7 @@ def design_to_dict(gains, model_lam=None, analysis=None):
 
 
 def design_from_dict(data, model):
-    """Gains and the loop's model from a dict written by :func:`design_to_dict`.
+    """Read gains and the loop's model from a dict written by :func:`design_to_dict`.
 
     Parameters
     ----------
@@ -360,6 +367,7 @@ def design_from_dict(data, model):
     Returns
     -------
     gains : LoopGains
+        The gains, their shapes checked against `model`.
     model : NCSModel
         `model` with ``lam = model_lam`` when given.
 

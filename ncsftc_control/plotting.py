@@ -32,7 +32,10 @@ def new_figure(nrows=1, ncols=1, *, figsize=(7.0, 3.2), **kwargs):
     Returns
     -------
     fig : matplotlib.figure.Figure
-    axes : Axes or ndarray of Axes
+        The new figure (constrained layout).
+    axes : matplotlib.axes.Axes or ndarray of Axes
+        Its subplots, as :meth:`~matplotlib.figure.Figure.subplots` returns
+        them.
     """
     from matplotlib.figure import Figure
     fig = Figure(figsize=figsize, layout='constrained')
@@ -54,7 +57,9 @@ def draw_fault_estimate(ax, res, *, channel=0, label=None, true=True,
     Parameters
     ----------
     ax : matplotlib.axes.Axes
+        Axes to draw on.
     res : ScenarioResult
+        The run (from :func:`~ncsftc_control.simulation.run_scenario`).
     channel : int, optional
         Fault channel (default 0).
     label : str, optional
@@ -67,6 +72,7 @@ def draw_fault_estimate(ax, res, *, channel=0, label=None, true=True,
     Returns
     -------
     matplotlib.axes.Axes
+        `ax`, drawn on.
     """
     _check_result(res)
     if true:
@@ -88,7 +94,9 @@ def draw_output(ax, res, index, *, label=None, reference=True, ylabel=None,
     Parameters
     ----------
     ax : matplotlib.axes.Axes
+        Axes to draw on.
     res : ScenarioResult
+        The run (from :func:`~ncsftc_control.simulation.run_scenario`).
     index : int
         Output index (0: theta_m, 1: omega_m for the robot).
     label : str, optional
@@ -104,6 +112,7 @@ def draw_output(ax, res, index, *, label=None, reference=True, ylabel=None,
     Returns
     -------
     matplotlib.axes.Axes
+        `ax`, drawn on.
     """
     _check_result(res)
     if not 0 <= index < res.y.shape[0]:
@@ -130,7 +139,9 @@ def draw_tracking_error(ax, res, index=0, *, label=None, ylabel=None, **style):
     Parameters
     ----------
     ax : matplotlib.axes.Axes
+        Axes to draw on.
     res : ScenarioResult
+        The run (from :func:`~ncsftc_control.simulation.run_scenario`).
     index : int, optional
         Output index (default 0).
     label : str, optional
@@ -143,6 +154,7 @@ def draw_tracking_error(ax, res, index=0, *, label=None, ylabel=None, **style):
     Returns
     -------
     matplotlib.axes.Axes
+        `ax`, drawn on.
     """
     _check_result(res)
     err = np.abs(res.y[index] - res.yd[index])
@@ -162,9 +174,14 @@ def save_figure(fig, path, *, title=None, dpi=110):
     Parameters
     ----------
     fig : matplotlib.figure.Figure
+        The figure.
     path : str or path-like
+        Output file.
     title : str, optional
+        Figure title (:meth:`~matplotlib.figure.Figure.suptitle`); none by
+        default.
     dpi : int, optional
+        Resolution (default 110).
 
     Returns
     -------
