@@ -9,10 +9,12 @@ names the object and prints every error found in its docstring.
 
 Checked codes (:data:`CODES`): the substantive ones (a parameter or a return
 value without a description, a parameter without a type, undocumented or
-unknown parameters, a summary in the third person), and a few that cost
-nothing to keep (a missing docstring or summary, a summary that does not start
-with a capital letter or end with a period, a space before the colon of a
-parameter).
+unknown parameters, a summary in the third person), and the others that cost
+little to keep (a missing docstring, summary or Returns section, a summary
+that does not start with a capital letter or end with a period, descriptions
+that do not end with a period, parameters out of order, layout of sections).
+A dataclass documents its fields under Attributes; they count as its
+parameters.
 """
 
 import dataclasses
@@ -28,9 +30,9 @@ import pytest
 import ncsftc_control
 
 # The codes this test enforces (numpydoc.validate.ERROR_MSGS has the texts).
-# Not enforced: ES01 (extended summary), EX01 (examples), SA01 (See Also),
-# GL02/GL03 (blank lines around the closing quotes) and RT01 (a Returns
-# section on properties and methods that return something).
+# Not enforced: ES01 (extended summary), EX01 (examples), SA01 (See Also) and
+# GL02/GL03 (a blank line before the closing quotes, a layout many docstrings
+# here keep).
 CODES = (
     # substantive
     'RT03',  # return value has no description
@@ -47,6 +49,7 @@ CODES = (
     'PR05', 'PR06',  # type ends with '.'; 'integer'/'boolean'/'string'
     'PR09', 'RT05',  # parameter / return description does not end with '.'
     'PR10',  # no space before the colon in 'name : type'
+    'RT01',  # a function or method that returns something has no Returns section
     'GL01', 'GL05', 'GL06', 'GL07', 'GL09', 'GL10',  # layout, sections, directives
     'GL08',  # no docstring
     'SS01', 'SS02', 'SS03', 'SS04', 'SS06',  # the one-line summary
