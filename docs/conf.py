@@ -10,6 +10,7 @@ documented once, in the module that defines it.  Build with::
     sphinx-build -W --keep-going -b html docs docs/_build/html
 """
 
+import ast
 import importlib
 import inspect
 import os
@@ -75,6 +76,31 @@ def _kind(obj):
     return 'function' if callable(obj) else 'data'
 
 
+def _assigned(mod):
+    """Return the names a module assigns at its top level (not imports)."""
+    tree = ast.parse(inspect.getsource(mod))
+    names = set()
+    for node in tree.body:
+        targets = (node.targets if isinstance(node, ast.Assign)
+                   else [node.target] if isinstance(node, ast.AnnAssign) else [])
+        names.update(t.id for t in targets if isinstance(t, ast.Name))
+    return names
+
+
+def _home(mod, name):
+    """Return the name of the module that defines ``mod.name``."""
+    obj = getattr(mod, name)
+    if inspect.isclass(obj) or inspect.isfunction(obj):
+        return obj.__module__
+    if name in _assigned(mod):
+        return mod.__name__
+    for other in public_modules():       # data re-exported from another module
+        src = importlib.import_module(f'ncsftc_control.{other}')
+        if getattr(src, name, None) is obj and name in _assigned(src):
+            return src.__name__
+    return mod.__name__
+
+
 def module_page(modname):
     """Return the reST of the page of module `modname`."""
     mod = importlib.import_module(f'ncsftc_control.{modname}')
@@ -83,8 +109,7 @@ def module_page(modname):
     elsewhere = []
     for name in mod.__all__:
         obj = getattr(mod, name)
-        home = getattr(obj, '__module__', full) if (
-            inspect.isclass(obj) or inspect.isfunction(obj)) else full
+        home = _home(mod, name)
         if home != full:
             elsewhere.append((name, home))
             continue
@@ -101,7 +126,7 @@ def module_page(modname):
         lines += [f'   {name}' for name in names] + ['']
     if elsewhere:
         lines += ['.. rubric:: Re-exported', '']
-        lines += [f'* ``{name}``: :obj:`~{home}.{name}`' for name, home in elsewhere]
+        lines += [f'* :obj:`{home}.{name}`' for name, home in elsewhere]
         lines += ['']
     return '\n'.join(lines)
 

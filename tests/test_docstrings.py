@@ -17,6 +17,7 @@ A dataclass documents its fields under Attributes; they count as its
 parameters.
 """
 
+import ast
 import dataclasses
 import importlib
 import inspect
@@ -168,6 +169,61 @@ def test_numpydoc(path):
     _check(path)
 
 
+def _data_assignments(mod):
+    """Map each name `mod` assigns at its top level to its statement and the next one."""
+    body = ast.parse(inspect.getsource(mod)).body
+    out = {}
+    for i, node in enumerate(body):
+        targets = (node.targets if isinstance(node, ast.Assign)
+                   else [node.target] if isinstance(node, ast.AnnAssign) else [])
+        for target in targets:
+            if isinstance(target, ast.Name):
+                out[target.id] = (node, body[i + 1] if i + 1 < len(body) else None)
+    return out
+
+
+def public_data():
+    """Return ``(module, name)`` of every data name a module's ``__all__`` lists and defines."""
+    out = []
+    for mod in _modules():
+        assigned = _data_assignments(mod)
+        for name in mod.__all__:
+            obj = getattr(mod, name)
+            if not (inspect.isfunction(obj) or inspect.isclass(obj)) and name in assigned:
+                out.append((mod.__name__, name))
+    return out
+
+
+def _data_doc(modname, name):
+    """Return the documentation of a module-level name, as Sphinx reads it (or '')."""
+    mod = importlib.import_module(modname)
+    node, following = _data_assignments(mod)[name]
+    lines = inspect.getsource(mod).splitlines()
+    comment = []
+    k = node.lineno - 2                      # the lines just above the assignment
+    while k >= 0 and lines[k].lstrip().startswith('#:'):
+        comment.insert(0, lines[k].lstrip()[2:].strip())
+        k -= 1
+    if comment:
+        return ' '.join(comment)
+    if (isinstance(following, ast.Expr) and isinstance(following.value, ast.Constant)
+            and isinstance(following.value.value, str)):
+        return following.value.value       # a docstring after the assignment
+    return ''
+
+
+@pytest.mark.parametrize('modname, name', public_data())
+def test_data_documented(modname, name):
+    # a constant in __all__ has a '#:' comment (or a docstring) for the reference
+    assert _data_doc(modname, name).strip(), f'{modname}.{name} has no #: doc comment'
+
+
+def test_data_check_fails_without_comment():
+    # _undocumented_constant below has no comment: the check must see that
+    assert _data_doc(__name__, '_undocumented_constant') == ''
+    assert _data_doc(__name__, '_documented_constant') == 'A documented constant.'
+
+
 def test_every_module_has_all():
     # the house style: every public module declares its public names
     for mod in _modules():
@@ -185,6 +241,12 @@ def test_collects_package_names():
         assert expected in paths
     assert any(p.startswith('ncsftc_control.diagnosis.') and p.count('.') == 3 for p in paths)
     assert len(paths) > 100
+
+
+_undocumented_constant = (1, 2)
+
+#: A documented constant.
+_documented_constant = (1, 2)
 
 
 # Docstrings that each break one code: the check must report it.
