@@ -200,8 +200,10 @@ class _Setup:
 
 
 def _check_setup(model, gains, scenario, network, dt, diagnoser):
-    from .robot import single_link_robot
-    model = single_link_robot() if model is None else check_model(model)
+    if model is None:
+        raise TypeError("model is required: pass the NCSModel to study; "
+                        "received None")
+    model = check_model(model)
     gains = default_gains(model) if gains is None else gains
     if not isinstance(gains, LoopGains):
         raise TypeError(f"gains must be a LoopGains; received "
@@ -371,7 +373,7 @@ def _block_quantile(x, p_block, tail='gumbel', min_tail=10):
     return float(q), tail, par
 
 
-def calibrate_threshold(model=None, *, gains=None, far_per_hour=0.01,
+def calibrate_threshold(model, *, gains=None, far_per_hour=0.01,
                         runs=1000, seed=0, scenario='case2-disturbed',
                         network=None, duration=100.0, dt=0.01,
                         diagnoser=None, block_s=None, tail='gumbel',
@@ -395,8 +397,8 @@ def calibrate_threshold(model=None, *, gains=None, far_per_hour=0.01,
 
     Parameters
     ----------
-    model : NCSModel, optional
-        Default :func:`~ncsftc_control.single_link_robot`.
+    model : NCSModel
+        The plant.
     gains : LoopGains, optional
         Default :func:`~ncsftc_control.default_gains`.
     far_per_hour : float, optional
@@ -421,8 +423,8 @@ def calibrate_threshold(model=None, *, gains=None, far_per_hour=0.01,
         quantity.  Shorter blocks give more maxima, but they count
         exceedances that recur within a run as separate alarms; with the
         strong within-run dependence of a disturbance whose phases are fixed
-        per run this is conservative (measured on the robot: runs with an
-        alarm half as frequent as the target).
+        per run this is conservative (fewer runs with an alarm than the
+        target).
     tail : {'gumbel', 'gev'}, optional
         Tail model used when the quantile lies beyond the data.
     bootstrap : int, optional
@@ -574,7 +576,7 @@ def _percentiles(x):
             'mean': float(np.mean(x)), 'count': int(x.size)}
 
 
-def diagnosis_study(model=None, *, threshold, gains=None, runs=1000, seed=0,
+def diagnosis_study(model, *, threshold, gains=None, runs=1000, seed=0,
                     faulty_runs=None, fault_sizes=(0.5,), channels=None,
                     onset=20.0, window=10.0, scenario='case2-disturbed',
                     network=None, duration=100.0, dt=0.01, diagnoser=None,
@@ -594,8 +596,8 @@ def diagnosis_study(model=None, *, threshold, gains=None, runs=1000, seed=0,
 
     Parameters
     ----------
-    model : NCSModel, optional
-        Default :func:`~ncsftc_control.single_link_robot`.
+    model : NCSModel
+        The plant.
     threshold : float, array_like of shape (l,) or ThresholdResult
         Thresholds of the residuals ``fhat[j]``.
     gains : LoopGains, optional
@@ -812,7 +814,7 @@ def plot_detection_time(study, ax=None):
 
 
 # ---------------------------------------------------------------- report
-def diagnosis_report(model=None, *, scenario='case2-disturbed', runs=1000,
+def diagnosis_report(model, *, scenario='case2-disturbed', runs=1000,
                      seed=0, network=None, far_per_hour=0.01, gains=None,
                      duration=100.0, dt=0.01, diagnoser=None,
                      fault_sizes=None, window=10.0, scheduler=None,
@@ -829,8 +831,8 @@ def diagnosis_report(model=None, *, scenario='case2-disturbed', runs=1000,
 
     Parameters
     ----------
-    model : NCSModel, optional
-        Default :func:`~ncsftc_control.single_link_robot`.
+    model : NCSModel
+        The plant.
     scenario : str, optional
         A scenario with a fault (not ``'nofault'``).
     runs, seed : int, optional
