@@ -178,7 +178,8 @@ def simulate_interconnect(model, *, gains=None, scenario='case2-disturbed',
     dict
         ``t``, ``y``, ``yd``, ``f``, ``fhat``, ``u``, ``z`` (arrays of shape
         (signals, samples), truncated before the divergence time),
-        ``diverged`` and ``diverged_at``.
+        ``diverged``, ``diverged_at`` and ``diverged_norm`` (the state norm
+        the plant's test failed on).
     """
     model, gains, network, dt = _check_common(model, gains, scenario,
                                               network, dt, blocks)
@@ -189,13 +190,14 @@ def simulate_interconnect(model, *, gains=None, scenario='case2-disturbed',
     try:
         resp = simulate(clsys, T, params=params)
         out = {k: signal_block(resp, k) for k in SIGNALS}
-        out.update(t=T, diverged=False, diverged_at=None)
+        out.update(t=T, diverged=False, diverged_at=None, diverged_norm=None)
     except SimulationDivergedError as exc:
+        resp = getattr(exc, 'response', None)   # the run before t = exc.time
         t = T[T < exc.time]
-        resp = simulate(clsys, t, params=params) if t.size > 1 else None
-        out = {k: (signal_block(resp, k) if resp is not None else None)
-               for k in SIGNALS}
-        out.update(t=t, diverged=True, diverged_at=exc.time)
+        out = {k: (signal_block(resp, k)[:, :t.size] if resp is not None
+                   else None) for k in SIGNALS}
+        out.update(t=t, diverged=True, diverged_at=exc.time,
+                   diverged_norm=exc.norm)
     return out
 
 
@@ -214,6 +216,10 @@ class BatchResult:
     diverged : ndarray of bool, shape (R,)
     diverged_at : ndarray, shape (R,)
         Time of divergence (nan if none).
+    diverged_norm : ndarray, shape (R,)
+        State norm at the divergence (nan if none; inf for a state that is
+        not finite), as :class:`~ncsftc_control.SimulationDivergedError`
+        reports it for one run.
     simulated_s : ndarray, shape (R,)
         Simulated time of each run (diverging runs stop early).
     signals : dict
@@ -233,6 +239,7 @@ class BatchResult:
     diverged: np.ndarray
     diverged_at: np.ndarray
     simulated_s: np.ndarray
+    diverged_norm: np.ndarray = None
     signals: dict = field(default_factory=dict)
     metrics: list = field(default_factory=list)
     wall_s: float = 0.0
@@ -344,7 +351,8 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
                       scenario_seeds=seed + runs,
                       diverged=np.zeros(R, dtype=bool),
                       diverged_at=np.full(R, np.nan),
-                      simulated_s=np.zeros(R))
+                      simulated_s=np.zeros(R),
+                      diverged_norm=np.full(R, np.nan))
     profiles = (scenario_exogenous(model, scenario, 0)['fault'] if fault is None
                 else _as_profiles(fault, model.l))
     changes = fault_change_times(profiles)
@@ -359,7 +367,8 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
         sel = slice(start, min(R, start + chunk_size))
         clsys = _loop(model, gains, scenario, network, dt, compensation, fault,
                       seed, runs[sel], blocks, outputs=labels)
-        rec, kdiv = _step_batch(clsys, T, sel.stop - sel.start, bound)
+        rec, kdiv, norms = _step_batch(clsys, T, sel.stop - sel.start, bound)
+        res.diverged_norm[sel] = norms
         res.diverged[sel] = kdiv >= 0
         res.diverged_at[sel] = np.where(kdiv >= 0, T[np.maximum(kdiv, 0)],
                                         np.nan)
@@ -394,7 +403,8 @@ def _step_batch(clsys, T, R, bound):
     """Step the loop `clsys` (built for R runs) over `T`.
 
     Returns the outputs, shape (R, noutputs, N), nan at and after a run's
-    divergence, and the divergence step of each run (-1: none).  A run
+    divergence, the divergence step of each run (-1: none) and the state
+    norm the test failed on (nan: none).  A run
     diverges where the plant's own test (``state_norm``, the test the plant
     block applies to one run) fails, or, in a loop whose plant declares no
     test, where a state is not finite; its state is then held at zero so it
@@ -405,6 +415,7 @@ def _step_batch(clsys, T, R, bound):
     X = np.zeros((ev.nstates, R))
     rec = np.empty((T.size, clsys.noutputs, R))
     kdiv = np.full(R, -1, dtype=np.int64)
+    norms = np.full(R, np.nan)
     alive = np.ones(R, dtype=bool)
     tested = bool(ev.state_norms(T[0], X))
     with np.errstate(over='ignore', invalid='ignore'):
@@ -413,11 +424,15 @@ def _step_batch(clsys, T, R, bound):
             # loop without one: every state finite.
             bad = (np.zeros(R, dtype=bool) if tested
                    else ~np.isfinite(X.sum(axis=0)))
+            nrm_k = np.where(bad, np.inf, np.nan)
             for _, nrm, bnd in ev.state_norms(t, X):
-                bad |= ~(nrm <= bnd)
+                fail = ~(nrm <= bnd)
+                nrm_k = np.where(fail & ~bad, nrm, nrm_k)
+                bad |= fail
             bad &= alive
             if bad.any():
                 kdiv[bad] = k
+                norms[bad] = nrm_k[bad]
                 alive &= ~bad
                 if not alive.any():
                     break
@@ -427,4 +442,4 @@ def _step_batch(clsys, T, R, bound):
     rec = np.transpose(rec, (2, 1, 0))
     for j in np.flatnonzero(kdiv >= 0):
         rec[j, :, kdiv[j]:] = np.nan
-    return rec, kdiv
+    return rec, kdiv, norms

@@ -85,6 +85,11 @@ def check_equal(model, gains, runs, duration=2.0, seed=4, **kw):
         assert bool(b.diverged[j]) == ref['diverged']
         if ref['diverged']:
             assert b.diverged_at[j] == ref['diverged_at']
+            # the same state norm (SimulationDivergedError.norm of the one run)
+            assert abs(b.diverged_norm[j] - ref['diverged_norm']) <= \
+                1e-10 * ref['diverged_norm']
+        else:
+            assert np.isnan(b.diverged_norm[j])
         nk = ref['t'].size
         for s in SIG:
             assert b.signals[s][j].shape[1] == b.t.size
