@@ -122,10 +122,21 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
     Returns
     -------
     L2 : ndarray, shape (m, n+m)
+        State-feedback gain :math:`L_2 = M X^{-1}`.
     L3 : ndarray, shape (m, l)
+        Fault-compensation gain (DC matching).
     N : ndarray, shape (m, q)
         Feedforward :math:`u_{ff} = N w`.
     info : LMIInfo
+        The re-checked certificate; ``info.extra`` holds ``mu``,
+        ``M_norm_bound``, ``L2_norm``, ``S``, ``Q``.
+
+    Raises
+    ------
+    LMIInfeasibleError
+        If the LMIs are infeasible, the certificate does not re-check, or
+        :math:`(\bar A, \bar B)` has an uncontrollable mode slower than
+        `alpha` (``lmi='stabilizability'``).
 
     """
     reject_kwargs(kwargs)

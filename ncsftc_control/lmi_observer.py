@@ -116,9 +116,14 @@ def design_lipschitz_observer(model, *, alpha=0.5, region=None, K1=None,
     Returns
     -------
     L : ndarray, shape (n+m, p)
+        Observer gain :math:`\bar L = P^{-1} Y`.
     K1 : ndarray, shape (l, l)
+        Learning-law memory gain (as given or the default).
     K2 : ndarray, shape (l, p)
+        Learning-law residual gain (as given or designed).
     info : LMIInfo
+        The re-checked certificate; ``info.extra`` holds ``R``, ``nu``,
+        ``t``, ``sigma`` and the biased ``fault_dc_gain``.
 
     Raises
     ------
@@ -334,12 +339,20 @@ def design_joint_observer(model, *, tau1=LEARNING_PERIOD,
     Returns
     -------
     L : ndarray, shape (n+m, p)
+        Observer gain :math:`\bar L`.
     K1 : ndarray, shape (l, l)
         The identity.
     K2 : ndarray, shape (l, p)
         :math:`\tau_1 \Gamma`.
     info : LMIInfo
-        ``info.Gamma`` holds :math:`\Gamma`.
+        The re-checked certificate; ``info.Gamma`` holds :math:`\Gamma`.
+
+    Raises
+    ------
+    LMIInfeasibleError
+        If the LMIs are infeasible, the certificate does not re-check, or
+        the joint pair has an unobservable mode slower than `alpha`
+        (``lmi='detectability'``).
 
     """
     reject_kwargs(kwargs)
