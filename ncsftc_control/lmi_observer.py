@@ -200,20 +200,7 @@ def design_lipschitz_observer(model, *, alpha=0.5, region=None, K1=None,
                          solver, solver_options)
     R = v['R']
     if not K2_given:
-        G = C @ np.linalg.solve(L @ C - aug.A_lin, E)
-        Gp = np.linalg.pinv(G)
-        W = Gp @ C
-        # largest k with c418 k^2 W^T W <= R  (generalised eigenvalue)
-        Rr = (R + R.T) / 2 + 1e-12 * np.eye(nb)
-        lam = np.max(np.real(np.linalg.eigvals(np.linalg.solve(Rr,
-                                                                W.T @ W))))
-        k = 0.99 / np.sqrt(c418 * max(lam, 1e-300))
-        K2 = k * Gp
-        if _min_eig(R - c418 * (K2 @ C).T @ (K2 @ C)) < -1e-9 * max(
-                1.0, np.linalg.norm(R)):
-            raise LMIInfeasibleError(
-                "design_lipschitz_observer: the designed K2 violates (19); "
-                "lower alpha to leave room for R", lmi='R_bound_19')
+        K2 = _theorem31_K2(aug, L, R, c418)
     margins['R_bound_19'] = -_min_eig(R - c418 * (K2 @ C).T @ (K2 @ C))
     eig = _eigs(A - L @ C)
     eig_lin = _eigs(aug.A_lin - L @ C)
@@ -227,6 +214,24 @@ def design_lipschitz_observer(model, *, alpha=0.5, region=None, K1=None,
                           'fault_dc_gain': fault_dc_gain(model, L, K1, K2,
                                                          1.0)})
     return L, K1, K2, info
+
+
+def _theorem31_K2(aug, L, R, c418):
+    """The least biased K2 = k pinv(G) that keeps (19) with the solved R."""
+    C, nb = aug.C, aug.nbar
+    G = C @ np.linalg.solve(L @ C - aug.A_lin, aug.E)
+    Gp = np.linalg.pinv(G)
+    W = Gp @ C
+    # largest k with c418 k^2 W^T W <= R  (generalised eigenvalue)
+    Rr = (R + R.T) / 2 + 1e-12 * np.eye(nb)
+    lam = np.max(np.real(np.linalg.eigvals(np.linalg.solve(Rr, W.T @ W))))
+    K2 = 0.99 / np.sqrt(c418 * max(lam, 1e-300)) * Gp
+    if _min_eig(R - c418 * (K2 @ C).T @ (K2 @ C)) < -1e-9 * max(
+            1.0, np.linalg.norm(R)):
+        raise LMIInfeasibleError(
+            "design_lipschitz_observer: the designed K2 violates (19); "
+            "lower alpha to leave room for R", lmi='R_bound_19')
+    return K2
 
 
 def _lipschitz_blocks(P, Y, R, nu, A, C, E, Bg, H, gamma, alpha, K2, c418,

@@ -157,7 +157,7 @@ def test_loop_gains_wrong_kind(pp_gains):
 
 
 # ---------------------------------------------------------------------------
-# other bad inputs of the design helpers
+# other bad inputs of the design functions
 
 
 def test_fault_dc_gain_singular_learning_loop(pp_gains):
