@@ -152,6 +152,7 @@ class JumpLinearSystem:
         Returns
         -------
         ndarray, shape (nx, nx)
+            The mode's state matrix :math:`A_s`.
 
         """
         age = as_scalar(age, 'age', integer=True, nonnegative=True)
@@ -197,6 +198,7 @@ class JumpLinearSystem:
         Returns
         -------
         ndarray, shape (S, nx, c)
+            The products :math:`A_s M_s`.
 
         """
         nl, m, K = self.nl, self.m, self.K
@@ -219,11 +221,14 @@ class JumpLinearSystem:
         Parameters
         ----------
         M : ndarray, shape (S, nx, c)
+            Stacked matrices.
         age : ndarray of int, shape (S,)
+            Age (1 .. K; 0 for "nothing applied") of each slice's mode.
 
         Returns
         -------
         ndarray, shape (S, nx, c)
+            The products :math:`A_s^T M_s`.
 
         """
         nl, m, K = self.nl, self.m, self.K
@@ -246,11 +251,14 @@ class JumpLinearSystem:
         Parameters
         ----------
         M : ndarray, shape (S, r, nx)
+            Stacked matrices.
         age : ndarray of int, shape (S,)
+            Age (1 .. K; 0 for "nothing applied") of each slice's mode.
 
         Returns
         -------
         ndarray, shape (S, r, nx)
+            The products :math:`M_s A_s^T`.
 
         """
         # M A^T = (A M^T)^T: the structure lives in :meth:`apply` alone
@@ -262,11 +270,14 @@ class JumpLinearSystem:
         Parameters
         ----------
         M : ndarray, shape (S, r, nx)
+            Stacked matrices.
         age : ndarray of int, shape (S,)
+            Age (1 .. K; 0 for "nothing applied") of each slice's mode.
 
         Returns
         -------
         ndarray, shape (S, r, nx)
+            The products :math:`M_s A_s`.
 
         """
         # M A = (A^T M^T)^T: the structure lives in :meth:`apply_transpose`
@@ -283,13 +294,16 @@ class JumpLinearSystem:
         Parameters
         ----------
         Q : ndarray, shape (S, nx, nx)
+            Stacked symmetric matrices.
         age : ndarray of int, shape (S,), entries 1 .. K
+            Age of each slice's mode.
         out : ndarray, shape (S, nx, nx), optional
             Where to write the result (not `Q` itself).
 
         Returns
         -------
         ndarray, shape (S, nx, nx)
+            The products :math:`A_s Q_s A_s^T` (in `out` if given).
 
         """
         nl, m = self.nl, self.m
@@ -320,13 +334,16 @@ class JumpLinearSystem:
         Parameters
         ----------
         V : ndarray, shape (S, nx, nx)
+            Stacked symmetric matrices.
         age : ndarray of int, shape (S,), entries 1 .. K
+            Age of each slice's mode.
         out : ndarray, shape (S, nx, nx), optional
             Where to write the result (not `V` itself).
 
         Returns
         -------
         ndarray, shape (S, nx, nx)
+            The products :math:`A_s^T V_s A_s` (in `out` if given).
 
         """
         nl, m = self.nl, self.m
@@ -446,6 +463,8 @@ def loop_jump_system(model, gains, K, *, h=None, variant='small-signal',
     Returns
     -------
     JumpLinearSystem
+        The loop's modes (one per age of the applied input) and its input
+        and output matrices.
 
     Examples
     --------
@@ -454,7 +473,7 @@ def loop_jump_system(model, gains, K, *, h=None, variant='small-signal',
     >>> robot = nc.single_link_robot()
     >>> jls = loop_jump_system(robot, nc.design_pole_placement(robot), K=8)
     >>> jls.nl, jls.nx
-    (11, 19)
+    (10, 18)
 
     """
     check_model(model)
