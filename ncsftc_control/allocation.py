@@ -33,9 +33,10 @@ warns once, counts it and uses the saturated pseudo-inverse
 :func:`pinv_allocation` for that sample.  Many runs at once (states of shape
 ``(nx, R)``, the batch engine's convention) are solved by
 :func:`solve_box_qp`, an exact vectorised method: a primal-dual active-set
-iteration, every answer checked against the KKT conditions, and enumeration of
-all :math:`3^m` active sets for the runs whose check fails, so it always
-terminates with the exact minimiser.  For one actuator and
+iteration, every answer checked against the KKT conditions, and, for the runs
+whose check fails, enumeration of all :math:`3^m` active sets (small m) or
+BVLS (an active-set method with finite termination), so it always terminates
+with the exact minimiser.  For one actuator and
 :math:`\epsilon = 0` the problem is :math:`\min (b u - b u_{nom})^2` over an
 interval: the allocation is the saturation of :math:`u_{nom}`.
 """
