@@ -763,6 +763,7 @@ def scenario_faults(model, scenario):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     scenario : str
         One of :data:`SCENARIOS`.
 
@@ -793,10 +794,12 @@ def disturbance_direction(model):
     Parameters
     ----------
     model : NCSModel
+        The plant.
 
     Returns
     -------
     ndarray, shape (n,)
+        Unit vector, orthogonal to span(E).
 
     Raises
     ------
@@ -833,10 +836,12 @@ def output_ranges(model):
     Parameters
     ----------
     model : NCSModel
+        The plant.
 
     Returns
     -------
     ndarray, shape (p,)
+        One range per output.
     """
     return np.sum(np.abs(np.asarray(model.C, dtype=float)), axis=1)
 
@@ -851,10 +856,12 @@ def scenario_noise_std(model):
     Parameters
     ----------
     model : NCSModel
+        The plant.
 
     Returns
     -------
     ndarray, shape (p,)
+        One standard deviation per output.
     """
     declared = getattr(model, 'sensor_noise_std', None)
     if declared is not None:
@@ -889,6 +896,7 @@ def scenario_exogenous(model, scenario, seed=0):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     scenario : str
         One of :data:`SCENARIOS`.
     seed : int, optional

@@ -253,6 +253,7 @@ def rms_window_key(window):
     Returns
     -------
     str
+        The key, times in ``%g`` format.
 
     Examples
     --------
@@ -300,6 +301,7 @@ def channel_change_times(t, f, change_times):
     Parameters
     ----------
     t : ndarray, shape (N,)
+        Times (s), increasing.
     f : ndarray, shape (l, N) or (N,)
         True fault.
     change_times : sequence of float
@@ -332,6 +334,7 @@ def channel_settling_times(t, f, fhat, changes_per_channel, tol=SETTLE_TOL):
     Parameters
     ----------
     t : ndarray, shape (N,)
+        Times (s), increasing.
     f, fhat : ndarray, shape (l, N)
         True and estimated faults.
     changes_per_channel : sequence of sequence of float

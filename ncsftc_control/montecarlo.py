@@ -282,7 +282,7 @@ class MonteCarloResult:
         return names
 
     def summary(self, case=None):
-        """Statistics of every metric over the stable runs; the diverged runs apart.
+        """Summarise a case: every metric over its stable runs, the diverged runs apart.
 
         Parameters
         ----------

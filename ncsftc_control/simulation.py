@@ -394,6 +394,7 @@ def compute_metrics(t, y, yd, f, fhat, u, change_times, diverged, *,
     Parameters
     ----------
     t : ndarray, shape (N,)
+        Times (s), increasing.
     y, yd : ndarray, shape (p, N)
         Outputs and references.
     f, fhat : ndarray, shape (l, N)
