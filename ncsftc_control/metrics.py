@@ -297,6 +297,9 @@ def channel_change_times(t, f, change_times):
     :func:`change_sizes` of ``f[j]`` over the segments of `change_times` is
     non-zero there.  Use it when only the union of the channels' change
     times is known (the fault profiles' own ``change_times`` are exact).
+    It is exact for faults that are constant between their changes; a fault
+    still varying at another channel's change time (an exponential approach)
+    is attributed that time too.
 
     Parameters
     ----------

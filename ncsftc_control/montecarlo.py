@@ -34,6 +34,7 @@ from ._validation import as_scalar, check_scenario, check_scenarios, reject_kwar
 from .batch import simulate_batch
 from .closedloop import default_gains
 from .defaults import DEFAULT_DT
+from .faults import fault_change_times
 from .metrics import _check_window
 from .model import NCSModel
 from .network import FilterSpec, NetworkSpec
@@ -158,7 +159,7 @@ def summarize(values):
             'p95': float(p95), 'count': int(x.size)}
 
 
-def _run_metrics(res, j, change_times, duration, windows):
+def _run_metrics(res, j, profiles, duration, windows):
     """compute_metrics of run `j` of a BatchResult, truncated at its divergence."""
     T = res.t
     nk = T.size
@@ -166,13 +167,16 @@ def _run_metrics(res, j, change_times, duration, windows):
         nk = max(2, int(np.sum(T < res.diverged_at[j])))
     sig = {k: res.signals[k][j][:, :nk] for k in ('y', 'yd', 'f', 'fhat', 'u')}
     return compute_metrics(T[:nk], sig['y'], sig['yd'], sig['f'], sig['fhat'],
-                           sig['u'], change_times, bool(res.diverged[j]),
-                           windows=windows, duration=duration)
+                           sig['u'], fault_change_times(profiles),
+                           bool(res.diverged[j]), windows=windows,
+                           duration=duration,
+                           changes_per_channel=[p.change_times
+                                                for p in profiles])
 
 
 def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None):
     """Simulate one chunk of runs of a case (a picklable task)."""
-    from .faults import fault_change_times, scenario_exogenous
+    from .faults import scenario_exogenous
     model = case.model
     gains = default_gains(model) if case.gains is None else case.gains
     res = simulate_batch(model, runs=np.asarray(runs), seed=seed,
@@ -181,8 +185,7 @@ def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None):
                          compensation=case.compensation,
                          store=('y', 'yd', 'f', 'fhat', 'u'), metrics=False,
                          chunk_size=max(1, len(runs)))
-    changes = fault_change_times(
-        scenario_exogenous(model, case.scenario, seed)['fault'])
+    profiles = scenario_exogenous(model, case.scenario, seed)['fault']
     per_run = []
     for j, r in enumerate(res.runs):
         row = {'case': case.name, 'run': int(r),
@@ -192,7 +195,7 @@ def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None):
                                else float(res.diverged_at[j])),
                'simulated_s': float(res.simulated_s[j])}
         row.update(case.params)
-        row.update(flatten_metrics(_run_metrics(res, j, changes, duration,
+        row.update(flatten_metrics(_run_metrics(res, j, profiles, duration,
                                                 windows)))
         per_run.append(row)
     sl = slice(None, None, keep_every)

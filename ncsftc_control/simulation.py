@@ -414,9 +414,11 @@ def compute_metrics(t, y, yd, f, fhat, u, change_times, diverged, *,
         a diverged (truncated) run so the default windows are those of the
         full run.
     changes_per_channel : sequence of sequence of float, optional
-        Each channel's change times.  Default:
+        Each channel's change times (its profile's ``change_times``; those
+        after ``t[0] + duration`` are dropped).  Default:
         :func:`~ncsftc_control.metrics.channel_change_times` of `f` (the
-        times of `change_times` inside the run where that channel changes).
+        times of `change_times` inside the run where that channel changes;
+        exact for faults constant between changes).
     final_window : float, optional
         Length (s) of the final-error window, ending at ``t[-1]``; default
         :func:`~ncsftc_control.metrics.default_final_window` of `duration`.
@@ -438,8 +440,13 @@ def compute_metrics(t, y, yd, f, fhat, u, change_times, diverged, *,
         windows = default_rms_windows(duration, changes, start=float(t[0]))
     if changes_per_channel is None:
         changes_per_channel = channel_change_times(t, f, changes)
-    changes_per_channel = [sorted(float(c) for c in ch)
+    end = float(t[0]) + duration
+    changes_per_channel = [sorted(float(c) for c in ch if c <= end)
                            for ch in changes_per_channel]
+    if len(changes_per_channel) != f.shape[0]:
+        raise ValueError(f"changes_per_channel must give {f.shape[0]} lists "
+                         "(one per fault channel); received "
+                         f"{len(changes_per_channel)}")
     per_channel = channel_settling_times(t, f, fhat, changes_per_channel, tol)
     final_window = (default_final_window(duration) if final_window is None
                     else as_scalar(final_window, 'final_window', positive=True))
@@ -528,7 +535,10 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
                                 **kwargs)
     T = time_vector(duration, dt if dt else step)
     exo = clsys.syslist[0]
-    changes = fault_change_times(getattr(exo, 'fault_profiles', []) or [])
+    profiles = list(getattr(exo, 'fault_profiles', []) or [])
+    changes = fault_change_times(profiles)
+    per_channel = ([list(p.change_times) for p in profiles]
+                   if len(profiles) == model.l else None)
     diverged_at = None
     try:
         resp = simulate(clsys, T, max_step=max_step)
@@ -548,7 +558,8 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
                          diverged_at=diverged_at, windows=list(windows), **out)
     res.metrics = compute_metrics(t, res.y, res.yd, res.f, res.fhat, res.u,
                                   changes, res.diverged, windows=windows,
-                                  duration=duration)
+                                  duration=duration,
+                                  changes_per_channel=per_channel)
     return res
 
 

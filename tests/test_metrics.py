@@ -198,3 +198,28 @@ def test_two_pendulums_run_settles_each_channel():
         assert m[f'fault_est_settle_s_ch{j}'] == [pytest.approx(expected, abs=1e-12)]
         assert m['fault_est_settle_s'][j] == pytest.approx(expected, abs=1e-12)
     assert res.windows == [(10.0, 20.0), (22.5, 25.0), (30.0, 35.0)]
+
+
+def test_profile_change_times_for_a_varying_fault():
+    """A fault still varying at the other channel's change: pass its own change times.
+
+    Channel 0: f = 1 - exp(-(t - 10) / 2) from 10 s, estimate error
+    0.5 exp(-(t - 10) / 0.5); channel 1 steps at 12 s.  Over channel 0's own
+    segment [10, 60] the change size is 1 - exp(-25) and the error enters the
+    5 % band at 0.5 ln(0.5 / 0.05) = 0.5 ln 10 s.  Attributed from the signal,
+    12 s counts as a change of channel 0 too (documented), cutting its window.
+    """
+    t = np.round(np.arange(0, 60001) * 1e-3, 10)
+    f0 = np.where(t >= 10, 1 - np.exp(-(t - 10) / 2), 0.0)
+    e0 = np.where(t >= 10, 0.5 * np.exp(-(t - 10) / 0.5), 0.0)
+    f = np.vstack([f0, 1.0 * (t >= 12)])
+    fhat = np.vstack([f0 + e0, f[1]])
+    z = np.zeros((1, t.size))
+    exact = compute_metrics(t, z, z, f, fhat, z, [10.0, 12.0], False,
+                            changes_per_channel=[[10.0], [12.0]])
+    np.testing.assert_allclose(exact['fault_est_settle_s_ch0'], [0.5 * np.log(10)],
+                               atol=1e-3)
+    assert exact['fault_est_settle_s_ch1'] == [0.0]
+    assert channel_change_times(t, f, [10.0, 12.0]) == [[10.0, 12.0], [12.0]]
+    with pytest.raises(ValueError, match='changes_per_channel must give 2 lists'):
+        compute_metrics(t, z, z, f, fhat, z, [10.0], False, changes_per_channel=[[10.0]])
