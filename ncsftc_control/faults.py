@@ -22,9 +22,12 @@ from ._validation import (
     as_matrix,
     as_scalar,
     as_vector,
+    block_params,
     check_dt,
     check_scenario,
+    declare_params,
     no_inputs,
+    param_scalar,
     reject_kwargs,
     signal_labels,
 )
@@ -690,23 +693,23 @@ def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
         f = np.array([scale * ev(t) for ev in evals])
         if not (nd or nv):
             return f
-        if R is not None:                 # a batch: f is the same in every run
-            f = np.broadcast_to(f[:, None], (l, R))
-        parts = [f]
+        out = np.empty((l + nd + nv,) if R is None else (l + nd + nv, R))
+        out[:l] = f if R is None else f[:, None]   # f: the same in every run
         if nd:
-            parts.append(np.asarray(disturbance(t), dtype=float))
+            out[l:l + nd] = disturbance(t)
         if nv:
-            parts.append(np.asarray(noise(t), dtype=float))
-        return np.concatenate(parts)
+            out[l + nd:] = noise(t)
+        return out
 
     outputs = signal_labels(outputs, 'outputs',
                             [f'f[{j}]' for j in range(l)]
                             + [f'd[{i}]' for i in range(nd)]
                             + [f'v[{i}]' for i in range(nv)])
-    defaults = {'fault_scale': 1.0}
-    defaults.update(params or {})
+    schema = {'fault_scale': param_scalar()}
+    defaults = block_params(schema, {'fault_scale': 1.0}, params, 'fault')
     sys = nlsys(None, outfcn, inputs=0, outputs=outputs, name=name,
                 dt=dt, params=defaults)
+    declare_params(sys, schema)
     sys.fault_profiles = profiles
     sys.disturbance = disturbance
     sys.noise = noise
