@@ -32,12 +32,12 @@ import numpy as np
 from control import InputOutputSystem
 
 from ._batching import mark_batched, stack_runs
-from ._validation import as_scalar, multiple_of
+from ._validation import as_scalar, check_scenario, multiple_of
 from .closedloop import create_ncs_iosystem
 from .design import LoopGains
 from .errors import SimulationDivergedError
 from .evaluator import LoopEvaluator
-from .faults import SCENARIOS, _as_profiles, fault_change_times, scenario_exogenous
+from .faults import _as_profiles, fault_change_times, scenario_exogenous
 from .model import check_model
 from .network import FilterSpec, NetworkSpec
 from .simulation import compute_metrics, signal_block, simulate, time_vector
@@ -81,9 +81,7 @@ def _check_common(model, gains, scenario, network, dt, blocks):
         raise TypeError("model is required: pass the NCSModel to simulate; "
                         "received None")
     check_model(model)
-    if scenario not in SCENARIOS:
-        raise ValueError(f"scenario must be one of {list(SCENARIOS)}; "
-                         f"received {scenario!r}")
+    check_scenario(scenario)
     if gains is not None and not isinstance(gains, LoopGains):
         raise TypeError(f"gains must be a LoopGains or None; received "
                         f"{type(gains).__name__}")
@@ -356,6 +354,7 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
     profiles = (scenario_exogenous(model, scenario, 0)['fault'] if fault is None
                 else _as_profiles(fault, model.l))
     changes = fault_change_times(profiles)
+    per_channel = [sorted(float(c) for c in prof.change_times) for prof in profiles]
     sizes = {'y': model.p, 'yd': model.p, 'f': model.l, 'fhat': model.l,
              'u': model.m, 'z': model.m}
     kept = tuple(dict.fromkeys(store + (('y', 'yd', 'f', 'fhat', 'u')
@@ -392,7 +391,8 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
                 res.metrics.append(compute_metrics(
                     T[:nk], sig['y'], sig['yd'], sig['f'], sig['fhat'],
                     sig['u'], changes, k >= 0, windows=windows,
-                    duration=float(T[-1] - T[0])))
+                    duration=float(T[-1] - T[0]),
+                    changes_per_channel=per_channel))
         if progress is not None:
             progress(sel.stop - sel.start)
     res.wall_s = time.perf_counter() - t_start
