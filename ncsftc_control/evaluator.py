@@ -226,14 +226,19 @@ class LoopEvaluator:
         ndarray, shape (nstates,) or (nstates, R)
             Derivative (continuous time) or next state (sampled time).
         """
+        u = self._outputs_pass(t, x, u)
+        xdot = np.empty((self.nstates,) + self._tail)
+        for st in self._dynamic:
+            xdot[st['xs']] = st['upd'](t, x[st['xs']], self._inputs(st, self._buf, u))
+        return xdot
+
+    def _outputs_pass(self, t, x, u):
+        # Every block's output into the buffer, in dependency order.
         buf = self._buf
         u = self._set_inputs(u)
         for st in self._steps:
             buf[st['osl']] = st['out'](t, x[st['xs']], self._inputs(st, buf, u))
-        xdot = np.empty((self.nstates,) + self._tail)
-        for st in self._dynamic:
-            xdot[st['xs']] = st['upd'](t, x[st['xs']], self._inputs(st, buf, u))
-        return xdot
+        return u
 
     def step(self, t, x, u=()):
         """Outputs and next state of a sampled system in one evaluation.
@@ -268,13 +273,10 @@ class LoopEvaluator:
         # every output is computed (a block's update reads only its own
         # state and its inputs).  A block may return its state view itself,
         # updated in place (the packet channel's large buffer).
-        buf = self._buf
-        u = self._set_inputs(u)
-        for st in self._steps:
-            buf[st['osl']] = st['out'](t, x[st['xs']], self._inputs(st, buf, u))
+        u = self._outputs_pass(t, x, u)
         for st in self._dynamic:
             view = x[st['xs']]
-            new = st['upd'](t, view, self._inputs(st, buf, u))
+            new = st['upd'](t, view, self._inputs(st, self._buf, u))
             if new is not view:
                 x[st['xs']] = new
         return x
