@@ -253,6 +253,7 @@ def rms_window_key(window):
     Returns
     -------
     str
+        The key, times in ``%g`` format.
 
     Examples
     --------
@@ -296,10 +297,14 @@ def channel_change_times(t, f, change_times):
     :func:`change_sizes` of ``f[j]`` over the segments of `change_times` is
     non-zero there.  Use it when only the union of the channels' change
     times is known (the fault profiles' own ``change_times`` are exact).
+    It is exact for faults that are constant between their changes; a fault
+    still varying at another channel's change time (an exponential approach)
+    is attributed that time too.
 
     Parameters
     ----------
     t : ndarray, shape (N,)
+        Times (s), increasing.
     f : ndarray, shape (l, N) or (N,)
         True fault.
     change_times : sequence of float
@@ -332,6 +337,7 @@ def channel_settling_times(t, f, fhat, changes_per_channel, tol=SETTLE_TOL):
     Parameters
     ----------
     t : ndarray, shape (N,)
+        Times (s), increasing.
     f, fhat : ndarray, shape (l, N)
         True and estimated faults.
     changes_per_channel : sequence of sequence of float
