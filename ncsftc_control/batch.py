@@ -55,7 +55,7 @@ BLOCKS = ('plant', 'delay', 'observer', 'controller', 'reference', 'exogenous')
 
 
 def run_seeds(seed, run):
-    """Seeds of run `run` in a batch with base seed `seed`.
+    """Return the seeds of run `run` in a batch with base seed `seed`.
 
     Parameters
     ----------
@@ -206,12 +206,15 @@ class BatchResult:
     Attributes
     ----------
     t : ndarray, shape (N,)
+        Sample times (s).
     runs : ndarray of int, shape (R,)
         Run indices.
     seed : int
         Base seed.
     scenario_seeds : ndarray of int, shape (R,)
+        Scenario seed of each run.
     diverged : ndarray of bool, shape (R,)
+        True for each run that diverged.
     diverged_at : ndarray, shape (R,)
         Time of divergence (nan if none).
     diverged_norm : ndarray, shape (R,)

@@ -53,7 +53,9 @@ class NetworkChannel:
     Parameters
     ----------
     delay : DelayDistribution
+        Packet delay distribution.
     loss : NoLoss, BernoulliLoss or GilbertElliottLoss
+        Packet loss; a float is a Bernoulli loss probability.
     protocol : {'newest', 'last'}
     h : float
         Controller sampling period (s).
@@ -91,15 +93,17 @@ class NetworkChannel:
         self._sched = np.zeros(0, dtype=np.int64)
 
     def delays(self, count):
-        """Delays (s) of the first `count` packets.
+        """Draw the delays (s) of the first `count` packets.
 
         Parameters
         ----------
         count : int
+            Number of packets.
 
         Returns
         -------
         ndarray, shape (count,)
+            The delays (s).
 
         """
         out = np.empty(count)
@@ -116,10 +120,12 @@ class NetworkChannel:
         Parameters
         ----------
         nsteps : int
+            Number of grid steps.
 
         Returns
         -------
         ndarray of int64, shape (nsteps,)
+            Packet applied at each step, -1 where the actuator holds.
 
         """
         if nsteps <= self._sched.size:
@@ -155,10 +161,12 @@ class NetworkChannel:
         Parameters
         ----------
         k : int
+            Grid step.
 
         Returns
         -------
         int
+            Packet index applied at step `k`, or -1 if the actuator holds.
 
         """
         if k >= self._sched.size:
@@ -171,10 +179,12 @@ class NetworkChannel:
         Parameters
         ----------
         nsteps : int
+            Number of grid steps.
 
         Returns
         -------
         ndarray, shape (nsteps,)
+            Age (s) of the applied input at each step; nan before the first arrival.
 
         """
         sched = self.schedule(nsteps)
@@ -243,6 +253,8 @@ def create_network_iosystem(model, *, h=0.01, delay=None, loss=None,
         System name (default ``'delay'``, the slot it fills).
     params : dict, optional
         Default parameters (none are used).
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------

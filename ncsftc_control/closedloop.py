@@ -46,12 +46,14 @@ def default_gains(model, tau1=DEFAULT_TAU1):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     tau1 : float, optional
         Learning period (s).
 
     Returns
     -------
     LoopGains
+        The gains (cached per model and learning period).
 
     """
     key = (id(model), float(tau1))
@@ -179,6 +181,8 @@ def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
         ``['y[0]', 'yd[0]']``); default the standard list below.
     name : str, optional
         Name of the interconnected system.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
@@ -283,7 +287,7 @@ LOOP_SIGNALS = ('y', 'ym', 'u', 'z', 'xhat', 'fhat', 'f', 'd', 'v', 'yd', 'w', '
 
 
 def exposed_inputs(model, inputs):
-    """Labels of the exogenous signals named by `inputs` (see :func:`create_ncs_iosystem`).
+    """Return the labels of the exogenous signals that `inputs` names (see below).
 
     Parameters
     ----------

@@ -72,10 +72,13 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
         The block is static; ``None`` (default) fits either timebase.
     params : dict, optional
         Run-time keys ``ftc_L2``, ``ftc_L3``, ``ftc_D``, ``ftc_N``.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
     control.NonlinearIOSystem
+        The block, ready for :func:`control.interconnect`.
 
     Examples
     --------
@@ -167,10 +170,13 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
         :math:`q_{k+1} = q_k + dt\,(Y_r - Y_{d,r})`).
     params : dict, optional
         Run-time keys ``pi_Kp``, ``pi_Ki``, ``pi_L3``, ``pi_N``.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
     control.NonlinearIOSystem
+        The block, ready for :func:`control.interconnect`.
 
     Examples
     --------

@@ -48,10 +48,13 @@ def create_delay_iosystem(model, *, lam=None, inputs=None, outputs=None,
         (1 - e^{-\lambda dt}) u_k`.
     params : dict, optional
         Default parameters.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
     control.NonlinearIOSystem
+        The block, ready for :func:`control.interconnect`.
 
     Examples
     --------

@@ -166,10 +166,13 @@ def create_delay_model_iosystem(model, dist=None, *, order=None,
         Defaults ``u[k]``, ``z[k]``, ``xi[i]``.
     name : str, optional
         Default ``'delay'``.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
     control.StateSpace
+        The block.
     """
     reject_kwargs(kwargs)
     check_model(model)
@@ -216,6 +219,7 @@ def augmented_matrices(model, dist=None, *, order=None, method='auto'):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     dist : DelayDistribution, optional
         Default ``Exponential(model.lam)``.
     order, method : optional
@@ -258,6 +262,7 @@ def fit_delay(samples, family='exponential'):
     Returns
     -------
     DelayDistribution
+        The fitted distribution.
     """
     x = check_delays(samples, 'samples')
     if family not in FAMILIES:
@@ -298,7 +303,7 @@ def fit_delay(samples, family='exponential'):
 
 def effective_delay_samples(network, *, model=None, duration=100.0, dt=0.01,
                             seed=0, runs=1, skip=None):
-    """Ages of the input the actuator applies, sampled every `dt`.
+    """Sample the age of the input the actuator applies, every `dt`.
 
     The age at :math:`t` is :math:`t - t_{i^*(t)}`, the time since the
     applied packet was sent.  Under ``'newest'`` a fresh packet overtakes
@@ -315,6 +320,7 @@ def effective_delay_samples(network, *, model=None, duration=100.0, dt=0.01,
     duration, dt : float, optional
         Length of each realisation and grid step.
     seed, runs : int, optional
+        Base seed of the realisation. Number of runs.
     skip : float, optional
         Initial time left out (default: until the first packet arrives).
 
@@ -351,6 +357,7 @@ def fit_effective_delay(network, family='exponential', **kwargs):
     Parameters
     ----------
     network : NetworkSpec or NetworkChannel
+        The channel whose applied input's age is measured.
     family : str, optional
         One of :data:`FAMILIES`.
     **kwargs
@@ -359,5 +366,6 @@ def fit_effective_delay(network, family='exponential', **kwargs):
     Returns
     -------
     DelayDistribution
+        The distribution fitted to the ages.
     """
     return fit_delay(effective_delay_samples(network, **kwargs), family)

@@ -17,6 +17,7 @@ import math
 import numpy as np
 from scipy import special, stats
 
+from ._docs import inherit_docstrings
 from ._validation import as_scalar
 
 __all__ = ['DelayDistribution', 'Exponential', 'Gamma', 'Erlang', 'Uniform',
@@ -26,17 +27,25 @@ __all__ = ['DelayDistribution', 'Exponential', 'Gamma', 'Erlang', 'Uniform',
 class DelayDistribution:
     """Base class of packet-delay distributions (delays in seconds, >= 0)."""
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        inherit_docstrings(cls, DelayDistribution,
+                           ('sample', 'moment', 'laplace', 'quantile', 'cdf'))
+
     def sample(self, rng, size):
         """Draw `size` delays with the numpy Generator `rng`.
 
         Parameters
         ----------
         rng : numpy.random.Generator
+            Source of the random numbers.
         size : int
+            Number of delays.
 
         Returns
         -------
         ndarray, shape (size,)
+            Independent delays (s).
 
         """
         raise NotImplementedError
@@ -57,10 +66,12 @@ class DelayDistribution:
         Parameters
         ----------
         k : int
+            Order, >= 0.
 
         Returns
         -------
         float
+            :math:`E[T^k]` (s^k).
 
         """
         raise NotImplementedError
@@ -71,24 +82,29 @@ class DelayDistribution:
         Parameters
         ----------
         s : complex or ndarray
+            Laplace variable(s), Re s >= 0.
 
         Returns
         -------
         complex or ndarray
+            :math:`E[e^{-sT}]`, the mean-value filter's transfer function
+            at `s`; the same shape as `s`.
 
         """
         raise NotImplementedError
 
     def quantile(self, q):
-        """Quantile function (inverse CDF) at `q` in [0, 1).
+        r"""Quantile function (inverse CDF) at `q` in [0, 1).
 
         Parameters
         ----------
         q : float
+            Probability in [0, 1).
 
         Returns
         -------
         float
+            The delay :math:`t` with :math:`P(T \le t) = q` (s).
 
         """
         raise NotImplementedError
@@ -336,7 +352,7 @@ class ConstantDelay(DelayDistribution):
         return self.value
 
     def cdf(self, t):
-        r"""Right-continuous step: 1 for ``t >= value``, else 0.
+        r"""Evaluate the right-continuous step: 1 for ``t >= value``, else 0.
 
         Parameters
         ----------
@@ -484,12 +500,14 @@ def check_delays(samples, name):
     Parameters
     ----------
     samples : array_like
+        Delays (s).
     name : str
         Argument name for the error message.
 
     Returns
     -------
     ndarray
+        The delays, flattened, as floats.
 
     """
     arr = np.asarray(samples, dtype=float).ravel()

@@ -241,7 +241,7 @@ class LoopEvaluator:
         return u
 
     def step(self, t, x, u=()):
-        """Outputs and next state of a sampled system in one evaluation.
+        """Compute the outputs and next state of a sampled system in one evaluation.
 
         Parameters
         ----------
@@ -282,7 +282,7 @@ class LoopEvaluator:
         return x
 
     def state_norms(self, t, x):
-        """Norms and divergence bounds of the blocks that declare a divergence test.
+        """Return the norms and bounds of the blocks that declare a divergence test.
 
         Parameters
         ----------

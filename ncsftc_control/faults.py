@@ -18,6 +18,7 @@ import numpy as np
 from control import nlsys
 
 from ._batching import mark_batched
+from ._docs import inherit_docstrings
 from ._validation import (
     as_matrix,
     as_scalar,
@@ -49,6 +50,10 @@ class FaultProfile:
     #: Times at which the profile changes abruptly or starts (s).
     change_times = ()
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        inherit_docstrings(cls, FaultProfile, ('__call__', 'at'))
+
     def __call__(self, t):
         """Evaluate the profile at time(s) `t`.
 
@@ -71,10 +76,12 @@ class FaultProfile:
         Parameters
         ----------
         t : float
+            Time (s).
 
         Returns
         -------
         float
+            The profile's value at `t`.
 
         """
         return float(self(t))
@@ -102,6 +109,7 @@ class Constant(FaultProfile):
     Parameters
     ----------
     value : float
+        The fault's value.
 
     """
 
@@ -109,11 +117,11 @@ class Constant(FaultProfile):
         self.value = as_scalar(value, 'value')
 
     def __call__(self, t):
-        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
+        """See :meth:`FaultProfile.__call__`."""
         return np.zeros_like(np.asarray(t, dtype=float)) + self.value
 
     def at(self, t):
-        """Value at one time `t` (see :meth:`FaultProfile.at`)."""
+        """See :meth:`FaultProfile.at`."""
         return self.value
 
     def __repr__(self):
@@ -138,11 +146,11 @@ class Step(FaultProfile):
         self.change_times = (self.time,)
 
     def __call__(self, t):
-        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
+        """See :meth:`FaultProfile.__call__`."""
         return np.where(_on(t, self.time), self.value, 0.0)
 
     def at(self, t):
-        """Value at one time `t` (see :meth:`FaultProfile.at`)."""
+        """See :meth:`FaultProfile.at`."""
         return self.value if t >= self.time else 0.0
 
     def __repr__(self):
@@ -173,7 +181,7 @@ class Ramp(FaultProfile):
         self.change_times = (self.start,)
 
     def __call__(self, t):
-        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
+        """See :meth:`FaultProfile.__call__`."""
         t = np.asarray(t, dtype=float)
         end = np.inf if self.stop is None else self.stop
         return self.slope * np.clip(t - self.start, 0.0, end - self.start)
@@ -203,14 +211,14 @@ class ExponentialApproach(FaultProfile):
         self.change_times = (self.start,)
 
     def __call__(self, t):
-        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
+        """See :meth:`FaultProfile.__call__`."""
         t = np.asarray(t, dtype=float)
         s = np.maximum(t - self.start, 0.0)
         return np.where(t >= self.start,
                         self.value * (1.0 - np.exp(-self.rate * s)), 0.0)
 
     def at(self, t):
-        """Value at one time `t` (see :meth:`FaultProfile.at`)."""
+        """See :meth:`FaultProfile.at`."""
         if t < self.start:
             return 0.0
         return self.value * (1.0 - math.exp(-self.rate * (t - self.start)))
@@ -226,9 +234,11 @@ class Sinusoid(FaultProfile):
     Parameters
     ----------
     amplitude : float
+        Amplitude.
     omega : float
         Angular frequency (rad/s), > 0.
     phase : float, optional
+        Phase (rad).
     start : float, optional
         Onset (s); default 0.
 
@@ -242,7 +252,7 @@ class Sinusoid(FaultProfile):
         self.change_times = (self.start,)
 
     def __call__(self, t):
-        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
+        """See :meth:`FaultProfile.__call__`."""
         t = np.asarray(t, dtype=float)
         val = self.amplitude * np.sin(self.omega * (t - self.start) + self.phase)
         return np.where(t >= self.start, val, 0.0)
@@ -280,7 +290,7 @@ class Intermittent(FaultProfile):
         self.change_times = (self.start,)
 
     def __call__(self, t):
-        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
+        """See :meth:`FaultProfile.__call__`."""
         t = np.asarray(t, dtype=float)
         phase = np.mod(t - self.start, self.period)
         on = (t >= self.start) & (phase < self.duty * self.period)
@@ -299,6 +309,7 @@ class SumProfile(FaultProfile):
     Parameters
     ----------
     *terms : FaultProfile
+        The profiles to add.
 
     """
 
@@ -312,11 +323,11 @@ class SumProfile(FaultProfile):
                                           for c in term.change_times}))
 
     def __call__(self, t):
-        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
+        """See :meth:`FaultProfile.__call__`."""
         return sum(term(t) for term in self.terms)
 
     def at(self, t):
-        """Value at one time `t` (see :meth:`FaultProfile.at`)."""
+        """See :meth:`FaultProfile.at`."""
         return sum(term.at(t) for term in self.terms)
 
     def __repr__(self):
@@ -329,7 +340,9 @@ class ScaledProfile(FaultProfile):
     Parameters
     ----------
     profile : FaultProfile
+        The profile to scale.
     gain : float
+        The factor.
 
     """
 
@@ -338,11 +351,11 @@ class ScaledProfile(FaultProfile):
         self.change_times = profile.change_times
 
     def __call__(self, t):
-        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
+        """See :meth:`FaultProfile.__call__`."""
         return self.gain * self.profile(t)
 
     def at(self, t):
-        """Value at one time `t` (see :meth:`FaultProfile.at`)."""
+        """See :meth:`FaultProfile.at`."""
         return self.gain * self.profile.at(t)
 
     def __repr__(self):
@@ -355,6 +368,7 @@ def no_fault():
     Returns
     -------
     Constant
+        The zero profile.
 
     """
     return Constant(0.0)
@@ -366,6 +380,7 @@ def case1():
     Returns
     -------
     FaultProfile
+        The profile.
 
     """
     return Step(20.0, 0.5) + Step(50.0, 1.0)
@@ -377,6 +392,7 @@ def case2():
     Returns
     -------
     FaultProfile
+        The profile.
 
     """
     return Step(20.0, 0.5) + ExponentialApproach(50.0, 1.0, 0.15)
@@ -547,6 +563,7 @@ class GaussianNoise:
         Parameters
         ----------
         k : int or ndarray of int
+            Sample indices (sample k holds over [k h, (k + 1) h)).
 
         Returns
         -------
@@ -587,10 +604,12 @@ def fault_change_times(profiles):
     Parameters
     ----------
     profiles : list of FaultProfile
+        Fault profiles.
 
     Returns
     -------
     list of float
+        The change times (s), sorted, without repeats.
 
     """
     return sorted({c for prof in profiles for c in prof.change_times})
@@ -650,10 +669,13 @@ def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
         Static block; ``None`` (default) fits either timebase.
     params : dict, optional
         Run-time key ``fault_scale`` (multiplies the fault, default 1).
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
     control.NonlinearIOSystem
+        The block, ready for :func:`control.interconnect`.
 
     Examples
     --------
@@ -743,11 +765,11 @@ class _Delayed(FaultProfile):
         self.change_times = tuple(c + self.delay for c in profile.change_times)
 
     def __call__(self, t):
-        """Evaluate the profile at time(s) `t` (see :meth:`FaultProfile.__call__`)."""
+        """See :meth:`FaultProfile.__call__`."""
         return self.profile(np.asarray(t, dtype=float) - self.delay)
 
     def at(self, t):
-        """Value at one time `t` (see :meth:`FaultProfile.at`)."""
+        """See :meth:`FaultProfile.at`."""
         return self.profile.at(t - self.delay)
 
     def __repr__(self):

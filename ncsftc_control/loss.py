@@ -11,6 +11,7 @@ import numbers
 
 import numpy as np
 
+from ._docs import inherit_docstrings
 from ._validation import as_scalar
 
 __all__ = ['NoLoss', 'BernoulliLoss', 'GilbertElliottLoss']
@@ -30,16 +31,27 @@ def _probability(value, name):
 class NoLoss:
     """No packet is lost."""
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        inherit_docstrings(cls, NoLoss, ('lost',))
+
     def lost(self, seed, run, count):
-        """Loss flags of the first `count` packets of run (seed, run).
+        """Flag which of the first `count` packets of run (seed, run) are lost.
 
         Parameters
         ----------
-        seed, run, count : int
+        seed : int
+            Base seed of the realisation.
+        run : int
+            Run index.
+        count : int
+            Number of packets.
 
         Returns
         -------
         ndarray of bool, shape (count,)
+            True for a lost packet; a function of (seed, run) alone, so the
+            first packets' flags do not depend on `count`.
 
         """
         return np.zeros(count, dtype=bool)
@@ -108,7 +120,7 @@ class GilbertElliottLoss(NoLoss):
         return (self.p_bg * self.loss_good + self.p_gb * self.loss_bad) / tot
 
     def bad_states(self, seed, run, count):
-        """Bad-state flags of the first `count` packets.
+        """Flag the packets of the first `count` sent in the bad state.
 
         Sojourns are geometric and drawn in fixed batches from
         ``default_rng([seed, run, 2])``, so the first packets' states do not
@@ -116,11 +128,17 @@ class GilbertElliottLoss(NoLoss):
 
         Parameters
         ----------
-        seed, run, count : int
+        seed : int
+            Base seed of the realisation.
+        run : int
+            Run index.
+        count : int
+            Number of packets.
 
         Returns
         -------
         ndarray of bool, shape (count,)
+            True where the channel is in its bad state for that packet.
 
         """
         rng = np.random.default_rng([seed, run, 2])

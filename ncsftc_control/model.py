@@ -55,6 +55,8 @@ class NCSModel:
         omitted it is computed by central differences.
     name : str, optional
         Name used for the plant block.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Attributes
     ----------
@@ -156,6 +158,8 @@ class NCSModel:
             Seed of the sample points.
         name : str, optional
             Model name; default ``sys.name``.
+        **kwargs
+            Unrecognised keywords raise ``TypeError`` (as in python-control).
 
         Returns
         -------
@@ -263,6 +267,7 @@ class NCSModel:
         Returns
         -------
         ndarray, shape (n, n)
+            The Jacobian of `g`.
 
         """
         n = self.n
@@ -285,16 +290,29 @@ class NCSModel:
         Returns
         -------
         AugmentedModel
+            The augmented model.
 
         """
         return AugmentedModel(self)
 
     def is_observable(self):
-        """True if (A, C) is observable (PBH test, :func:`pbh_observable`)."""
+        """Test whether (A, C) is observable (PBH test, :func:`pbh_observable`).
+
+        Returns
+        -------
+        bool
+            True if every mode of `A` is seen by `C`.
+        """
         return pbh_observable(self.A, self.C)
 
     def is_controllable(self):
-        """True if (A, B) is controllable (PBH test on the dual pair)."""
+        """Test whether (A, B) is controllable (PBH test on the dual pair).
+
+        Returns
+        -------
+        bool
+            True if `B` reaches every mode of `A`.
+        """
         return pbh_observable(self.A.T, self.B.T)
 
     def __repr__(self):
@@ -369,6 +387,7 @@ class AugmentedModel:
         Returns
         -------
         ndarray, shape (n+m, n+m)
+            The Jacobian of :math:`\bar g`.
 
         """
         n = self.model.n
@@ -388,18 +407,35 @@ class AugmentedModel:
         return np.linalg.pinv(self.B)
 
     def is_observable(self):
-        r"""True if :math:`(\bar A, \bar C)` is observable (PBH test)."""
+        r"""Test whether :math:`(\bar A, \bar C)` is observable (PBH test).
+
+        Returns
+        -------
+        bool
+            True if every mode of :math:`\bar A` is seen by :math:`\bar C`.
+        """
         return pbh_observable(self.A, self.C)
 
     def is_controllable(self):
-        r"""True if :math:`(\bar A, \bar B)` is controllable (PBH test)."""
+        r"""Test whether :math:`(\bar A, \bar B)` is controllable (PBH test).
+
+        Returns
+        -------
+        bool
+            True if :math:`\bar B` reaches every mode of :math:`\bar A`.
+        """
         return pbh_observable(self.A.T, self.B.T)
 
     def joint_observable(self):
-        r"""True if the joint state/fault pair is observable.
+        r"""Test whether the joint state/fault pair is observable.
 
         The pair is :math:`([[\bar A, \bar E], [0, 0]], [\bar C, 0])`, the
         model a fault estimator with integral action (constant faults) uses.
+
+        Returns
+        -------
+        bool
+            True if the pair passes the PBH test.
         """
         return pbh_observable(*self.joint_matrices())
 
@@ -415,7 +451,9 @@ class AugmentedModel:
         Returns
         -------
         Aa : ndarray, shape (n+m+l, n+m+l)
+            Joint state matrix of the state and fault errors.
         Ca : ndarray, shape (p, n+m+l)
+            Joint output matrix.
 
         """
         l = self.model.l
@@ -426,7 +464,18 @@ class AugmentedModel:
         return Aa, Ca
 
     def assumption_41_holds(self, tol=1e-9):
-        r"""Check Assumption 4.1: rank [B̄, Ē] = rank B̄."""
+        r"""Check Assumption 4.1: rank [B̄, Ē] = rank B̄.
+
+        Parameters
+        ----------
+        tol : float, optional
+            Rank tolerance (singular values below it count as zero).
+
+        Returns
+        -------
+        bool
+            True if the fault enters where the input does (matched).
+        """
         r1 = np.linalg.matrix_rank(np.hstack([self.B, self.E]), tol)
         return r1 == np.linalg.matrix_rank(self.B, tol)
 
@@ -454,6 +503,7 @@ def pbh_observable(A, C, tol=1e-9):
     Returns
     -------
     bool
+        True if every eigenvalue of `A` passes the PBH rank test.
     """
     A = as_matrix(A, 'A')
     n = A.shape[0]
@@ -495,6 +545,7 @@ def check_model(model, name='model'):
     Returns
     -------
     NCSModel
+        `model`, checked.
     """
     if not isinstance(model, NCSModel):
         raise TypeError(

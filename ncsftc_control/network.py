@@ -61,6 +61,7 @@ def delay_distribution(name, mean):
     Returns
     -------
     DelayDistribution
+        The distribution of that family with the given mean.
 
     """
     mean = as_scalar(mean, 'mean_delay', positive=True)
@@ -89,6 +90,7 @@ class NetworkSpec:
     delay : DelayDistribution, optional
         Default ``Exponential(model.lam)``.
     loss : float, NoLoss, BernoulliLoss or GilbertElliottLoss, optional
+        Packet loss; a float is a Bernoulli loss probability.
     protocol : {'newest', 'last'}, optional
     h : float, optional
         Controller sampling period (s), default 0.01.
@@ -120,12 +122,16 @@ class NetworkSpec:
         Parameters
         ----------
         model : NCSModel
+            The plant.
         seed, run : int
+            Base seed of the realisation. Run index (a sequence of them: a batch of runs).
         dt : float
+            Simulation step (s).
 
         Returns
         -------
         NetworkChannel
+            The run's channel.
         """
         return NetworkChannel(self._delay(model), self.loss, self.protocol,
                               self.h, dt, seed, run, self.max_age)
@@ -136,14 +142,18 @@ class NetworkSpec:
         Parameters
         ----------
         model : NCSModel
+            The plant.
         seed, run : int
+            Base seed of the realisation. Run index (a sequence of them: a batch of runs).
         dt : float
+            Simulation step (s).
         **kwargs
             Passed to :func:`create_network_iosystem`.
 
         Returns
         -------
         control.NonlinearIOSystem
+            The block, ready for :func:`control.interconnect`.
         """
         return create_network_iosystem(
             model, h=self.h, delay=self._delay(model), loss=self.loss,
@@ -213,10 +223,12 @@ class FilterSpec:
         Parameters
         ----------
         model : NCSModel
+            The plant.
 
         Returns
         -------
         float
+            The filter rate (1/s).
         """
         return model.lam if self.lam is None else self.lam
 
@@ -226,14 +238,18 @@ class FilterSpec:
         Parameters
         ----------
         model : NCSModel
+            The plant.
         seed, run : int
+            Base seed of the realisation. Run index (a sequence of them: a batch of runs).
         dt : float
+            Simulation step (s).
         **kwargs
             Passed to :func:`~ncsftc_control.create_delay_iosystem`.
 
         Returns
         -------
         control.NonlinearIOSystem
+            The block, ready for :func:`control.interconnect`.
         """
         return create_delay_iosystem(model, lam=self.rate(model), dt=dt,
                                      **kwargs)

@@ -113,10 +113,13 @@ def create_learning_observer_iosystem(
         residual held (see `innovation`).
     params : dict, optional
         Default parameters; run-time keys ``obs_L``, ``obs_K1``, ``obs_K2``.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
     control.NonlinearIOSystem
+        The block, ready for :func:`control.interconnect`.
 
     Notes
     -----
@@ -290,10 +293,13 @@ def create_adaptive_observer_iosystem(
         then integrated over each `dt` by RK4 with ``ym`` and ``u`` held.
     params : dict, optional
         Run-time keys ``aobs_L``, ``aobs_Gamma``, ``aobs_F``, ``aobs_sigma``.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
     control.NonlinearIOSystem
+        The block, ready for :func:`control.interconnect`.
 
     Examples
     --------

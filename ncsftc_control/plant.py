@@ -69,10 +69,13 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
         integrates the dynamics over one ``dt`` by RK4 with inputs held.
     params : dict, optional
         Default parameter values.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
     control.NonlinearIOSystem
+        The block, ready for :func:`control.interconnect`.
 
     Examples
     --------

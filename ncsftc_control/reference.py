@@ -57,10 +57,13 @@ def create_reference_iosystem(S=None, Q=None, w0=None, *, inputs=None,
     params : dict, optional
         None or empty: the block has no run-time parameters (any key raises
         ``ValueError``).
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
     control.NonlinearIOSystem
+        The block, ready for :func:`control.interconnect`.
 
     Examples
     --------

@@ -109,6 +109,7 @@ def single_link_robot(lam=1.0):
     Returns
     -------
     NCSModel
+        The robot's model.
 
     Examples
     --------
