@@ -287,7 +287,7 @@ LOOP_SIGNALS = ('y', 'ym', 'u', 'z', 'xhat', 'fhat', 'f', 'd', 'v', 'yd', 'w', '
 
 
 def exposed_inputs(model, inputs):
-    """Return the labels of the exogenous signals that `inputs` names (see below).
+    """Return the labels of the exogenous signals that `inputs` names.
 
     Parameters
     ----------
