@@ -15,13 +15,19 @@ __all__ = []
 def inherit_docstrings(cls, base, names):
     """Give `cls`'s overrides of `names` the docstring of `base`'s method.
 
-    An override keeps its own docstring unless it is empty or only points
-    to the base method (``"See :meth:`Base.name`."``).
+    An override without a docstring, or one that only points to the base
+    method (``"See :meth:`Base.name`."``), gets the base docstring; one
+    with a one-line summary of its own keeps that summary, followed by the
+    base docstring's description, parameters and returns.  A full docstring
+    of its own is kept as it is.
     """
     for name in names:
         fn = cls.__dict__.get(name)
         if fn is None or not callable(fn):
             continue
+        doc = getattr(base, name).__doc__ or ''
         own = (fn.__doc__ or '').strip()
         if not own or own.startswith('See :meth:'):
-            fn.__doc__ = getattr(base, name).__doc__
+            fn.__doc__ = doc
+        elif '\n' not in own:
+            fn.__doc__ = own + doc[len(doc.split('\n', 1)[0]):]

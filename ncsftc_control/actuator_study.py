@@ -100,6 +100,7 @@ def hovercraft_gains(omega=0.2, radius=1.0, tau1=0.01):
     Returns
     -------
     LoopGains
+        Gains designed on the generalised-force model.
 
     """
     model = hovercraft_virtual()
@@ -123,6 +124,7 @@ def hovercraft_faults(faulty=True):
     Returns
     -------
     ActuatorFaultSet
+        The study's faults (loss of effectiveness, then a stuck thruster).
 
     """
     if not faulty:
@@ -432,6 +434,7 @@ def actuator_scenario_faults(model, scenario):
     Returns
     -------
     list of ActuatorFault
+        The faults of the scenario.
 
     """
     from .actuators import LockInPlace

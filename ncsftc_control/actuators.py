@@ -45,6 +45,7 @@ import numpy as np
 from control import nlsys
 
 from ._batching import mark_batched
+from ._docs import inherit_docstrings
 from ._validation import (
     as_matrix,
     as_scalar,
@@ -138,8 +139,10 @@ class ActuatorLimits:
 
         Returns
         -------
-        lo, hi : ndarray
-            Bounds with ``lo <= hi``.
+        lo : ndarray
+            Lower bounds.
+        hi : ndarray
+            Upper bounds, ``lo <= hi``.
 
         """
         shape = (np.shape(like) if like is not None else
@@ -241,8 +244,12 @@ class ActuatorFault:
         self.time = as_scalar(time, 'time', nonnegative=True)
         self.change_times = (self.time,)
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        inherit_docstrings(cls, ActuatorFault, ('deliver',))
+
     def deliver(self, t, ua, held):
-        """What the faulty actuator delivers (see subclasses).
+        """Return what the faulty actuator delivers (see subclasses).
 
         Parameters
         ----------
@@ -267,10 +274,12 @@ class ActuatorFault:
         Parameters
         ----------
         t : float
+            Time (s).
 
         Returns
         -------
         bool
+            True once the fault has started.
 
         """
         return t >= self.time
@@ -299,7 +308,7 @@ class LossOfEffectiveness(ActuatorFault):
         self.change_times = tuple(sorted({self.time, *self.k.change_times}))
 
     def deliver(self, t, ua, held):
-        """Delivered input ``(1 - k(t)) ua`` (see :meth:`ActuatorFault.deliver`)."""
+        """Deliver ``(1 - k(t)) ua``."""
         return (1.0 - self.k.at(t)) * ua
 
     def __repr__(self):
@@ -321,7 +330,7 @@ class LockInPlace(ActuatorFault):
     needs_memory = True
 
     def deliver(self, t, ua, held):
-        """Delivered input: the value held at the onset."""
+        """Deliver the value held at the onset."""
         return held + 0.0 * ua
 
     def __repr__(self):
@@ -347,7 +356,7 @@ class StuckAt(ActuatorFault):
         self.value = as_scalar(value, 'value')
 
     def deliver(self, t, ua, held):
-        """Delivered input: the stuck value."""
+        """Deliver the stuck value."""
         return self.value + 0.0 * ua
 
     def __repr__(self):
@@ -367,7 +376,7 @@ class Float(ActuatorFault):
     """
 
     def deliver(self, t, ua, held):
-        """Delivered input: zero."""
+        """Deliver zero."""
         return 0.0 * ua
 
     def __repr__(self):
@@ -435,6 +444,7 @@ class ActuatorFaultSet:
         Returns
         -------
         ndarray, shape of `ua`
+            What the actuators deliver.
 
         """
         if not self.faults:
@@ -468,6 +478,7 @@ class ActuatorFaultSet:
         Returns
         -------
         ndarray, shape of `ua`
+            The held values for the next step.
 
         """
         out = np.array(ua, dtype=float, copy=True)
@@ -598,6 +609,8 @@ def create_effectiveness_estimator_iosystem(
         Sample time (> 0).
     params : dict, optional
         Must be empty or None: the block has no run-time parameters.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
@@ -716,6 +729,7 @@ class ActuatorStage:
         Returns
         -------
         ndarray, shape of `z`
+            The command after the limits (the applied command).
 
         """
         if self.rate:
@@ -737,6 +751,7 @@ class ActuatorStage:
         Returns
         -------
         ndarray, shape of `ua`
+            What the actuators deliver.
 
         """
         held = xa[self.nr:self.nr + self.nl] if self.lock else ua
@@ -757,6 +772,7 @@ class ActuatorStage:
         Returns
         -------
         ndarray
+            The stage's memory state for the next step.
 
         """
         parts = [ua] if self.rate else []
@@ -785,6 +801,7 @@ def actuator_stage(m, limits=None, faults=None, dt=0):
     Returns
     -------
     ActuatorStage
+        The limits and faults as one stage.
 
     Raises
     ------
@@ -841,6 +858,8 @@ def create_actuator_iosystem(m, *, limits=None, faults=None, inputs=None,
         the loop instead).
     params : dict, optional
         Must be empty or None: the block has no run-time parameters.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
@@ -934,6 +953,8 @@ def create_isolating_estimator_iosystem(
         Sample time (> 0).
     params : dict, optional
         Must be empty or None.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------

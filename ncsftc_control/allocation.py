@@ -495,6 +495,8 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
         ``dt > 0``: a sampled block whose state is the last allocated input.
     params : dict, optional
         Run-time keys ``alloc_khat`` (shape (m,)) and ``alloc_eps``.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------

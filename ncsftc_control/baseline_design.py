@@ -161,10 +161,13 @@ def adaptive_joint_matrix(model, L, Kp, sigma, *, linearized=True):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     L : array_like, shape (n+m, p)
+        Observer gain :math:`\bar L`, shape (n+m, p).
     Kp : array_like, shape (l, p)
         :math:`\Gamma F`.
     sigma : float
+        Weight of the output error.
     linearized : bool, optional
         Build on :math:`\bar A_{lin}` (default) or :math:`\bar A`.
 
@@ -203,9 +206,13 @@ def certify_adaptive_observer(model, L, Kp, sigma, alpha, *, lipschitz=True,
     Parameters
     ----------
     model : NCSModel
+        The plant.
     L : array_like, shape (n+m, p)
+        Observer gain :math:`\bar L`, shape (n+m, p).
     Kp : array_like, shape (l, p)
+        Fault-learning gain.
     sigma : float
+        Weight of the output error.
     alpha : float
         Decay rate to certify (>= 0).
     lipschitz : bool, optional
@@ -214,7 +221,7 @@ def certify_adaptive_observer(model, L, Kp, sigma, alpha, *, lipschitz=True,
         :math:`\bar A_{lin}` (plain Lyapunov LMI).  A model without `g`
         always uses the plain LMI.
     solver : str, optional
-        cvxpy solver (default Clarabel).
+        Cvxpy solver (default Clarabel).
     solver_options : dict, optional
         Passed to ``Problem.solve``.
 
@@ -283,13 +290,16 @@ def design_adaptive_observer(model, *, observer_poles=None, L=None,
         :math:`\Gamma = \gamma_s I`; default :math:`\|K_p\|_2`, so that
         :math:`F` has unit norm.
     solver : str, optional
-        cvxpy solver of the certificate (default Clarabel).
+        Cvxpy solver of the certificate (default Clarabel).
     solver_options : dict, optional
         Passed to ``Problem.solve``.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
     AdaptiveObserverGains
+        The observer gains and their certificate.
 
     Raises
     ------
@@ -395,6 +405,7 @@ def design_pi_tracking(model, *, poles=None, tracked=(0,), S=None, Q=None,
     Parameters
     ----------
     model : NCSModel
+        The plant.
     poles : array_like, shape (n+m+r,), optional
         Default ``default_poles(n+m+r, 2, 5, nreal=m)``.
     tracked : sequence of int, optional
@@ -405,10 +416,13 @@ def design_pi_tracking(model, *, poles=None, tracked=(0,), S=None, Q=None,
         Reference exosystem (default the paper's sine).
     L3 : array_like, shape (m, l), optional
         Fault compensation gain; default :math:`B^+ E`.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
     PIGains
+        The PI law's gains.
 
     Examples
     --------

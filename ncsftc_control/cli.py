@@ -810,6 +810,7 @@ def build_parser():
     Returns
     -------
     argparse.ArgumentParser
+        The parser of the ``ncsftc`` command.
 
     """
     from . import __version__

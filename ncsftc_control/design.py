@@ -222,7 +222,9 @@ def place_joint_observer(model, poles):
     Returns
     -------
     L : ndarray, shape (n+m, p)
+        Observer gain :math:`\bar L`.
     Gamma : ndarray, shape (l, p)
+        Learning rate of the fault estimate.
 
     """
     aug = check_model(model).augmented()
@@ -252,7 +254,8 @@ def place_state_feedback(model, poles):
 
     Returns
     -------
-    L2 : ndarray, shape (m, n+m)
+    ndarray, shape (m, n+m)
+        The state-feedback gain :math:`L_2`.
 
     """
     aug = check_model(model).augmented()
@@ -283,7 +286,8 @@ def fault_matching_gain(model, L2):
 
     Returns
     -------
-    L3 : ndarray, shape (m, l)
+    ndarray, shape (m, l)
+        The matching gain :math:`L_3`.
 
     """
     aug = check_model(model).augmented()
@@ -323,7 +327,9 @@ def regulator_feedforward(model, L2, S, Q, outputs=None):
     Returns
     -------
     N : ndarray, shape (m, q)
+        Feedforward gain.
     Pi : ndarray, shape (n+m, q)
+        State map :math:`\Pi` (:math:`x = \Pi w`).
 
     """
     aug = check_model(model).augmented()
@@ -528,6 +534,7 @@ def default_poles(count, slowest, fastest, nreal=1):
     Returns
     -------
     ndarray of complex, shape (count,)
+        Real poles spread over the given decay rates.
 
     """
     count = as_scalar(count, 'count', integer=True, positive=True)
@@ -552,11 +559,16 @@ def default_exosystem(model, S=None, Q=None):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     S, Q : array_like or None
+        Exosystem matrix (None: the default sine). Output map of the exosystem (None: the default).
 
     Returns
     -------
-    S, Q : ndarray
+    S : ndarray
+        Exosystem matrix.
+    Q : ndarray
+        Output map, ``Yd = Q w``.
 
     """
     if S is None:
@@ -600,6 +612,7 @@ def loop_margins(model, gains, *, omega=None):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     gains : LoopGains
         Gains with :math:`K_1 = I`.
     omega : array_like, optional

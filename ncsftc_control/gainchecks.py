@@ -179,7 +179,7 @@ def learning_loop_decay_rate(model, L, K1, K2, tau1):
 
 
 def observer_error_eigenvalues(model, L, Gamma=None, *, linearized=False):
-    r"""Eigenvalues of the observer error dynamics.
+    r"""Return the eigenvalues of the observer error dynamics.
 
     :math:`\bar A - \bar L \bar C`, or with `Gamma` the joint matrix
     :math:`A_a - [\bar L; \Gamma] C_a`; with ``linearized=True``
@@ -215,7 +215,7 @@ def observer_error_eigenvalues(model, L, Gamma=None, *, linearized=False):
 
 
 def controller_eigenvalues(model, L2, *, linearized=False):
-    r"""Eigenvalues of :math:`\bar A - \bar B L_2` (or :math:`\bar A_{lin}`).
+    r"""Return the eigenvalues of :math:`\bar A - \bar B L_2` (or :math:`\bar A_{lin}`).
 
     Parameters
     ----------
@@ -372,7 +372,7 @@ def sampled_loop_radii(model, gains, dt=None):
 
 
 def extreme_gain_report(model, gains, dt=None, bound=GAIN_NORM_BOUND):
-    """Findings that make a set of gains extreme (empty when none).
+    """List the findings that make a set of gains extreme (empty when none).
 
     Parameters
     ----------

@@ -113,8 +113,11 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
         :func:`~ncsftc_control.design.default_exosystem`.
     outputs : sequence of int, optional
         Outputs tracked by the feedforward (default all).
-    solver, solver_options
-        As for :func:`design_lipschitz_observer`.
+    solver : str, optional
+        The cvxpy solver, as for :func:`design_lipschitz_observer`.
+    solver_options : dict, optional
+        Options passed to the solver, as for
+        :func:`design_lipschitz_observer`.
 
     **kwargs
         Unrecognised keywords raise ``TypeError``.

@@ -335,8 +335,11 @@ def design_joint_observer(model, *, tau1=LEARNING_PERIOD,
         :math:`\begin{bmatrix} P_a & Y_a \\ Y_a^T & \kappa^2 I
         \end{bmatrix} \succeq 0` with :math:`P_a \succeq I`.  It keeps the
         sampled learning loop stable (large gains defeat the sampling).
-    solver, solver_options
-        As for :func:`design_lipschitz_observer`.
+    solver : str, optional
+        The cvxpy solver, as for :func:`design_lipschitz_observer`.
+    solver_options : dict, optional
+        Options passed to the solver, as for
+        :func:`design_lipschitz_observer`.
 
     **kwargs
         Unrecognised keywords raise ``TypeError``.

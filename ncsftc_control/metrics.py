@@ -59,13 +59,16 @@ def change_sizes(t, f, change_times):
     Parameters
     ----------
     t : ndarray, shape (N,)
+        Sample times (s), increasing.
     f : ndarray, shape (N,)
         One fault channel.
     change_times : sequence of float
+        Times (s) at which the fault changes.
 
     Returns
     -------
     list of float
+        Size of the fault change at each change time.
 
     """
     t = _check_t(t)
@@ -92,15 +95,18 @@ def fault_settling_times(t, f, fhat, change_times, tol=SETTLE_TOL):
     Parameters
     ----------
     t : ndarray, shape (N,)
+        Sample times (s), increasing.
     f, fhat : ndarray, shape (N,)
         True and estimated fault (one channel).
     change_times : sequence of float
+        Times (s) at which the fault changes.
     tol : float, optional
         Relative band (default 5 %).
 
     Returns
     -------
     list of float or None
+        Settling time after each change (None if it never settles).
 
     """
     t = _check_t(t)
@@ -135,12 +141,16 @@ def final_abs_error(t, f, fhat, window=5.0):
     Parameters
     ----------
     t : ndarray, shape (N,)
+        Sample times (s), increasing.
     f, fhat : ndarray, shape (l, N) or (N,)
+        True fault, shape (l, N) or (N,). Fault estimate, the same shape as `f`.
     window : float, optional
+        Length (s) of the final window.
 
     Returns
     -------
     list of float
+        Mean absolute error per channel over the final window.
 
     """
     t = _check_t(t)
@@ -156,13 +166,16 @@ def tracking_rms(t, y, yd, t0, t1):
     Parameters
     ----------
     t : ndarray, shape (N,)
+        Sample times (s), increasing.
     y, yd : ndarray, shape (p, N)
+        Output, shape (p, N) or (N,). Reference, the same shape as `y`.
     t0, t1 : float
         Window (s); ``None`` entries are returned if it holds no sample.
 
     Returns
     -------
     list of float or None
+        RMS of ``y - yd`` per output (None for an empty window).
 
     """
     t = _check_t(t)
@@ -180,10 +193,12 @@ def peak_abs(x):
     Parameters
     ----------
     x : array_like
+        Signal.
 
     Returns
     -------
     float
+        Largest absolute value.
 
     """
     x = np.asarray(x, dtype=float)

@@ -51,7 +51,9 @@ class Case:
     Attributes
     ----------
     name : str
+        Case label.
     scenario : str
+        Named scenario.
     network : FilterSpec or NetworkSpec or None
         None: the mean-value filter with the model's rate.
     gains : LoopGains or None
@@ -60,6 +62,7 @@ class Case:
         The plant (required: :func:`run_monte_carlo` rejects a case without
         one).
     compensation : bool
+        False runs the loop with ``L3 = 0``.
     params : dict
         Free-form labels (for example the mean delay), copied to each run.
     """
@@ -75,11 +78,12 @@ class Case:
 
 def grid(scenarios=('case2-disturbed',), networks=None, gains=None,
          model=None, compensation=True):
-    """Cases for every combination of scenarios, networks and gains.
+    """Build the cases for every combination of scenarios, networks and gains.
 
     Parameters
     ----------
     scenarios : sequence of str, optional
+        Named scenarios.
     networks : dict of str to FilterSpec/NetworkSpec/None, optional
         Default ``{'mean': None}``.
     gains : dict of str to LoopGains/None, optional
@@ -87,10 +91,12 @@ def grid(scenarios=('case2-disturbed',), networks=None, gains=None,
     model : NCSModel
         The plant of every case (required).
     compensation : bool, optional
+        False runs the loop with ``L3 = 0``.
 
     Returns
     -------
     list of Case
+        One case per combination.
 
     Raises
     ------
@@ -120,10 +126,12 @@ def flatten_metrics(metrics):
     Parameters
     ----------
     metrics : dict
+        Metric dict of a run (values: numbers, lists or None).
 
     Returns
     -------
     dict of str to float
+        One number per scalar metric or list entry (nan for None).
     """
     out = {}
     for key, val in metrics.items():
@@ -143,11 +151,12 @@ def summarize(values):
     Parameters
     ----------
     values : array_like
+        Values (nan and None are left out).
 
     Returns
     -------
     dict
-        nan statistics (count 0) if no value is finite.
+        NaN statistics (count 0) if no value is finite.
     """
     x = np.asarray(values, dtype=float)
     x = x[np.isfinite(x)]
@@ -212,7 +221,9 @@ class MonteCarloResult:
     Attributes
     ----------
     cases : list of Case
+        The cases of the study.
     runs, seed : int
+        Number of runs per case. Base seed.
     per_run : list of dict
         One row per (case, run): ``case``, ``run``, ``seed``, ``diverged``,
         ``diverged_at``, ``simulated_s``, the case's params and the
@@ -223,6 +234,7 @@ class MonteCarloResult:
     failed : list of dict
         Chunks that could not be computed (case, runs, error), if any.
     wall_s : float
+        Wall time of the study (s).
     simulated_s : float
         Total simulated time over all runs (s).
     engine : str
@@ -245,10 +257,12 @@ class MonteCarloResult:
         Parameters
         ----------
         case : str, optional
+            Case name.
 
         Returns
         -------
         list of dict
+            The per-run rows of the case.
         """
         return [r for r in self.per_run if case is None or r['case'] == case]
 
@@ -258,21 +272,24 @@ class MonteCarloResult:
         Parameters
         ----------
         case : str, optional
+            Case name.
 
         Returns
         -------
         float
+            Fraction of the case's runs that did not diverge.
         """
         rows = self.rows(case)
         return float(np.mean([not r['diverged'] for r in rows])) if rows \
             else float('nan')
 
     def metric_names(self):
-        """Names of the flattened metrics.
+        """Return the names of the flattened metrics.
 
         Returns
         -------
         list of str
+            Metric names in a stable order.
         """
         skip = {'case', 'run', 'seed', 'diverged', 'diverged_at',
                 'simulated_s'}
@@ -378,6 +395,7 @@ def connect_scheduler(scheduler, timeout=10.0):
     Returns
     -------
     distributed.Client
+        The connected client.
 
     Raises
     ------
@@ -444,10 +462,13 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
         RMS windows of every run's metrics (s); default derived from
         `duration` and the fault change times
         (:func:`~ncsftc_control.metrics.default_rms_windows`).
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
     MonteCarloResult
+        Per-run rows, summaries and bands.
 
     Raises
     ------
@@ -564,14 +585,17 @@ def plot_bands(result, signal='track_err', cases=None, ax=None):
     Parameters
     ----------
     result : MonteCarloResult
+        The study.
     signal : {'track_err', 'fhat'}, optional
     cases : list of str, optional
         Case names (default all).
     ax : matplotlib.axes.Axes, optional
+        Axes to draw on (default: new figure).
 
     Returns
     -------
     matplotlib.axes.Axes
+        The axes drawn on.
     """
     if signal not in ('track_err', 'fhat'):
         raise ValueError("signal must be 'track_err' or 'fhat'; received "

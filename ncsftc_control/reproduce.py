@@ -124,6 +124,7 @@ def paper_loop_gains(model=None):
     Returns
     -------
     LoopGains
+        The printed gains in the loop's form.
     """
     model = single_link_robot() if model is None else model
     S, Q, _ = sine_exosystem()
@@ -257,8 +258,10 @@ def baseline_blocks(model=None, dt=0):
 
     Returns
     -------
-    observer, controller : control.NonlinearIOSystem
-        Drop-in replacements for the learning observer and the FTC law.
+    observer : control.NonlinearIOSystem
+        Drop-in replacement for the learning observer.
+    controller : control.NonlinearIOSystem
+        Drop-in replacement for the FTC law.
     """
     from .baseline_design import design_adaptive_observer, design_pi_tracking
     from .controllers import create_pi_ftc_iosystem
@@ -292,6 +295,8 @@ def run_config(scenario, config, *, duration=100.0, seed=0, design='lmi',
         ``'lmi'`` (default: :func:`~ncsftc_control.closedloop.default_gains`)
         or ``'pole placement'``: the designed gains of ``ftc`` and
         ``noftc``.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
@@ -354,10 +359,12 @@ def runs_json(results):
     Parameters
     ----------
     results : list of ScenarioResult
+        Results of the configurations.
 
     Returns
     -------
     dict
+        A JSON-ready dict of the runs.
     """
     runs = []
     for res in results:
@@ -381,10 +388,12 @@ def markdown_table(runs):
     Parameters
     ----------
     runs : list of dict
+        Results of the configurations.
 
     Returns
     -------
     str
+        The table, in markdown.
     """
     head = ('| scenario | config | settle after each change (s) | final abs '
             'err | RMS Y1 60-100 s | RMS Y2 60-100 s | RMS Y1 5-20 s | '
@@ -474,10 +483,12 @@ def targets_table(targets):
     Parameters
     ----------
     targets : list of dict
+        Targets with their measured values.
 
     Returns
     -------
     str
+        The table, in markdown.
     """
     lines = ['| target (designed gains) | measured | met |', '|---|---|---|']
     for tg in targets:
@@ -492,6 +503,7 @@ def draw_figures(results, out):
     Parameters
     ----------
     results : list of ScenarioResult
+        Results of the configurations.
     out : str or path-like
         Directory (created if missing).
 
@@ -592,6 +604,8 @@ def reproduce(out, json_path=None, *, duration=100.0, scenarios=SCENARIOS,
         this process.
     progress : bool, optional
         Show a tqdm progress bar (default True).
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------

@@ -78,7 +78,7 @@ SOLVER_DEFAULTS = {'method': 'DOP853', 'rtol': 1e-7, 'atol': 1e-10}
 
 
 def exogenous_breaks(sys, T0=-np.inf, Tf=np.inf):
-    """Times where a block's exogenous signal jumps (fault changes, noise samples).
+    """Return the times where a block's exogenous signal jumps (fault changes, noise samples).
 
     Read from the blocks' ``fault_profiles`` (their ``change_times``) and
     ``noise`` (its sample ``period``) attributes, as
@@ -87,6 +87,7 @@ def exogenous_breaks(sys, T0=-np.inf, Tf=np.inf):
     Parameters
     ----------
     sys : control.InputOutputSystem
+        The loop.
     T0, Tf : float, optional
         Keep only times strictly inside ``(T0, Tf)``.
 
@@ -475,17 +476,19 @@ def _response(sys, T, Y, Xs, Uf, params, success=True, message=None):
 
 
 def signal_block(resp, prefix):
-    """Rows of a response's outputs whose labels are ``prefix[i]``.
+    """Return the rows of a response's outputs whose labels are ``prefix[i]``.
 
     Parameters
     ----------
     resp : control.TimeResponseData
+        A response.
     prefix : str
-        e.g. ``'y'`` or ``'fhat'``.
+        E.g. ``'y'`` or ``'fhat'``.
 
     Returns
     -------
     ndarray, shape (k, N)
+        The rows of that signal family.
 
     """
     labels = resp.output_labels
@@ -502,9 +505,11 @@ class ScenarioResult:
     scenario, config : str
         Scenario name and loop configuration.
     t : ndarray, shape (N,)
+        Sample times (s), increasing.
     y, yd, fhat, f, u : ndarray, shape (signals, N)
         Truncated at the divergence time if the run diverged.
     diverged : bool
+        True if the run diverged.
     diverged_at : float or None
         Time at which the divergence was detected (s).
     diverged_norm : float or None

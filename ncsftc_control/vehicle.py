@@ -72,6 +72,7 @@ def thruster_matrix(d=None, a=None):
     Returns
     -------
     ndarray, shape (3, 4)
+        Generalised forces per unit thrust (force x, force y, torque).
 
     """
     d = HOVERCRAFT['d'] if d is None else float(d)
@@ -93,7 +94,7 @@ def hovercraft(lam=20.0):
     Returns
     -------
     NCSModel
-        n = 6, m = 4, p = 3, l = 3; ``model.thrusters`` is T.
+        N = 6, m = 4, p = 3, l = 3; ``model.thrusters`` is T.
 
     Examples
     --------
@@ -154,7 +155,7 @@ def hovercraft_virtual(lam=20.0):
     Returns
     -------
     NCSModel
-        n = 6, m = 3, p = 3, l = 3.
+        N = 6, m = 3, p = 3, l = 3.
 
     """
     full = hovercraft(lam)
@@ -171,6 +172,7 @@ def hovercraft_limits():
     Returns
     -------
     ActuatorLimits
+        The thrusters' limits.
 
     """
     from .actuators import ActuatorLimits
