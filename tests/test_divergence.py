@@ -72,7 +72,7 @@ CASES = {'robot': robot_case}
 # feedback strengths that make each loop cross the bound within 1-2 s
 for _size, _c in [((2, 1, 1, 1), 200.0), ((4, 2, 2, 1), 6.0),
                   ((6, 3, 3, 3), 6.0)]:
-    CASES['random%d%d%d%d' % _size] = (
+    CASES['random' + ''.join(map(str, _size))] = (
         lambda s=_size, c=_c: (random_model(*s, seed=sum(s)),
                                diverging_gains(random_model(*s, seed=sum(s)),
                                                sum(s), c)))
@@ -160,7 +160,8 @@ def test_continuous_divergence_is_a_prefix_of_the_run(case):
     assert np.all(np.linalg.norm(X, axis=0) <= BOUND)
     assert exc.norm > BOUND
     # the same solver steps up to the divergence: a prefix of the reference
-    ref = nc.simulate(clsys, T[T <= exc.time + 0.5], params=NEVER)
+    # (run a little past the failing step; much further it overflows)
+    ref = nc.simulate(clsys, T[T <= exc.time + 0.02], params=NEVER)
     np.testing.assert_array_equal(part.states, np.asarray(ref.states)[:, :k])
     # run_scenario reports the same divergence and trajectory
     res = run_scenario('nofault', model=model, gains=gains, duration=duration)
