@@ -70,7 +70,7 @@ def test_adaptive_observer_sampled_is_rk4(robot, aobs):
     ({'sigma': 0.0}, ValueError, r'sigma must be > 0; received 0.0'),
     ({'L': np.zeros((4, 2))}, ValueError, r'L must have shape \(5, 2\); received shape \(4, 2\)'),
     ({'F': [[1.0, 2.0, 3.0]]}, ValueError, r'F must have shape \(1, 2\)'),
-    ({'dt': True}, ValueError, 'dt must be a number'),
+    ({'dt': True}, TypeError, 'dt must be 0 .* received the boolean True'),
     ({'outputs': ['a', 'b']}, ValueError, 'outputs must list 6 labels'),
     ({'bogus': 1}, TypeError, 'unrecognized keywords: bogus'),
 ])
@@ -172,7 +172,7 @@ def test_pi_errors(robot, pig):
         create_pi_ftc_iosystem(robot, pig.Kp, pig.Ki, pig.L3, tracked=[2])
     with pytest.raises(ValueError, match=r'Ki must have shape \(1, 2\); received shape \(1, 1\)'):
         create_pi_ftc_iosystem(robot, pig.Kp, pig.Ki, pig.L3, tracked=[0, 1])
-    with pytest.raises(ValueError, match='dt must be 0 or a positive sample time'):
+    with pytest.raises(ValueError, match='dt must be 0 .* for the PI law block, which has a state'):
         create_pi_ftc_iosystem(robot, pig.Kp, pig.Ki, pig.L3, dt=None)
     with pytest.raises(TypeError, match='unrecognized keywords: gain'):
         create_pi_ftc_iosystem(robot, pig.Kp, pig.Ki, pig.L3, gain=1)
