@@ -10,8 +10,11 @@ The loop's data flow, one module per block family:
 * :mod:`~ncsftc_control.reference`: the reference generator;
 * :mod:`~ncsftc_control.plant`: the nonlinear plant block;
 * :mod:`~ncsftc_control.delay`: the mean-value network filter;
-* :mod:`~ncsftc_control.network` and :mod:`~ncsftc_control.delaymodels`: a
-  random-delay packet channel and general delay models;
+* :mod:`~ncsftc_control.distributions`, :mod:`~ncsftc_control.loss`,
+  :mod:`~ncsftc_control.channel`, :mod:`~ncsftc_control.network` and
+  :mod:`~ncsftc_control.delaymodels`: the real network (delay
+  distributions, packet loss, the packet channel block, network specs) and
+  general delay models;
 * :mod:`~ncsftc_control.agechain`, :mod:`~ncsftc_control.jumpsystem`,
   :mod:`~ncsftc_control.msanalysis`, :mod:`~ncsftc_control.netanalysis` and
   :mod:`~ncsftc_control.netdesign`: the channel's age chain, the loop over it
@@ -21,17 +24,25 @@ The loop's data flow, one module per block family:
   adaptive baseline observer;
 * :mod:`~ncsftc_control.controllers`: the FTC law (28) and the PI baseline;
 * :mod:`~ncsftc_control.closedloop`: the loop, via ``control.interconnect``;
-* :mod:`~ncsftc_control.design`, :mod:`~ncsftc_control.lmi` and
-  :mod:`~ncsftc_control.baseline_design`: the gains;
-* :mod:`~ncsftc_control.simulation`, :mod:`~ncsftc_control.metrics`,
-  :mod:`~ncsftc_control.batch`, :mod:`~ncsftc_control.montecarlo`: running
-  scenarios, one at a time, batched, or as Monte Carlo studies;
+* :mod:`~ncsftc_control.design` and :mod:`~ncsftc_control.gainchecks`:
+  gains without LMIs and checks of any gains;
+  :mod:`~ncsftc_control.lmi_solve`, :mod:`~ncsftc_control.lmi_observer`,
+  :mod:`~ncsftc_control.lmi_controller` and
+  :mod:`~ncsftc_control.lmi_loop` (re-exported by
+  :mod:`~ncsftc_control.lmi`): the certified LMI designs;
+  :mod:`~ncsftc_control.baseline_design`: the baseline's gains;
+* :mod:`~ncsftc_control.evaluator`, :mod:`~ncsftc_control.simulation`,
+  :mod:`~ncsftc_control.metrics`, :mod:`~ncsftc_control.batch`,
+  :mod:`~ncsftc_control.montecarlo`: evaluating a loop's blocks (one run or
+  a batch), running scenarios one at a time, batched, or as Monte Carlo
+  studies;
 * :mod:`~ncsftc_control.reproduce`, :mod:`~ncsftc_control.plotting`,
   :mod:`~ncsftc_control.cli`: the paper's figures and the command line.
 """
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .channel import create_network_iosystem
 from .closedloop import create_ncs_iosystem, default_gains
 from .controllers import create_ftc_iosystem, create_pi_ftc_iosystem
 from .delay import create_delay_iosystem
@@ -46,7 +57,7 @@ from .design import (
     regulator_feedforward,
     sine_exosystem,
 )
-from .errors import LMIInfeasibleError, SimulationDivergedError
+from .errors import ExtremeGainWarning, LMIInfeasibleError, SimulationDivergedError
 from .faults import (
     SCENARIOS,
     Constant,
@@ -63,7 +74,6 @@ from .faults import (
     no_fault,
 )
 from .model import AugmentedModel, NCSModel
-from .network import create_network_iosystem
 from .observers import create_adaptive_observer_iosystem, create_learning_observer_iosystem
 from .plant import create_plant_iosystem
 from .reference import create_reference_iosystem
@@ -87,6 +97,7 @@ __all__ = [
     'design_pole_placement', 'place_joint_observer', 'place_state_feedback',
     'fault_matching_gain', 'regulator_feedforward', 'fault_dc_gain',
     'sine_exosystem', 'SimulationDivergedError', 'LMIInfeasibleError',
+    'ExtremeGainWarning',
     'Constant', 'Step', 'Ramp', 'ExponentialApproach', 'Sinusoid',
     'Intermittent', 'case1', 'case2', 'no_fault', 'SinusoidalDisturbance',
     'GaussianNoise', 'SCENARIOS', '__version__',

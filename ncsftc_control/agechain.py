@@ -125,18 +125,11 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ._validation import as_scalar, multiple_of
+from .channel import PROTOCOLS
+from .distributions import ConstantDelay, DelayDistribution, Empirical, Exponential
+from .loss import BernoulliLoss, GilbertElliottLoss, NoLoss
 from .model import check_model
-from .network import (
-    PROTOCOLS,
-    BernoulliLoss,
-    ConstantDelay,
-    DelayDistribution,
-    Empirical,
-    Exponential,
-    GilbertElliottLoss,
-    NetworkSpec,
-    NoLoss,
-)
+from .network import NetworkSpec
 
 __all__ = ['AgeChain', 'age_chain', 'ChainTooLargeError']
 
@@ -307,6 +300,8 @@ def age_chain(network, *, model=None, dt=None, tail=1e-9, max_states=4096):
     Returns
     -------
     AgeChain
+        The chain: transition matrix, stationary distribution and the age
+        of the applied packet in each state.
 
     Raises
     ------

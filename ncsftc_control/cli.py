@@ -362,9 +362,11 @@ def _cmd_simulate(args):
     if engine:
         return _cmd_simulate_engine(args)
     from .faults import SCENARIOS  # noqa: F401 - validated by argparse
+    from .reproduce import PAPER_RMS_WINDOWS
     from .simulation import run_scenario
     res = run_scenario(args.scenario, duration=args.duration, dt=args.dt,
-                       seed=args.seed, model=args.model, gains=args.gains_obj)
+                       seed=args.seed, model=args.model, gains=args.gains_obj,
+                       windows=PAPER_RMS_WINDOWS)
     metrics = dict(res.metrics)
     metrics.update({'scenario': args.scenario, 'duration_s': args.duration,
                     'seed': args.seed, 'dt': args.dt,
@@ -383,9 +385,13 @@ def _cmd_simulate_engine(args):
     # simulate --engine batch and/or --network NAME: one run of the sampled
     # loop, by the batched engine or through interconnect.
     from .batch import simulate_batch, simulate_interconnect
+    from .faults import fault_change_times, scenario_exogenous
     from .network import network_spec
+    from .reproduce import PAPER_RMS_WINDOWS
     from .simulation import compute_metrics
     model = args.model
+    changes = fault_change_times(
+        scenario_exogenous(model, args.scenario, args.seed)['fault'])
     gains = args.gains_obj
     dt, note = args.dt, None
     if dt == 0:
@@ -397,25 +403,27 @@ def _cmd_simulate_engine(args):
         res = simulate_batch(model, runs=[0], seed=args.seed,
                              scenario=args.scenario, gains=gains, network=net,
                              duration=args.duration, dt=dt,
-                             store=('y', 'yd', 'f', 'fhat', 'u'))
+                             store=('y', 'yd', 'f', 'fhat', 'u'), metrics=False)
         diverged = bool(res.diverged[0])
-        nk = res.t.size if not diverged else int(
-            np.sum(res.t < res.diverged_at[0]))
+        nk = res.t.size if not diverged else max(2, int(
+            np.sum(res.t < res.diverged_at[0])))
         out = {k: res.signals[k][0][:, :nk] for k in ('y', 'yd', 'f', 'fhat',
                                                     'u')}
         out['t'] = res.t[:nk]
-        metrics = dict(res.metrics[0])
+        metrics = compute_metrics(out['t'], out['y'], out['yd'], out['f'],
+                                  out['fhat'], out['u'], changes, diverged,
+                                  windows=PAPER_RMS_WINDOWS,
+                                  duration=args.duration)
         diverged_at = float(res.diverged_at[0]) if diverged else None
     else:
         out = simulate_interconnect(model, gains=gains, scenario=args.scenario,
                                     seed=args.seed, network=net,
                                     duration=args.duration, dt=dt)
         diverged, diverged_at = out['diverged'], out['diverged_at']
-        from .faults import fault_change_times, scenario_exogenous
-        changes = fault_change_times(
-            scenario_exogenous(model, args.scenario, args.seed)['fault'])
         metrics = compute_metrics(out['t'], out['y'], out['yd'], out['f'],
-                                  out['fhat'], out['u'], changes, diverged)
+                                  out['fhat'], out['u'], changes, diverged,
+                                  windows=PAPER_RMS_WINDOWS,
+                                  duration=args.duration)
     metrics.update({'scenario': args.scenario, 'duration_s': args.duration,
                     'seed': args.seed, 'dt': dt, 'tau1': gains.tau1,
                     'engine': args.engine, 'network': args.network,
@@ -429,16 +437,6 @@ def _cmd_simulate_engine(args):
                        u=out['u'], f=out['f'], yd=out['yd'])
     print(json.dumps(metrics, indent=2, default=_json_default))
     return 1 if diverged else 0
-
-
-def _finite_or_none(obj):
-    if isinstance(obj, dict):
-        return {k: _finite_or_none(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite_or_none(v) for v in obj]
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None
-    return obj
 
 
 def _network_rho(model, gains, net):
@@ -457,8 +455,10 @@ def _network_rho(model, gains, net):
 
 
 def _cmd_montecarlo(args):
+    from ._validation import finite_or_none
     from .montecarlo import Case, plot_bands, run_monte_carlo
     from .network import network_spec
+    from .reproduce import PAPER_RMS_WINDOWS
     _check_folder(args.out, '--out')
     _check_file(args.json, '--json', created=[args.out])
     loaded = _model_and_gains(args)
@@ -476,7 +476,8 @@ def _cmd_montecarlo(args):
         res = run_monte_carlo([case], runs=args.runs, seed=args.seed,
                               duration=args.duration, dt=args.dt,
                               scheduler=client,
-                              progress=not args.no_progress)
+                              progress=not args.no_progress,
+                              windows=PAPER_RMS_WINDOWS)
     finally:
         _close(client)
     summary = res.summary(case.name)
@@ -492,13 +493,15 @@ def _cmd_montecarlo(args):
               'engine': res.engine, 'wall_s': res.wall_s,
               'simulated_s': res.simulated_s,
               'stable_fraction': summary['stable_fraction'],
+              'stable_runs': summary['stable_runs'],
+              'diverged_runs': summary['diverged_runs'],
               'metrics': metrics, 'failed': res.failed, 'per_run': per_run}
     rho, why = _network_rho(model, gains, net)
     report['rho'] = rho
     report['mean_square_stable'] = None if rho is None else bool(rho < 1)
     if why:
         report['rho_note'] = why
-    report = _finite_or_none(report)
+    report = finite_or_none(report)
     with _Outputs() as out:
         out.json(args.json, report)
         if args.out:
@@ -528,6 +531,8 @@ def _cmd_diagnose(args):
     # Checks the arguments and output paths first (one-line error, exit 2),
     # then calibrates, measures, and writes the JSON and plots together.
     import os
+
+    from ._validation import finite_or_none
     if args.scenario == 'nofault':
         raise _UsageError("argument --scenario: expected a scenario with a fault "
                      "(case1, case2, case2-disturbed); received 'nofault'")
@@ -578,7 +583,7 @@ def _cmd_diagnose(args):
                 plt.close(ax.figure)
             report['plots'] = [os.path.join(args.out, n)
                                for n in ('roc.png', 'detection_time.png')]
-        out.json(args.json, _finite_or_none(report))
+        out.json(args.json, finite_or_none(report))
     print(json.dumps({k: report[k] for k in (
         'runs', 'threshold', 'false_alarm_rate_per_hour',
         'detection_probability', 'detection_time_s', 'wall_s')}, indent=2))
@@ -588,7 +593,7 @@ def _cmd_diagnose(args):
 def _cmd_design(args):
     _check_file(args.json, '--json')
     if args.network is None:
-        from .lmi import design_report
+        from .reproduce import design_report
         report = design_report()
     else:
         if args.network == 'mean':

@@ -66,7 +66,7 @@ def linear_copy(model, variant='small-signal'):
     Returns
     -------
     NCSModel
-        Without ``g``; same B, C, E, lam and name.
+        Without ``g``; same B, C, E, lam, name and ``sensor_noise_std``.
 
     """
     check_model(model)
@@ -74,8 +74,10 @@ def linear_copy(model, variant='small-signal'):
         raise ValueError(f"variant must be one of {list(VARIANTS)}; received "
                          f"{variant!r}")
     A = model.A + (model.g_jacobian(0.0) if variant == 'small-signal' else 0.0)
-    return NCSModel(A, model.B, model.C, model.E, lam=model.lam,
-                    name=model.name)
+    out = NCSModel(A, model.B, model.C, model.E, lam=model.lam,
+                   name=model.name)
+    out.sensor_noise_std = getattr(model, 'sensor_noise_std', None)
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,6 +152,7 @@ class JumpLinearSystem:
         Returns
         -------
         ndarray, shape (nx, nx)
+            The mode's state matrix :math:`A_s`.
 
         """
         age = as_scalar(age, 'age', integer=True, nonnegative=True)
@@ -195,6 +198,7 @@ class JumpLinearSystem:
         Returns
         -------
         ndarray, shape (S, nx, c)
+            The products :math:`A_s M_s`.
 
         """
         nl, m, K = self.nl, self.m, self.K
@@ -217,11 +221,14 @@ class JumpLinearSystem:
         Parameters
         ----------
         M : ndarray, shape (S, nx, c)
+            Stacked matrices.
         age : ndarray of int, shape (S,)
+            Age (1 .. K; 0 for "nothing applied") of each slice's mode.
 
         Returns
         -------
         ndarray, shape (S, nx, c)
+            The products :math:`A_s^T M_s`.
 
         """
         nl, m, K = self.nl, self.m, self.K
@@ -244,11 +251,14 @@ class JumpLinearSystem:
         Parameters
         ----------
         M : ndarray, shape (S, r, nx)
+            Stacked matrices.
         age : ndarray of int, shape (S,)
+            Age (1 .. K; 0 for "nothing applied") of each slice's mode.
 
         Returns
         -------
         ndarray, shape (S, r, nx)
+            The products :math:`M_s A_s^T`.
 
         """
         # M A^T = (A M^T)^T: the structure lives in :meth:`apply` alone
@@ -260,11 +270,14 @@ class JumpLinearSystem:
         Parameters
         ----------
         M : ndarray, shape (S, r, nx)
+            Stacked matrices.
         age : ndarray of int, shape (S,)
+            Age (1 .. K; 0 for "nothing applied") of each slice's mode.
 
         Returns
         -------
         ndarray, shape (S, r, nx)
+            The products :math:`M_s A_s`.
 
         """
         # M A = (A^T M^T)^T: the structure lives in :meth:`apply_transpose`
@@ -281,13 +294,16 @@ class JumpLinearSystem:
         Parameters
         ----------
         Q : ndarray, shape (S, nx, nx)
+            Stacked symmetric matrices.
         age : ndarray of int, shape (S,), entries 1 .. K
+            Age of each slice's mode.
         out : ndarray, shape (S, nx, nx), optional
             Where to write the result (not `Q` itself).
 
         Returns
         -------
         ndarray, shape (S, nx, nx)
+            The products :math:`A_s Q_s A_s^T` (in `out` if given).
 
         """
         nl, m = self.nl, self.m
@@ -318,13 +334,16 @@ class JumpLinearSystem:
         Parameters
         ----------
         V : ndarray, shape (S, nx, nx)
+            Stacked symmetric matrices.
         age : ndarray of int, shape (S,), entries 1 .. K
+            Age of each slice's mode.
         out : ndarray, shape (S, nx, nx), optional
             Where to write the result (not `V` itself).
 
         Returns
         -------
         ndarray, shape (S, nx, nx)
+            The products :math:`A_s^T V_s A_s` (in `out` if given).
 
         """
         nl, m = self.nl, self.m
@@ -444,6 +463,8 @@ def loop_jump_system(model, gains, K, *, h=None, variant='small-signal',
     Returns
     -------
     JumpLinearSystem
+        The loop's modes (one per age of the applied input) and its input
+        and output matrices.
 
     Examples
     --------
@@ -452,7 +473,7 @@ def loop_jump_system(model, gains, K, *, h=None, variant='small-signal',
     >>> robot = nc.single_link_robot()
     >>> jls = loop_jump_system(robot, nc.design_pole_placement(robot), K=8)
     >>> jls.nl, jls.nx
-    (11, 19)
+    (10, 18)
 
     """
     check_model(model)

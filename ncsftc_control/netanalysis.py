@@ -31,11 +31,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_scalar
+from ._validation import as_scalar, check_scenario
 from .agechain import age_chain
 from .closedloop import loop_blocks
 from .design import LoopGains
-from .faults import SCENARIOS, GaussianNoise, SinusoidalDisturbance, scenario_exogenous
+from .faults import GaussianNoise, SinusoidalDisturbance, scenario_exogenous
 from .jumpsystem import VARIANTS, loop_jump_system
 from .model import check_model
 from .msanalysis import (
@@ -83,7 +83,9 @@ class NetworkAnalysis:
     variant : str
         Linearisation used.
     protocol : str
+        The channel's protocol, 'newest' or 'last'.
     h : float
+        Sampling period (s).
     info : dict
         Solver details (eigenvalue method, operator applications, the chain
         and the jump system).
@@ -112,6 +114,11 @@ class NetworkAnalysis:
         Returns
         -------
         dict
+            The attributes (``h`` as ``h_s``, the certificate's ``ok``,
+            ``min_margin``, ``min_eig_V`` and ``iterations``), with the
+            predicted fault-estimate RMS, the eigenvalue method and the
+            number of operator applications from ``info``.
+
 
         """
         return {
@@ -193,8 +200,13 @@ def stationary_inputs(model, gains, jls, scenario='case2-disturbed', *,
     Parameters
     ----------
     model : NCSModel
+        The model the loop is built with.
     gains : LoopGains
+        Loop gains (the reference exosystem ``S``, ``Q``).
     jls : JumpLinearSystem
+        The loop as a jump system (from
+        :func:`~ncsftc_control.jumpsystem.loop_jump_system`), whose
+        ``inputs`` order the result.
     scenario : str, optional
         One of :data:`~ncsftc_control.SCENARIOS`.
     fault : bool, optional
@@ -205,11 +217,10 @@ def stationary_inputs(model, gains, jls, scenario='case2-disturbed', *,
     sinusoids : list of (omega, What)
         In the order of ``jls.inputs``.
     noise_cov : ndarray, shape (nw, nw)
+        Covariance of the white inputs per step (the measurement noise).
 
     """
-    if scenario not in SCENARIOS:
-        raise ValueError(f"scenario must be one of {list(SCENARIOS)}; "
-                         f"received {scenario!r}")
+    check_scenario(scenario)
     labels = list(jls.inputs)
     nw = len(labels)
     idx = {lab: i for i, lab in enumerate(labels)}
@@ -291,6 +302,8 @@ def analyze_network(model, gains, network, *, scenario='case2-disturbed',
     Returns
     -------
     NetworkAnalysis
+        Spectral radius, certificate, predicted tracking RMS and Lyapunov
+        exponent.
 
     Examples
     --------
@@ -302,7 +315,7 @@ def analyze_network(model, gains, network, *, scenario='case2-disturbed',
     ...                       NetworkSpec(Exponential(20.0)), cost=False,
     ...                       certificate=False, lyapunov=False)
     >>> res.K, res.mean_square_stable
-    (15, True)
+    (14, False)
 
     """
     t0 = time.perf_counter()

@@ -48,12 +48,14 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
-from ._validation import as_scalar, reject_kwargs
+from ._validation import as_scalar, check_scenario, check_scenarios, finite_or_none, reject_kwargs
+from .defaults import DEFAULT_STEP
 from .design import LoopGains, regulator_feedforward, sine_exosystem
 from .faults import SCENARIOS
 from .robot import PAPER_GAINS, single_link_robot
 
-__all__ = ['CONFIGS', 'PAPER_DT', 'PAPER_TAU1', 'FIGURES', 'JSON_KEYS',
+__all__ = ['CONFIGS', 'PAPER_DT', 'PAPER_TAU1', 'PAPER_RMS_WINDOWS',
+           'FIGURES', 'JSON_KEYS',
            'paper_loop_gains', 'baseline_blocks', 'run_config', 'reproduce',
            'runs_json', 'markdown_table', 'check_targets', 'targets_table',
            'draw_figures']
@@ -71,7 +73,13 @@ PAPER_DT = 0.002
 PAPER_TAU1 = 0.01
 
 #: Step of the stored trajectories (s); continuous runs are sampled at it.
-STEP = 0.01
+STEP = DEFAULT_STEP
+
+#: The paper's tracking windows (s): after the last fault change (60-100 s,
+#: Figures 6-9) and before the first (5-20 s, Figures 4-5), in the order of
+#: :data:`JSON_KEYS`; their metric keys are ``track_rms_60_100`` and
+#: ``track_rms_5_20``.
+PAPER_RMS_WINDOWS = ((60.0, 100.0), (5.0, 20.0))
 
 #: Keys of each run in the JSON, in order.
 JSON_KEYS = ('scenario', 'config', 'fault_est_settle_s',
@@ -127,6 +135,116 @@ def paper_loop_gains(model=None):
                      feedforward=N, S=S, Q=Q, method='paper (printed)')
 
 
+def paper_gains_diagnostics(tau1=PAPER_TAU1):
+    r"""Diagnose the gains printed in Section 5.
+
+    :func:`~ncsftc_control.gainchecks.gains_diagnostics` of the printed
+    :math:`L_1, K_1, K_2, L_2, P` on the robot.
+
+    Parameters
+    ----------
+    tau1 : float, optional
+        Learning period assumed for the sampled loop (not given in the
+        paper).
+
+    Returns
+    -------
+    dict
+        ``fault_dc_gain`` (:math:`Z_{ss}/f`, about -7.6e-5),
+        ``observer_eigs`` (:math:`\bar A - L_1 \bar C`),
+        ``observer_eigs_linearized``, ``controller_eigs``
+        (:math:`\bar A - \bar B L_2`), ``P_eigs`` and
+        ``P_positive_definite`` (the printed P is indefinite),
+        ``learning_decay_rate`` and ``fast_pair_damping``.
+
+    """
+    from .gainchecks import gains_diagnostics
+    return gains_diagnostics(
+        single_link_robot(), PAPER_GAINS['L1']['value'],
+        PAPER_GAINS['K1']['value'], PAPER_GAINS['K2']['value'],
+        PAPER_GAINS['L2']['value'], P=PAPER_GAINS['P']['value'], tau1=tau1)
+
+
+def _eig_pairs(eigs):
+    return [[float(np.real(z)), float(np.imag(z))] for z in np.asarray(eigs)]
+
+
+def design_report(model=None, **kw):
+    r"""Design for a model and summarise it as the JSON of ``ncsftc design``.
+
+    Parameters
+    ----------
+    model : NCSModel, optional
+        Default :func:`~ncsftc_control.robot.single_link_robot`.
+    **kw
+        Passed to :func:`~ncsftc_control.lmi_loop.design_lmi`.
+
+    Returns
+    -------
+    dict
+        ``{"lambda", "observer": {"L", "Gamma", "K1", "K2", "tau1"},
+        "controller": {"L2", "L3", "feedforward"}, "solve_time_s":
+        {"observer", "controller"}, "certificate": {...}, "choices",
+        "paper_gains": {"fault_dc_gain", "observer_eigs",
+        "controller_eigs"}}``; matrices as nested lists, complex eigenvalues
+        as ``[re, im]`` pairs.  The paper's gains are diagnosed only for the
+        robot (``None`` otherwise).
+
+    """
+    from .lmi_loop import design_lmi
+    from .model import check_model
+    is_robot = model is None
+    if model is None:
+        model = single_link_robot()
+    check_model(model)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', UserWarning)
+        gains = design_lmi(model, **kw)
+    info = gains.info
+    oi, ci = info.observer, info.controller
+
+    def cert(i):
+        return {'status': i.status, 'solver': i.solver,
+                'alpha': float(i.alpha), 'decay_rate': float(i.decay_rate),
+                'hinf_level': (None if i.hinf_level is None
+                               else float(i.hinf_level)),
+                'margin': float(i.margin),
+                'lmi_max_eigs': {k: float(v) for k, v in i.margins.items()},
+                'P_min_eig': float(np.linalg.eigvalsh(i.P).min()),
+                'eigenvalues': _eig_pairs(i.eigenvalues),
+                'eigenvalues_linearized': _eig_pairs(
+                    i.eigenvalues_linearized)}
+
+    paper = None
+    if is_robot:
+        pg = paper_gains_diagnostics(gains.tau1)
+        paper = {'fault_dc_gain': np.asarray(pg['fault_dc_gain']).tolist(),
+                 'observer_eigs': _eig_pairs(pg['observer_eigs']),
+                 'controller_eigs': _eig_pairs(pg['controller_eigs'])}
+    choices = {k: (list(v) if isinstance(v, tuple) else v)
+               for k, v in info.choices.items()}
+    return {
+        'lambda': float(model.lam),
+        'observer': {'L': gains.L.tolist(), 'Gamma': gains.Gamma.tolist(),
+                     'K1': gains.K1.tolist(), 'K2': gains.K2.tolist(),
+                     'tau1': float(gains.tau1)},
+        'controller': {'L2': gains.L2.tolist(), 'L3': gains.L3.tolist(),
+                       'feedforward': gains.feedforward.tolist()},
+        'solve_time_s': {'observer': float(oi.solve_time),
+                         'controller': float(ci.solve_time)},
+        'certificate': {
+            'observer': cert(oi), 'controller': cert(ci),
+            'learning_decay_rate': float(info.learning_decay_rate),
+            'fault_dc_gain': np.asarray(info.fault_dc_gain).tolist(),
+            'assumption_41': info.assumption_41},
+        'choices': choices,
+        'paper_gains': paper,
+    }
+
+
+__all__ += ['paper_gains_diagnostics', 'design_report']
+
+
 def baseline_blocks(model=None, dt=0):
     """Observer and controller blocks of the ``adaptive-pi`` baseline.
 
@@ -179,16 +297,15 @@ def run_config(scenario, config, *, duration=100.0, seed=0, design='lmi',
     -------
     ScenarioResult
         Trajectories resampled to :data:`STEP`; metrics computed at the
-        simulation's own resolution.
+        simulation's own resolution, over the paper's windows
+        :data:`PAPER_RMS_WINDOWS`.
     """
     from .closedloop import default_gains
     from .design import design_pole_placement
     from .observers import create_learning_observer_iosystem
     from .simulation import run_scenario
     reject_kwargs(kwargs)
-    if scenario not in SCENARIOS:
-        raise ValueError(f"scenario must be one of {list(SCENARIOS)}; "
-                         f"received {scenario!r}")
+    check_scenario(scenario)
     if config not in CONFIGS:
         raise ValueError(f"config must be one of {list(CONFIGS)}; received "
                          f"{config!r}")
@@ -197,7 +314,8 @@ def run_config(scenario, config, *, duration=100.0, seed=0, design='lmi',
                          f"{design!r}")
     duration = as_scalar(duration, 'duration', positive=True)
     model = single_link_robot()
-    common = dict(model=model, duration=duration, seed=seed, config=config)
+    common = dict(model=model, duration=duration, seed=seed, config=config,
+                  windows=PAPER_RMS_WINDOWS)
     if config in ('ftc', 'noftc'):
         gains = (default_gains(model) if design == 'lmi'
                  else design_pole_placement(model))
@@ -227,15 +345,6 @@ def run_config(scenario, config, *, duration=100.0, seed=0, design='lmi',
     return res
 
 
-def _finite_or_none(val):
-    if isinstance(val, (list, tuple, np.ndarray)):
-        return [_finite_or_none(v) for v in val]
-    if val is None or isinstance(val, bool):
-        return val
-    val = float(val)
-    return val if np.isfinite(val) else None
-
-
 def runs_json(results):
     """The JSON document ``{"runs": [...]}`` of a list of results.
 
@@ -255,7 +364,7 @@ def runs_json(results):
         run = {'scenario': res.scenario, 'config': res.config}
         for key in JSON_KEYS[2:]:
             val = res.metrics[key]
-            run[key] = bool(val) if key == 'diverged' else _finite_or_none(val)
+            run[key] = bool(val) if key == 'diverged' else finite_or_none(val)
         runs.append(run)
     return {'runs': runs}
 
@@ -493,10 +602,7 @@ def reproduce(out, json_path=None, *, duration=100.0, scenarios=SCENARIOS,
         ``run_times_s`` and ``elapsed_s``.
     """
     reject_kwargs(kwargs)
-    for sc in scenarios:
-        if sc not in SCENARIOS:
-            raise ValueError(f"scenarios must be a subset of {list(SCENARIOS)};"
-                             f" received {sc!r}")
+    scenarios = check_scenarios(scenarios)
     for cf in configs:
         if cf not in CONFIGS:
             raise ValueError(f"configs must be a subset of {list(CONFIGS)}; "

@@ -85,6 +85,11 @@ def check_equal(model, gains, runs, duration=2.0, seed=4, **kw):
         assert bool(b.diverged[j]) == ref['diverged']
         if ref['diverged']:
             assert b.diverged_at[j] == ref['diverged_at']
+            # the same state norm (SimulationDivergedError.norm of the one run)
+            assert abs(b.diverged_norm[j] - ref['diverged_norm']) <= \
+                1e-10 * ref['diverged_norm']
+        else:
+            assert np.isnan(b.diverged_norm[j])
         nk = ref['t'].size
         for s in SIG:
             assert b.signals[s][j].shape[1] == b.t.size
@@ -117,7 +122,7 @@ def test_packet_channel_with_loss_on_random_models(size):
 def test_block_swaps_on_random_models(size):
     model = random_model(*size, seed=11 + sum(size))
     gains = random_gains(model, 5)
-    nb, m, p, l = model.n + model.m, model.m, model.p, model.l
+    m, p, l = model.m, model.p, model.l
     rng = np.random.default_rng(1)
     flt = faults(l)
     # learning observer with the continuous innovation
