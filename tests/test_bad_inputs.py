@@ -268,13 +268,13 @@ API_CASES = [
     # --- NaN gains: refused before any simulation ------------------------
     ('run_scenario-gains-nan', lambda: run_scenario(
         model=ROBOT, gains=bad_gains(L2=nan_like(GAINS.L2)), duration=1),
-     ValueError, r'L2 must have finite entries'),
+     ValueError, r'LoopGains\.L2 must be finite'),
     ('batch-gains-nan', lambda: simulate_batch(
         ROBOT, gains=bad_gains(L=nan_like(GAINS.L)), duration=0.1),
-     ValueError, r'L must have finite entries'),
+     ValueError, r'LoopGains\.L must be finite'),
     ('interconnect-gains-inf', lambda: simulate_interconnect(
         ROBOT, gains=bad_gains(K2=GAINS.K2 * np.inf), duration=0.1),
-     ValueError, r'K2 must have finite entries'),
+     ValueError, r'LoopGains\.K2 must be finite'),
     # --- block constructors -------------------------------------------------
     ('plant-model-str', lambda: nc.create_plant_iosystem('robot'), TypeError,
      r'model must be an NCSModel'),
