@@ -219,7 +219,9 @@ def _check_simulate_args(sys, T, U, X0, params, engine, method, rtol, atol,
     T = check_time_vector(T, 'T', dt=sys.dt if sampled else None)
     params = check_params(sys, params)
     X0 = _state_vector(sys, X0)
-    _input_array(sys, T, U)
+    if not np.all(np.isfinite(_input_array(sys, T, U))):
+        raise ValueError("U must have finite entries; received non-finite "
+                         "values")
     ivp = dict(SOLVER_DEFAULTS)
     if solve_ivp_kwargs is not None and not isinstance(solve_ivp_kwargs, dict):
         raise TypeError("solve_ivp_kwargs must be a dict; received "
@@ -432,10 +434,10 @@ def _solve_piece(rhs, a, b, x, t_eval, ivp):
     if isinstance(method, str):
         raise ValueError(f"method must be one of {sorted(METHODS)}; received "
                          f"{method!r}")
-    solver = method(rhs, float(a), x, float(b), vectorized=False, **opts)
     ys, i = [], 0
     status, message = None, ''
     try:
+        solver = method(rhs, float(a), x, float(b), vectorized=False, **opts)
         while status is None:
             message = solver.step() or ''
             if solver.status == 'finished':
@@ -692,10 +694,13 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
     check_model(model)
     dt = check_dt(dt)
     duration = as_scalar(duration, 'duration', positive=True)
+    T = time_vector(duration, dt if dt else step)       # before any work
+    if not isinstance(compensation, (bool, np.bool_)):
+        raise TypeError("compensation must be True or False; received "
+                        f"{compensation!r}")
     clsys = create_ncs_iosystem(model, gains=gains, scenario=scenario,
                                 seed=seed, dt=dt, compensation=compensation,
                                 **kwargs)
-    T = time_vector(duration, dt if dt else step)
     exo = clsys.syslist[0]
     changes = fault_change_times(getattr(exo, 'fault_profiles', []) or [])
     diverged_at = norm = None
