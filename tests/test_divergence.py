@@ -130,11 +130,13 @@ def test_sampled_divergence_identical_everywhere(case):
     one = simulate_interconnect(model, gains=gains, scenario='nofault',
                                 duration=duration, dt=DT)
     assert one['diverged'] and one['diverged_at'] == T[k]
+    assert one['diverged_norm'] == pytest.approx(norms[k], rel=1e-12)
     np.testing.assert_array_equal(one['t'], T[:k])
     np.testing.assert_allclose(one['y'], y_ref[:, :k], rtol=1e-10, atol=0)
     bat = simulate_batch(model, runs=1, scenario='nofault', gains=gains,
                          duration=duration, dt=DT, store=('y', 'u'))
     assert bat.diverged[0] and bat.diverged_at[0] == T[k]
+    assert bat.diverged_norm[0] == pytest.approx(norms[k], rel=1e-10)
     np.testing.assert_allclose(bat.y[0][:, :k], y_ref[:, :k], rtol=1e-10,
                                atol=1e-12 * np.max(np.abs(y_ref[:, :k])))
     assert np.all(np.isnan(bat.y[0][:, k:]))
