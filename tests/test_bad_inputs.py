@@ -673,3 +673,25 @@ def test_unknown_params_pass_through_a_user_block():
     np.testing.assert_allclose(resp.outputs[1], 2.0)
     with pytest.raises(ValueError, match=r"params\['plant_divergence_bound'\]"):
         nc.simulate(sys, [0, 1], params={'plant_divergence_bound': -1})
+
+
+def test_reproduce_writes_all_or_nothing(tmp_path, monkeypatch):
+    import ncsftc_control.reproduce as rep
+    argv = ['reproduce', '--duration', '1', '--scenarios', 'case1',
+            '--configs', 'ftc', '--jobs', '1', '--no-progress']
+    out, js = tmp_path / 'rep', tmp_path / 'r.json'
+    draw = rep.draw_figures
+
+    def broken(*args, **kwargs):
+        draw(*args, **kwargs)               # the figures are made, then
+        raise RuntimeError('disk full')     # the run fails before the tables
+    monkeypatch.setattr(rep, 'draw_figures', broken)
+    with pytest.raises(RuntimeError, match='disk full'):
+        main(argv + ['--out', str(out), '--json', str(js)])
+    assert os.listdir(tmp_path) == []       # no figures, no JSON, no folder
+    monkeypatch.setattr(rep, 'draw_figures', draw)
+    assert main(argv + ['--out', str(out), '--json', str(js)]) == 0
+    assert json.loads(js.read_text())['runs'][0]['scenario'] == 'case1'
+    names = sorted(os.listdir(out))
+    assert 'results.md' in names and any(n.endswith('.png') for n in names)
+    assert not any(n.startswith('.ncsftc-') for n in names)
