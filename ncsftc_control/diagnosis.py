@@ -384,8 +384,6 @@ def fault_signature(model, gains, *, residuals='fhat', dt=0, tol=1e-6,
         raise ValueError("residuals must be 'fhat', 'eps' or 'both'; "
                          f"received {residuals!r}")
     dt = check_dt(dt)
-    if dt is True:
-        raise ValueError("dt must be 0 or a positive number; received True")
     tol = as_scalar(tol, 'tol', positive=True)
     sys, outs, faults, exo = _signature_loop(model, gains, residuals, dt)
     lin = linearize(sys, np.zeros(sys.nstates), np.zeros(sys.ninputs))
@@ -695,9 +693,7 @@ def create_evaluator_iosystem(evaluator=None, nr=1, *, inputs=None,
     evaluator = _check_evaluator(FilterEvaluator() if evaluator is None
                                  else evaluator)
     nr = as_scalar(nr, 'nr', integer=True, positive=True)
-    dt = check_dt(dt)
-    if dt is True or dt is None:
-        raise ValueError(f"dt must be 0 or a positive number; received {dt}")
+    dt = check_dt(dt, block='evaluator')
     evaluator._check_dt(dt)
     ev = evaluator
     ns = ev.nstates(dt)
@@ -961,9 +957,7 @@ def create_decision_iosystem(decision, *, inputs=None, outputs=None,
     """
     reject_kwargs(kwargs)
     decision = _check_decision(decision)
-    dt = check_dt(dt)
-    if dt is True or dt is None:
-        raise ValueError(f"dt must be 0 or a positive number; received {dt}")
+    dt = check_dt(dt, block='decision')
     nr = decision.nr
     inputs = signal_labels(inputs, 'inputs', [f'theta[{i}]' for i in range(nr)])
     outputs = signal_labels(outputs, 'outputs',

@@ -18,6 +18,7 @@ from ncsftc_control import faults, network
 from ncsftc_control.batch import simulate_batch, simulate_interconnect
 from ncsftc_control.cli import _Outputs, _write_json, main
 from ncsftc_control.delaymodels import create_delay_model_iosystem
+from ncsftc_control.diagnosis import create_evaluator_iosystem, fault_signature
 from ncsftc_control.lmi import design_lmi
 from ncsftc_control.simulation import run_scenario, time_vector
 
@@ -194,6 +195,10 @@ API_CASES = [
      ValueError, r'for the PI law block, which has a state'),
     ('delay-model-dt-None', lambda: create_delay_model_iosystem(ROBOT, dt=None),
      ValueError, r'for the delay model block, which has a state'),
+    ('evaluator-dt-None', lambda: create_evaluator_iosystem(dt=None),
+     ValueError, r'for the evaluator block, which has a state'),
+    ('signature-dt-True', lambda: fault_signature(ROBOT, GAINS, dt=True),
+     TypeError, r'received the boolean True'),
     ('ftc-dt-True', lambda: nc.create_ftc_iosystem(ROBOT, GAINS.L2, GAINS.L3,
                                                    dt=True),
      TypeError, r'received the boolean True'),
