@@ -18,8 +18,9 @@ from ncsftc_control import faults, network
 from ncsftc_control.batch import simulate_batch, simulate_interconnect
 from ncsftc_control.cli import _Outputs, _write_json, main
 from ncsftc_control.delaymodels import create_delay_model_iosystem
+from ncsftc_control.design import fault_dc_gain, regulator_feedforward
 from ncsftc_control.diagnosis import create_evaluator_iosystem, fault_signature
-from ncsftc_control.lmi import design_lmi
+from ncsftc_control.lmi import certify_decay_rate, design_lmi
 from ncsftc_control.simulation import run_scenario, time_vector
 
 ROBOT = nc.single_link_robot()
@@ -448,6 +449,23 @@ API_CASES = [
      TypeError, r'model must be an NCSModel'),
     ('pole-placement-kwarg', lambda: nc.design_pole_placement(ROBOT, tau=1),
      TypeError, r'unrecognized keywords: tau'),
+    ('pole-placement-D-shape', lambda: nc.design_pole_placement(
+        ROBOT, D=np.zeros((3, 3))), ValueError,
+     rf'D must have shape \({M}, {P}\); received shape \(3, 3\)'),
+    ('feedforward-outputs', lambda: regulator_feedforward(
+        ROBOT, GAINS.L2, GAINS.S, GAINS.Q, outputs=[7]), ValueError,
+     rf'outputs must list output indices in \[0, {P}\)'),
+    ('dc-gain-singular', lambda: fault_dc_gain(
+        ROBOT, GAINS.L, np.eye(L), np.zeros((L, P)), 0.01), ValueError,
+     r'fault_dc_gain: the learning loop I - K1 \+ K2 G is singular'),
+    ('certify-solver', lambda: certify_decay_rate(-np.eye(2), 0.5,
+                                                  solver='BOGUS'),
+     ValueError, r"solver must be one of .*received 'BOGUS'"),
+    ('model-gamma-without-g', lambda: nc.NCSModel(ROBOT.A, ROBOT.B, ROBOT.C,
+                                                  ROBOT.E, gamma=1.0),
+     ValueError, r'gamma must be 0 when g is omitted'),
+    ('lmi-tau1-str', lambda: design_lmi(ROBOT, tau1='0.01'), TypeError,
+     r'tau1 must be a real number'),
     ('lmi-tau1', lambda: design_lmi(ROBOT, tau1=-1), ValueError,
      r'tau1 must be > 0'),
     ('lmi-observer', lambda: design_lmi(ROBOT, observer='magic'),
