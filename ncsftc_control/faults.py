@@ -766,6 +766,7 @@ def scenario_faults(model, scenario):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     scenario : str
         One of :data:`SCENARIOS`.
 
@@ -796,10 +797,12 @@ def disturbance_direction(model):
     Parameters
     ----------
     model : NCSModel
+        The plant.
 
     Returns
     -------
     ndarray, shape (n,)
+        Unit vector, orthogonal to span(E).
 
     Raises
     ------
@@ -836,10 +839,12 @@ def output_ranges(model):
     Parameters
     ----------
     model : NCSModel
+        The plant.
 
     Returns
     -------
     ndarray, shape (p,)
+        One range per output.
     """
     return np.sum(np.abs(np.asarray(model.C, dtype=float)), axis=1)
 
@@ -854,10 +859,12 @@ def scenario_noise_std(model):
     Parameters
     ----------
     model : NCSModel
+        The plant.
 
     Returns
     -------
     ndarray, shape (p,)
+        One standard deviation per output.
     """
     declared = getattr(model, 'sensor_noise_std', None)
     if declared is not None:
@@ -892,6 +899,7 @@ def scenario_exogenous(model, scenario, seed=0):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     scenario : str
         One of :data:`SCENARIOS`.
     seed : int, optional
