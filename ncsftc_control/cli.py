@@ -732,6 +732,8 @@ def build_parser():
     Returns
     -------
     argparse.ArgumentParser
+        The parser of every subcommand; its usage errors are one line with
+        exit status 2.
 
     """
     from . import __version__

@@ -504,9 +504,11 @@ class ScenarioResult:
     scenario, config : str
         Scenario name and loop configuration.
     t : ndarray, shape (N,)
+        Sample times; for a diverged run those before the divergence.
     y, yd, fhat, f, u : ndarray, shape (signals, N)
         Truncated at the divergence time if the run diverged.
     diverged : bool
+        True if the run diverged.
     diverged_at : float or None
         Time at which the divergence was detected (s).
     diverged_norm : float or None
