@@ -359,6 +359,8 @@ def _cmd_simulate(args):
     dt = 0.01 if engine and args.dt == 0 else args.dt
     _check_timebase(dt, _tau1_of(args, args.gains_obj), args.duration, net)
     args.gains_obj = _loop_gains(args, args.model, args.gains_obj)
+    if args.scenario in ('loe', 'stuck') or args.limits is not None:
+        return _cmd_simulate_actuators(args)
     if engine:
         return _cmd_simulate_engine(args)
     from .faults import SCENARIOS  # noqa: F401 - validated by argparse
@@ -379,6 +381,30 @@ def _cmd_simulate(args):
                     f=res.f, yd=res.yd)
     print(json.dumps(metrics, indent=2, default=_json_default))
     return 1 if res.diverged else 0
+
+
+def _cmd_simulate_actuators(args):
+    # simulate --scenario loe|stuck and/or --limits UMAX: the plant with
+    # actuator limits and faults, the observer fed the applied command ua
+    from .actuator_study import run_actuator_scenario
+    if args.engine != 'interconnect' or args.network != 'mean':
+        raise _UsageError("--scenario loe/stuck and --limits run the "
+                          "interconnect engine on the mean-value filter; "
+                          f"received --engine {args.engine} --network "
+                          f"{args.network}")
+    res = run_actuator_scenario(args.model, args.scenario, gains=args.gains_obj,
+                                umax=args.limits, duration=args.duration,
+                                dt=args.dt, seed=args.seed)
+    metrics = dict(res['metrics'])
+    metrics.update({'scenario': args.scenario, 'duration_s': args.duration,
+                    'seed': args.seed, 'dt': args.dt, 'limits': args.limits})
+    with _Outputs() as out:
+        out.json(args.json, metrics)
+        if args.npz:
+            out.npz(args.npz, **{k: res[k] for k in ('t', 'y', 'yd', 'fhat', 'u',
+                                                     'ua')})
+    print(json.dumps(metrics, indent=2, default=_json_default))
+    return 0
 
 
 def _cmd_simulate_engine(args):
@@ -467,6 +493,9 @@ def _cmd_montecarlo(args):
     model, gains = loaded
     net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
     _check_timebase(args.dt, _tau1_of(args, gains), args.duration, net)
+    if args.scenario in ('loe', 'stuck') or args.limits is not None:
+        return _cmd_montecarlo_actuators(args, model, _loop_gains(args, model, gains),
+                                         net)
     client = _connect('montecarlo', args.scheduler)
     try:
         gains = _loop_gains(args, model, gains)
@@ -525,6 +554,55 @@ def _cmd_montecarlo(args):
                                              'stable_fraction', 'rho')},
                      indent=2))
     return 0 if not res.failed else 1
+
+
+def _cmd_montecarlo_actuators(args, model, gains, net):
+    # montecarlo --scenario loe|stuck and/or --limits UMAX: the batch engine
+    # with the plant's actuator limits and faults and the observer on ua
+    from ._validation import finite_or_none
+    from .actuator_study import actuator_scenario_faults
+    from .actuators import ActuatorLimits
+    from .batch import simulate_batch
+    from .closedloop import default_gains
+    from .observers import create_learning_observer_iosystem
+    from .plant import create_plant_iosystem
+    gains = default_gains(model) if gains is None else gains
+    faults = actuator_scenario_faults(model, args.scenario)
+    limits = (None if args.limits is None
+              else ActuatorLimits(model.m, umax=args.limits))
+    base = 'nofault' if args.scenario in ('loe', 'stuck') else args.scenario
+    plant = create_plant_iosystem(
+        model, dt=args.dt, limits=limits, actuator_faults=faults or None,
+        disturbance=base == 'case2-disturbed', noise=base == 'case2-disturbed')
+    obs = create_learning_observer_iosystem(model, gains.L, gains.K1, gains.K2,
+                                            gains.tau1, dt=args.dt,
+                                            applied_input=True)
+    res = simulate_batch(model, runs=args.runs, seed=args.seed, scenario=base,
+                         gains=gains, network=net, duration=args.duration,
+                         dt=args.dt, plant=plant, observer=obs, store=())
+    names = [k for k in res.metrics[0] if k.startswith('track_rms')] + ['peak_u']
+    metrics = {}
+    for name in names:
+        vals = np.array([np.nan if v is None else v for v in
+                         (np.ravel(row[name])[0] for row in res.metrics)],
+                        dtype=float)
+        ok = vals[np.isfinite(vals)]
+        metrics[name] = ({'mean': float(ok.mean()),
+                          **{f'p{q:02d}': float(np.percentile(ok, q))
+                             for q in (5, 50, 95)}} if ok.size else None)
+    report = finite_or_none({
+        'runs': args.runs, 'seed': args.seed, 'scenario': args.scenario,
+        'limits': args.limits, 'network': args.network,
+        'mean_delay_s': args.mean_delay, 'duration_s': args.duration,
+        'dt': args.dt, 'engine': 'batch', 'wall_s': res.wall_s,
+        'stable_fraction': float(1.0 - np.mean(res.diverged)),
+        'metrics': metrics,
+        'per_run': [{k: row[k] for k in names} for row in res.metrics]})
+    _write_json(args.json, report)
+    print(json.dumps({k: report[k] for k in ('runs', 'seed', 'scenario', 'limits',
+                                             'network', 'wall_s',
+                                             'stable_fraction')}, indent=2))
+    return 0
 
 
 def _cmd_diagnose(args):
@@ -748,7 +826,14 @@ def build_parser():
     sub = parser.add_subparsers(dest='command', required=True)
 
     sim = sub.add_parser('simulate', help="run the robot's loop on a scenario")
-    sim.add_argument('--scenario', choices=SCENARIOS, default='case1')
+    sim.add_argument('--scenario', choices=SCENARIOS + ('loe', 'stuck'),
+                     default='case1',
+                     help="loe: 60 %% loss of effectiveness from 20 s; stuck: "
+                          "the actuator locked in place from 50 s")
+    sim.add_argument('--limits', type=_positive_float, default=None,
+                     metavar='UMAX',
+                     help='actuator magnitude limit |ua| <= UMAX (the observer '
+                          'then uses the applied command ua)')
     sim.add_argument('--duration', type=_positive_float, default=100.0,
                      help='length of the run in seconds (default 100)')
     sim.add_argument('--seed', type=_nonneg_int, default=0,
@@ -836,7 +921,14 @@ def build_parser():
     rep.set_defaults(func=_cmd_reproduce)
     mc = sub.add_parser('montecarlo',
                         help='Monte Carlo runs of the loop over seeds')
-    mc.add_argument('--scenario', choices=SCENARIOS, default='case2-disturbed')
+    mc.add_argument('--scenario', choices=SCENARIOS + ('loe', 'stuck'),
+                    default='case2-disturbed',
+                    help="loe: 60 %% loss of effectiveness from 20 s; stuck: "
+                         "the actuator locked in place from 50 s")
+    mc.add_argument('--limits', type=_positive_float, default=None,
+                    metavar='UMAX',
+                    help='actuator magnitude limit |ua| <= UMAX (the observer '
+                         'then uses the applied command ua)')
     mc.add_argument('--runs', type=_positive_int, default=100)
     mc.add_argument('--seed', type=_nonneg_int, default=0,
                     help='base seed: run r uses seed + r (default 0)')

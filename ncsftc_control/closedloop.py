@@ -46,12 +46,14 @@ def default_gains(model, tau1=DEFAULT_TAU1):
     Parameters
     ----------
     model : NCSModel
+        The plant.
     tau1 : float, optional
         Learning period (s).
 
     Returns
     -------
     LoopGains
+        The gains (cached per model and learning period).
 
     """
     key = (id(model), float(tau1))
@@ -179,6 +181,8 @@ def create_ncs_iosystem(model, *, gains=None, scenario='case1', fault=None,
         ``['y[0]', 'yd[0]']``); default the standard list below.
     name : str, optional
         Name of the interconnected system.
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
 
     Returns
     -------
@@ -279,11 +283,11 @@ INPUT_GROUPS = {'reference': 'yd', 'fault': 'f', 'disturbance': 'd',
                 'noise': 'v'}
 
 #: Signal families of the standard loop (label prefixes).
-LOOP_SIGNALS = ('y', 'ym', 'u', 'z', 'xhat', 'fhat', 'f', 'd', 'v', 'yd', 'w')
+LOOP_SIGNALS = ('y', 'ym', 'u', 'z', 'xhat', 'fhat', 'f', 'd', 'v', 'yd', 'w', 'ua')
 
 
 def exposed_inputs(model, inputs):
-    """Labels of the exogenous signals named by `inputs` (see :func:`create_ncs_iosystem`).
+    """Return the labels of the exogenous signals that `inputs` names.
 
     Parameters
     ----------

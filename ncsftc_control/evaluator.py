@@ -226,17 +226,22 @@ class LoopEvaluator:
         ndarray, shape (nstates,) or (nstates, R)
             Derivative (continuous time) or next state (sampled time).
         """
+        u = self._outputs_pass(t, x, u)
+        xdot = np.empty((self.nstates,) + self._tail)
+        for st in self._dynamic:
+            xdot[st['xs']] = st['upd'](t, x[st['xs']], self._inputs(st, self._buf, u))
+        return xdot
+
+    def _outputs_pass(self, t, x, u):
+        # Every block's output into the buffer, in dependency order.
         buf = self._buf
         u = self._set_inputs(u)
         for st in self._steps:
             buf[st['osl']] = st['out'](t, x[st['xs']], self._inputs(st, buf, u))
-        xdot = np.empty((self.nstates,) + self._tail)
-        for st in self._dynamic:
-            xdot[st['xs']] = st['upd'](t, x[st['xs']], self._inputs(st, buf, u))
-        return xdot
+        return u
 
     def step(self, t, x, u=()):
-        """Outputs and next state of a sampled system in one evaluation.
+        """Compute the outputs and next state of a sampled system in one evaluation.
 
         Parameters
         ----------
@@ -268,19 +273,16 @@ class LoopEvaluator:
         # every output is computed (a block's update reads only its own
         # state and its inputs).  A block may return its state view itself,
         # updated in place (the packet channel's large buffer).
-        buf = self._buf
-        u = self._set_inputs(u)
-        for st in self._steps:
-            buf[st['osl']] = st['out'](t, x[st['xs']], self._inputs(st, buf, u))
+        u = self._outputs_pass(t, x, u)
         for st in self._dynamic:
             view = x[st['xs']]
-            new = st['upd'](t, view, self._inputs(st, buf, u))
+            new = st['upd'](t, view, self._inputs(st, self._buf, u))
             if new is not view:
                 x[st['xs']] = new
         return x
 
     def state_norms(self, t, x):
-        """Norms and divergence bounds of the blocks that declare a divergence test.
+        """Return the norms and bounds of the blocks that declare a divergence test.
 
         Parameters
         ----------
