@@ -810,7 +810,8 @@ def build_parser():
     Returns
     -------
     argparse.ArgumentParser
-        The parser of the ``ncsftc`` command.
+        The parser of every subcommand; its usage errors are one line with
+        exit status 2.
 
     """
     from . import __version__

@@ -18,7 +18,9 @@ from ncsftc_control import faults, network
 from ncsftc_control.batch import simulate_batch, simulate_interconnect
 from ncsftc_control.cli import _Outputs, _write_json, main
 from ncsftc_control.delaymodels import create_delay_model_iosystem
-from ncsftc_control.lmi import design_lmi
+from ncsftc_control.design import fault_dc_gain, regulator_feedforward
+from ncsftc_control.diagnosis import create_evaluator_iosystem, fault_signature
+from ncsftc_control.lmi import certify_decay_rate, design_lmi
 from ncsftc_control.simulation import run_scenario, time_vector
 
 ROBOT = nc.single_link_robot()
@@ -114,6 +116,39 @@ API_CASES = [
     ('U-shape', lambda: nc.simulate(_loop(inputs='fault'), [0, 1, 2],
                                     U=np.zeros((2, 3))), ValueError,
      r'U must have shape \(1, 3\)'),
+    ('U-nan', lambda: nc.simulate(_loop(inputs='fault'), [0, 1],
+                                  U=[np.nan, 0.0]), ValueError,
+     r'U must have finite entries'),
+    ('run_scenario-compensation', lambda: run_scenario(
+        model=ROBOT, gains=GAINS, duration=0.1, compensation='no'), TypeError,
+     r"compensation must be True or False; received 'no'"),
+    ('run_scenario-seed', lambda: run_scenario(model=ROBOT, gains=GAINS,
+                                               duration=0.1, seed=-1),
+     ValueError, r'seed must be >= 0'),
+    ('run_scenario-max_step', lambda: run_scenario(
+        model=ROBOT, gains=GAINS, duration=0.1, max_step=-1), ValueError,
+     r'max_step must be > 0'),
+    ('ncs-tau1-not-multiple', lambda: nc.create_ncs_iosystem(
+        ROBOT, gains=GAINS, dt=0.01, tau1=0.015), ValueError,
+     r'tau1 must be a positive integer multiple of dt=0\.01'),
+    ('ncs-inputs', lambda: nc.create_ncs_iosystem(ROBOT, gains=GAINS,
+                                                  inputs='bogus'),
+     ValueError, r"inputs: 'bogus' .* is not an exogenous signal of the loop"),
+    ('ncs-outputs', lambda: nc.create_ncs_iosystem(ROBOT, gains=GAINS,
+                                                   outputs=['nope[0]']),
+     ValueError, r"outputs \['nope\[0\]'\] are not signals of the loop"),
+    ('ncs-disturbance-length', lambda: nc.create_ncs_iosystem(
+        ROBOT, gains=GAINS, disturbance=lambda t: np.zeros(3)), ValueError,
+     r'disturbance must give 4 values per time'),
+    ('batch-chunk', lambda: simulate_batch(ROBOT, gains=GAINS, duration=0.1,
+                                           chunk_size=0),
+     ValueError, r'chunk_size must be > 0'),
+    ('batch-seed-fraction', lambda: simulate_batch(ROBOT, gains=GAINS,
+                                                   duration=0.1, seed=1.5),
+     ValueError, r'seed must be an integer; received 1\.5'),
+    ('batch-fault-name', lambda: simulate_batch(ROBOT, gains=GAINS,
+                                                duration=0.1, fault='storm'),
+     ValueError, r"fault must be one of .*received 'storm'"),
     ('rtol-negative', lambda: nc.simulate(cl(), [0, 1], rtol=-1), ValueError,
      r'rtol must be > 0'),
     ('max_step-zero', lambda: nc.simulate(cl(), [0, 1], max_step=0),
@@ -161,6 +196,10 @@ API_CASES = [
      ValueError, r'for the PI law block, which has a state'),
     ('delay-model-dt-None', lambda: create_delay_model_iosystem(ROBOT, dt=None),
      ValueError, r'for the delay model block, which has a state'),
+    ('evaluator-dt-None', lambda: create_evaluator_iosystem(dt=None),
+     ValueError, r'for the evaluator block, which has a state'),
+    ('signature-dt-True', lambda: fault_signature(ROBOT, GAINS, dt=True),
+     TypeError, r'received the boolean True'),
     ('ftc-dt-True', lambda: nc.create_ftc_iosystem(ROBOT, GAINS.L2, GAINS.L3,
                                                    dt=True),
      TypeError, r'received the boolean True'),
@@ -268,13 +307,13 @@ API_CASES = [
     # --- NaN gains: refused before any simulation ------------------------
     ('run_scenario-gains-nan', lambda: run_scenario(
         model=ROBOT, gains=bad_gains(L2=nan_like(GAINS.L2)), duration=1),
-     ValueError, r'L2 must have finite entries'),
+     ValueError, r'LoopGains\.L2 must be finite'),
     ('batch-gains-nan', lambda: simulate_batch(
         ROBOT, gains=bad_gains(L=nan_like(GAINS.L)), duration=0.1),
-     ValueError, r'L must have finite entries'),
+     ValueError, r'LoopGains\.L must be finite'),
     ('interconnect-gains-inf', lambda: simulate_interconnect(
         ROBOT, gains=bad_gains(K2=GAINS.K2 * np.inf), duration=0.1),
-     ValueError, r'K2 must have finite entries'),
+     ValueError, r'LoopGains\.K2 must be finite'),
     # --- block constructors -------------------------------------------------
     ('plant-model-str', lambda: nc.create_plant_iosystem('robot'), TypeError,
      r'model must be an NCSModel'),
@@ -410,6 +449,23 @@ API_CASES = [
      TypeError, r'model must be an NCSModel'),
     ('pole-placement-kwarg', lambda: nc.design_pole_placement(ROBOT, tau=1),
      TypeError, r'unrecognized keywords: tau'),
+    ('pole-placement-D-shape', lambda: nc.design_pole_placement(
+        ROBOT, D=np.zeros((3, 3))), ValueError,
+     rf'D must have shape \({M}, {P}\); received shape \(3, 3\)'),
+    ('feedforward-outputs', lambda: regulator_feedforward(
+        ROBOT, GAINS.L2, GAINS.S, GAINS.Q, outputs=[7]), ValueError,
+     rf'outputs must list output indices in \[0, {P}\)'),
+    ('dc-gain-singular', lambda: fault_dc_gain(
+        ROBOT, GAINS.L, np.eye(L), np.zeros((L, P)), 0.01), ValueError,
+     r'fault_dc_gain: the learning loop I - K1 \+ K2 G is singular'),
+    ('certify-solver', lambda: certify_decay_rate(-np.eye(2), 0.5,
+                                                  solver='BOGUS'),
+     ValueError, r"solver must be one of .*received 'BOGUS'"),
+    ('model-gamma-without-g', lambda: nc.NCSModel(ROBOT.A, ROBOT.B, ROBOT.C,
+                                                  ROBOT.E, gamma=1.0),
+     ValueError, r'gamma must be 0 when g is omitted'),
+    ('lmi-tau1-str', lambda: design_lmi(ROBOT, tau1='0.01'), TypeError,
+     r'tau1 must be a real number'),
     ('lmi-tau1', lambda: design_lmi(ROBOT, tau1=-1), ValueError,
      r'tau1 must be > 0'),
     ('lmi-observer', lambda: design_lmi(ROBOT, observer='magic'),
@@ -640,3 +696,25 @@ def test_unknown_params_pass_through_a_user_block():
     np.testing.assert_allclose(resp.outputs[1], 2.0)
     with pytest.raises(ValueError, match=r"params\['plant_divergence_bound'\]"):
         nc.simulate(sys, [0, 1], params={'plant_divergence_bound': -1})
+
+
+def test_reproduce_writes_all_or_nothing(tmp_path, monkeypatch):
+    import ncsftc_control.reproduce as rep
+    argv = ['reproduce', '--duration', '1', '--scenarios', 'case1',
+            '--configs', 'ftc', '--jobs', '1', '--no-progress']
+    out, js = tmp_path / 'rep', tmp_path / 'r.json'
+    draw = rep.draw_figures
+
+    def broken(*args, **kwargs):
+        draw(*args, **kwargs)               # the figures are made, then
+        raise RuntimeError('disk full')     # the run fails before the tables
+    monkeypatch.setattr(rep, 'draw_figures', broken)
+    with pytest.raises(RuntimeError, match='disk full'):
+        main(argv + ['--out', str(out), '--json', str(js)])
+    assert os.listdir(tmp_path) == []       # no figures, no JSON, no folder
+    monkeypatch.setattr(rep, 'draw_figures', draw)
+    assert main(argv + ['--out', str(out), '--json', str(js)]) == 0
+    assert json.loads(js.read_text())['runs'][0]['scenario'] == 'case1'
+    names = sorted(os.listdir(out))
+    assert 'results.md' in names and any(n.endswith('.png') for n in names)
+    assert not any(n.startswith('.ncsftc-') for n in names)
