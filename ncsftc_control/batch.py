@@ -345,6 +345,12 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
                              f"received {name!r}")
     chunk_size = as_scalar(chunk_size, 'chunk_size', integer=True,
                            positive=True)
+    if progress is not None and not callable(progress):
+        raise TypeError("progress must be None or a callable taking the "
+                        f"number of runs finished; received {progress!r}")
+    if not isinstance(compensation, (bool, np.bool_)):
+        raise TypeError("compensation must be True or False; received "
+                        f"{compensation!r}")
     bound = as_scalar(divergence_bound, 'divergence_bound', positive=True)
     T = time_vector(duration, dt)
     R = runs.size

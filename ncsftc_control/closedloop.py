@@ -116,6 +116,9 @@ def loop_blocks(model, gains, *, dt=0, tau1=None, compensation=True,
         None if _is_default_sine(S, Q) else S,
         None if _is_default_sine(S, Q) else Q,
         None if _is_default_sine(S, Q) else w0)
+    if not isinstance(compensation, (bool, np.bool_)):
+        raise TypeError("compensation must be True or False; received "
+                        f"{compensation!r}")
     L3 = gains.L3 if compensation else np.zeros_like(gains.L3)
     controller = create_ftc_iosystem(model, gains.L2, L3, D=gains.D,
                                      feedforward=gains.feedforward)

@@ -494,8 +494,12 @@ def design_pole_placement(model, *, observer_poles=None, controller_poles=None,
     tau1 = as_scalar(tau1, 'tau1', positive=True)
     if observer_poles is None:
         observer_poles = default_poles(nb + l, *POLE_PLACEMENT_RATES, nreal=p)
+    else:
+        observer_poles = _check_poles(observer_poles, 'observer_poles', nb + l)
     if controller_poles is None:
         controller_poles = default_poles(nb, *POLE_PLACEMENT_RATES, nreal=m)
+    else:
+        controller_poles = _check_poles(controller_poles, 'controller_poles', nb)
     L, Gamma = place_joint_observer(model, observer_poles)
     L2 = place_state_feedback(model, controller_poles)
     L3 = fault_matching_gain(model, L2)

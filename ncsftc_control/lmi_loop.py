@@ -48,7 +48,7 @@ from .lmi_controller import (
     design_ftc_controller,
 )
 from .lmi_observer import OBSERVER_GAIN_BOUND, design_joint_observer, design_lipschitz_observer
-from .lmi_solve import LMIInfo, _trial_solves
+from .lmi_solve import LMIInfo, _check_region, _trial_solves
 from .model import check_model
 
 __all__ = ['design_lmi', 'LMIDesignInfo', 'observer_disk', 'OBSERVER_ALPHA',
@@ -353,6 +353,15 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
     tau1 = as_scalar(tau1, 'tau1', positive=True)
     m, p = model.m, model.p
     D = np.zeros((m, p)) if D is None else as_matrix(D, 'D', (m, p))
+    for name, alpha, region in (('observer', observer_alpha, observer_region),
+                                ('controller', controller_alpha, controller_region)):
+        # numbers and regions named by their argument here; the strings
+        # ('auto' or a typo) are checked where they are chosen from
+        if not isinstance(alpha, str):
+            alpha = as_scalar(alpha, f'{name}_alpha', nonnegative=True)
+        if not isinstance(region, str):
+            _check_region(region, 0.0 if isinstance(alpha, str) else alpha,
+                          f'{name}_region')
     (L, K1, K2, oinfo), ochoice = _design_observer(
         model, observer, tau1, observer_alpha, observer_region, hinf_bound,
         observer_gain_bound, solver, solver_options)

@@ -449,6 +449,27 @@ API_CASES = [
      TypeError, r'model must be an NCSModel'),
     ('pole-placement-kwarg', lambda: nc.design_pole_placement(ROBOT, tau=1),
      TypeError, r'unrecognized keywords: tau'),
+    ('pole-placement-observer-poles', lambda: nc.design_pole_placement(
+        ROBOT, observer_poles=[-1.0]), ValueError,
+     r'observer_poles must list 6 poles; received 1'),
+    ('pole-placement-controller-poles', lambda: nc.design_pole_placement(
+        ROBOT, controller_poles=[1.0, -2, -3, -4, -5]), ValueError,
+     r'controller_poles must lie in the open left half plane'),
+    ('lmi-controller-alpha-nan', lambda: design_lmi(ROBOT, controller_alpha=np.nan),
+     ValueError, r'controller_alpha must be finite; received nan'),
+    ('lmi-observer-alpha-negative', lambda: design_lmi(ROBOT, observer_alpha=-1),
+     ValueError, r'observer_alpha must be >= 0; received -1'),
+    ('lmi-controller-region-disk', lambda: design_lmi(
+        ROBOT, controller_region=('disk', 1.0)), ValueError,
+     r"controller_region\['disk'\] must be \(center, radius\)"),
+    ('lmi-observer-region-kind', lambda: design_lmi(ROBOT, observer_region=5),
+     TypeError, r'observer_region must be None, \(.disk.'),
+    ('loop-compensation-none', lambda: nc.create_ncs_iosystem(
+        ROBOT, gains=GAINS, compensation=None), TypeError,
+     r'compensation must be True or False; received None'),
+    ('batch-progress', lambda: simulate_batch(ROBOT, gains=GAINS, duration=0.1,
+                                              progress=5), TypeError,
+     r'progress must be None or a callable .*received 5'),
     ('pole-placement-D-shape', lambda: nc.design_pole_placement(
         ROBOT, D=np.zeros((3, 3))), ValueError,
      rf'D must have shape \({M}, {P}\); received shape \(3, 3\)'),
