@@ -7,7 +7,7 @@ defines), one page per name (autosummary).  A name a module re-exports is
 documented once, in the module that defines it.  Build with::
 
     pip install -e '.[docs]'
-    sphinx-build -W --keep-going -b html docs docs/_build/html
+    sphinx-build -E -W --keep-going -b html docs docs/_build/html
 """
 
 import ast
