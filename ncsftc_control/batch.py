@@ -425,28 +425,32 @@ def _step_batch(clsys, T, R, bound):
     rec = np.empty((T.size, clsys.noutputs, R))
     kdiv = np.full(R, -1, dtype=np.int64)
     norms = np.full(R, np.nan)
-    alive = np.ones(R, dtype=bool)
     tested = bool(ev.state_norms(T[0], X))
+    dead = None                      # runs already stopped (None: none yet)
     with np.errstate(over='ignore', invalid='ignore'):
         for k, t in enumerate(T):
             # The plant's test (a norm that is not finite fails it too); a
             # loop without one: every state finite.
-            bad = (np.zeros(R, dtype=bool) if tested
-                   else ~np.isfinite(X.sum(axis=0)))
-            nrm_k = np.where(bad, np.inf, np.nan)
+            bad = None if tested else ~np.isfinite(X.sum(axis=0))
+            nrm_k = None if tested else np.where(bad, np.inf, np.nan)
             for _, nrm, bnd in ev.state_norms(t, X):
                 fail = ~(nrm <= bnd)
-                nrm_k = np.where(fail & ~bad, nrm, nrm_k)
-                bad |= fail
-            bad &= alive
-            if bad.any():
+                if fail.any():
+                    if bad is None:
+                        bad, nrm_k = fail, np.where(fail, nrm, np.nan)
+                    else:
+                        nrm_k = np.where(fail & ~bad, nrm, nrm_k)
+                        bad = bad | fail
+            if bad is not None and dead is not None:
+                bad &= ~dead
+            if bad is not None and bad.any():
                 kdiv[bad] = k
                 norms[bad] = nrm_k[bad]
-                alive &= ~bad
-                if not alive.any():
+                dead = bad if dead is None else dead | bad
+                if dead.all():
                     break
-            if not alive.all():
-                X[:, ~alive] = 0.0
+            if dead is not None:
+                X[:, dead] = 0.0
             rec[k], X = ev.step(t, X)
     rec = np.transpose(rec, (2, 1, 0))
     for j in np.flatnonzero(kdiv >= 0):
