@@ -86,9 +86,9 @@ for R in (256, 1024):
                                chunk_size=R)
                 best = min(best, time.process_time() - t0)
             return best
-        a, b = cpu(5.0), cpu(15.0)
+        a, b = cpu(5.0), cpu(25.0)
         out.append({'runs': R, 'network': label,
-                    'us_per_run_step': (b - a) / (R * 1000) * 1e6})
+                    'us_per_run_step': (b - a) / (R * 2000) * 1e6})
 print(json.dumps(out))
 """
 
@@ -96,8 +96,8 @@ print(json.dumps(out))
 def step_cost(checkout=None):
     """Marginal CPU time per run-step of the batch engine (setup excluded).
 
-    The difference of a 15-s and a 5-s batch (best of 3, CPU time, so other
-    processes on the machine matter less) over 1000 steps; `checkout` runs
+    The difference of a 25-s and a 5-s batch (best of 3, CPU time, so other
+    processes on the machine matter less) over 2000 steps; `checkout` runs
     the same measurement on another copy of the package (an earlier
     version, ``git worktree add DIR COMMIT``).
     """
