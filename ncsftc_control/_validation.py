@@ -431,24 +431,6 @@ def check_scenarios(scenarios, name='scenarios'):
                  for k, sc in enumerate(scenarios))
 
 
-def check_augmented(model, name='model'):
-    """Check that `model` is an :class:`~ncsftc_control.model.NCSModel`; return its augmented form.
-
-    Parameters
-    ----------
-    model : NCSModel
-    name : str, optional
-        Argument name used in the error message.
-
-    Returns
-    -------
-    AugmentedModel
-        ``model.augmented()``.
-    """
-    from .model import check_model
-    return check_model(model, name).augmented()
-
-
 def finite_or_none(value):
     """`value` made JSON-safe: non-finite floats become None, containers recursively.
 

@@ -71,9 +71,9 @@ def time_vector(duration, step):
 
 
 #: Solver settings of :func:`simulate` in continuous time: with the loop
-#: integrated in pieces between the exogenous signals' jumps these keep the
-#: 100-s Case 1 run of the robot within 1e-6 of a DOP853 rtol = 1e-12 reference
-#: (``benchmarks/bench_interconnect.py``).
+#: integrated in pieces between the exogenous signals' jumps these keep a
+#: 100-s run with two fault steps within 1e-6 of a DOP853 rtol = 1e-12
+#: reference (``benchmarks/bench_interconnect.py``).
 SOLVER_DEFAULTS = {'method': 'DOP853', 'rtol': 1e-7, 'atol': 1e-10}
 
 
