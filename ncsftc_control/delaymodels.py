@@ -320,7 +320,8 @@ def effective_delay_samples(network, *, model=None, duration=100.0, dt=0.01,
     duration, dt : float, optional
         Length of each realisation and grid step.
     seed, runs : int, optional
-        Base seed of the realisation. Number of runs.
+        Base seed of the channel realisations, and the number of runs
+        (realisations ``(seed, 0) .. (seed, runs - 1)``).
     skip : float, optional
         Initial time left out (default: until the first packet arrives).
 

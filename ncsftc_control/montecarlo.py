@@ -223,7 +223,7 @@ class MonteCarloResult:
     cases : list of Case
         The cases of the study.
     runs, seed : int
-        Number of runs per case. Base seed.
+        Number of runs per case, and the base seed of the study.
     per_run : list of dict
         One row per (case, run): ``case``, ``run``, ``seed``, ``diverged``,
         ``diverged_at``, ``simulated_s``, the case's params and the

@@ -124,7 +124,7 @@ class NetworkSpec:
         model : NCSModel
             The plant.
         seed, run : int
-            Base seed of the realisation. Run index (a sequence of them: a batch of runs).
+            Base seed and run index of the realisation.
         dt : float
             Simulation step (s).
 
@@ -144,7 +144,8 @@ class NetworkSpec:
         model : NCSModel
             The plant.
         seed, run : int
-            Base seed of the realisation. Run index (a sequence of them: a batch of runs).
+            Base seed and run index of the realisation (a sequence of run
+            indices: a batch of runs).
         dt : float
             Simulation step (s).
         **kwargs
@@ -240,7 +241,8 @@ class FilterSpec:
         model : NCSModel
             The plant.
         seed, run : int
-            Base seed of the realisation. Run index (a sequence of them: a batch of runs).
+            Base seed and run index of the realisation (a sequence of run
+            indices: a batch of runs).
         dt : float
             Simulation step (s).
         **kwargs
