@@ -19,6 +19,9 @@ import sys
 
 import numpy as np
 
+from ._outputs import StagedOutputs as _Outputs
+from ._outputs import json_default as _json_default
+
 __all__ = ['main', 'build_parser']
 
 
@@ -82,91 +85,6 @@ def _json_path_problem(path, option='--json'):
     except _UsageError as exc:
         return str(exc)
     return None
-
-
-class _Outputs:
-    """A command's output files, staged and written together at the end.
-
-    Each file is first written to a temporary file in its target folder
-    (``.ncsftc-*``); :meth:`commit` renames them all into place, so a
-    command that fails leaves no partial output and never truncates an
-    existing file.  A missing folder given with ``--out`` is created (and
-    removed again if the command fails before writing into it).
-    """
-
-    def __init__(self):
-        self._staged, self._made = [], []
-
-    def _temp(self, path):
-        import os
-        import tempfile
-        folder = os.path.dirname(os.path.abspath(path))
-        if not os.path.isdir(folder):
-            os.makedirs(folder)
-            self._made.append(folder)
-        suffix = os.path.splitext(path)[1]
-        fd, tmp = tempfile.mkstemp(prefix='.ncsftc-', suffix=suffix, dir=folder)
-        os.close(fd)
-        self._staged.append((tmp, os.fspath(path)))
-        return tmp
-
-    def text(self, path, text):
-        """Stage `text` for the file `path`."""
-        with open(self._temp(path), 'w', encoding='utf-8') as fh:
-            fh.write(text)
-
-    def json(self, path, data):
-        """Stage `data` as JSON (serialised first: an error writes nothing)."""
-        if path is not None:
-            self.text(path, json.dumps(data, indent=2, default=_json_default)
-                      + '\n')
-
-    def npz(self, path, **arrays):
-        """Stage arrays as an ``.npz`` archive written to exactly `path`."""
-        with open(self._temp(path), 'wb') as fh:
-            np.savez(fh, **arrays)
-
-    def figure(self, fig, path, **kwargs):
-        """Stage a matplotlib figure (format from the file's extension)."""
-        import os
-        fmt = os.path.splitext(path)[1].lstrip('.') or 'png'
-        fig.savefig(self._temp(path), format=fmt, **kwargs)
-
-    def file(self, src, path):
-        """Stage the existing file `src` (moved into place at commit)."""
-        import os
-        os.replace(src, self._temp(path))
-
-    def commit(self):
-        """Rename every staged file into place."""
-        import os
-        umask = os.umask(0)
-        os.umask(umask)
-        for tmp, final in self._staged:
-            os.chmod(tmp, 0o666 & ~umask)
-            os.replace(tmp, final)
-        self._staged, self._made = [], []
-
-    def discard(self):
-        """Remove the staged files (and the folders made for them)."""
-        import os
-        for tmp, _ in self._staged:
-            if os.path.exists(tmp):
-                os.remove(tmp)
-        for folder in reversed(self._made):
-            if os.path.isdir(folder) and not os.listdir(folder):
-                os.rmdir(folder)
-        self._staged, self._made = [], []
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, kind, exc, tb):
-        if kind is None:
-            self.commit()
-        else:
-            self.discard()
-        return False
 
 
 def _write_json(path, data):
@@ -274,14 +192,6 @@ def _load_design(path, model):
         return design_from_dict(data, model)
     except (ValueError, TypeError) as exc:
         return f"argument --gains: {path!r} is not a design for this model: {exc}"
-
-
-def _json_default(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 def _positive_float(text):

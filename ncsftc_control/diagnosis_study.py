@@ -33,14 +33,13 @@ alarm process with that per-run probability), applied to :math:`\hat p`
 and to the ends of its Wilson interval.
 """
 
-import json
 import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._outputs import StagedOutputs
 from ._validation import as_scalar, check_scenario, reject_kwargs
 from ._validation import finite_or_none as _clean
 from .batch import simulate_batch
@@ -941,22 +940,6 @@ def diagnosis_report(model, *, scenario='case2-disturbed', runs=1000,
 
 
 # ---------------------------------------------------------------- output
-def _atomic(path, write):
-    """Write `path` through a temporary file in its folder, then rename."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix='.tmp-', suffix=os.path.basename(path),
-                               dir=folder)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_json_atomic(path, data):
     """Write `data` as JSON to `path` atomically (temporary file + rename).
 
@@ -969,11 +952,8 @@ def write_json_atomic(path, data):
     data : dict
         JSON-serialisable data.
     """
-    def write(tmp):
-        with open(tmp, 'w', encoding='utf-8') as fh:
-            json.dump(_clean(data), fh, indent=2)
-            fh.write('\n')
-    _atomic(path, write)
+    with StagedOutputs(create_folders=False) as out:
+        out.json(path, _clean(data))
 
 
 def savefig_atomic(fig, path, **kwargs):
@@ -988,6 +968,6 @@ def savefig_atomic(fig, path, **kwargs):
     **kwargs
         Passed to ``fig.savefig``.
     """
-    fmt = os.path.splitext(os.fspath(path))[1].lstrip('.') or 'png'
-    _atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, **kwargs))
+    with StagedOutputs(create_folders=False) as out:
+        out.figure(fig, os.fspath(path), **kwargs)
 

@@ -630,3 +630,29 @@ def test_cli_diagnose_bad_arguments(tmp_path, capsys):
         main(['diagnose', '--far-per-hour', '-2', '--json', js])
     assert 'expected a positive number' in capsys.readouterr().err
     assert not (tmp_path / 'd.json').exists()
+
+
+def test_atomic_writers_keep_existing_files(tmp_path):
+    # write_json_atomic / savefig_atomic go through the package's staged
+    # outputs: read back with json.load (nan written as null), and a failing
+    # serialisation leaves the earlier file untouched and no temporary file.
+    import json
+
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from ncsftc_control.diagnosis_study import savefig_atomic, write_json_atomic
+    path = tmp_path / 'r.json'
+    write_json_atomic(path, {'x': float('nan'), 'y': [1, 2]})
+    assert json.loads(path.read_text()) == {'x': None, 'y': [1, 2]}
+    with pytest.raises(TypeError, match='not JSON serialisable: object'):
+        write_json_atomic(path, {'x': object()})
+    assert json.loads(path.read_text()) == {'x': None, 'y': [1, 2]}
+    fig = plt.figure()
+    savefig_atomic(fig, tmp_path / 'f.png')
+    plt.close(fig)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['f.png', 'r.json']
+    assert (tmp_path / 'f.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    with pytest.raises(FileNotFoundError, match='no such folder'):
+        write_json_atomic(tmp_path / 'missing' / 'r.json', {})
