@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from ncsftc_control.actuators import ActuatorLimits
-from ncsftc_control.allocation import create_allocation_iosystem
+from ncsftc_control.actuators.allocation import create_allocation_iosystem
 
 
 def bench_osqp(m, samples=2000, seed=0):

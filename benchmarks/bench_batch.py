@@ -34,11 +34,11 @@ import time
 import warnings
 
 import ncsftc_control as nc
-from ncsftc_control.batch import simulate_batch, simulate_interconnect
-from ncsftc_control.delaymodels import fit_effective_delay
-from ncsftc_control.lmi import design_lmi
-from ncsftc_control.montecarlo import Case, run_monte_carlo
+from ncsftc_control.design.lmi import design_lmi
+from ncsftc_control.loop.batch import simulate_batch, simulate_interconnect
+from ncsftc_control.loop.montecarlo import Case, run_monte_carlo
 from ncsftc_control.network import Exponential, NetworkSpec
+from ncsftc_control.network.delaymodels import fit_effective_delay
 
 
 def per_run_speed(model, gains, network, label, t_inter=10.0, batch_runs=256):
@@ -65,7 +65,7 @@ _STEP_COST = r"""
 import json, sys, time, warnings
 warnings.simplefilter('ignore')
 import ncsftc_control as nc
-from ncsftc_control.batch import simulate_batch
+from ncsftc_control.loop.batch import simulate_batch
 from ncsftc_control.network import NetworkSpec
 from ncsftc_control.network import Exponential
 out = []

@@ -153,7 +153,7 @@ def main():
     rows.append(('`ct.input_output_response`, max_step 0.05 s', t2,
                  np.abs(r2.states - ref).max()))
     # 2. python-control at nc.simulate's settings, in the same pieces
-    opts = dict(nc.simulation.SOLVER_DEFAULTS)
+    opts = dict(nc.loop.simulation.SOLVER_DEFAULTS)
     t3, r3 = best(lambda: nc.simulate(cl, T, engine='python-control'), 1)
     rows.append(('`ct.input_output_response` in pieces, '
                  f"{opts['method']} rtol {opts['rtol']:g}", t3,

@@ -12,14 +12,14 @@ import warnings
 
 import numpy as np
 
-from ncsftc_control.errors import LMIInfeasibleError
-from ncsftc_control.lmi import (
+from ncsftc_control.design.lmi import (
     design_ftc_controller,
     design_joint_observer,
     design_lipschitz_observer,
     learning_loop_decay_rate,
     pbh_observable,
 )
+from ncsftc_control.errors import LMIInfeasibleError
 from ncsftc_control.model import NCSModel
 from ncsftc_control.robot import single_link_robot
 

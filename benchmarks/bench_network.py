@@ -26,17 +26,17 @@ from pathlib import Path
 import numpy as np
 
 import ncsftc_control as nc
-from ncsftc_control.agechain import age_chain
-from ncsftc_control.montecarlo import Case, run_monte_carlo
-from ncsftc_control.netanalysis import analyze_network
-from ncsftc_control.netdesign import (
+from ncsftc_control.analysis.agechain import age_chain
+from ncsftc_control.analysis.netanalysis import analyze_network
+from ncsftc_control.analysis.netdesign import (
     design_for_network,
     design_from_dict,
     design_to_dict,
     effective_rate_model,
 )
+from ncsftc_control.loop.montecarlo import Case, run_monte_carlo
 from ncsftc_control.network import Exponential, NetworkSpec
-from ncsftc_control.reproduce import PAPER_RMS_WINDOWS
+from ncsftc_control.studies.reproduce import PAPER_RMS_WINDOWS
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'tests'))
 from plants import two_pendulums  # noqa: E402

@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ncsftc_control.batch import simulate_batch
-from ncsftc_control.montecarlo import Case, run_monte_carlo
-from ncsftc_control.netdesign import design_from_dict
+from ncsftc_control.analysis.netdesign import design_from_dict
+from ncsftc_control.loop.batch import simulate_batch
+from ncsftc_control.loop.montecarlo import Case, run_monte_carlo
 from ncsftc_control.network import Exponential, NetworkSpec
-from ncsftc_control.reproduce import PAPER_RMS_WINDOWS
+from ncsftc_control.studies.reproduce import PAPER_RMS_WINDOWS
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'tests'))

@@ -17,7 +17,7 @@ from plants import cart_pole, two_pendulums  # noqa: E402
 from test_lmi import _random_lipschitz  # noqa: E402
 
 import ncsftc_control as nc  # noqa: E402
-from ncsftc_control.lmi import design_lmi  # noqa: E402
+from ncsftc_control.design.lmi import design_lmi  # noqa: E402
 
 
 def main():

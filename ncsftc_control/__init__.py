@@ -6,59 +6,46 @@ The loop's data flow, one module per block family:
 
 * :mod:`~ncsftc_control.model` and :mod:`~ncsftc_control.robot`: the plant
   model (1), its augmented form (9), and the Section 5 example;
-* :mod:`~ncsftc_control.faults`: fault profiles, disturbance and noise;
-* :mod:`~ncsftc_control.reference`: the reference generator;
-* :mod:`~ncsftc_control.plant`: the nonlinear plant block;
-* :mod:`~ncsftc_control.delay`: the mean-value network filter;
-* :mod:`~ncsftc_control.distributions`, :mod:`~ncsftc_control.loss`,
-  :mod:`~ncsftc_control.channel`, :mod:`~ncsftc_control.network` and
-  :mod:`~ncsftc_control.delaymodels`: the real network (delay
+* :mod:`~ncsftc_control.blocks.faults`: fault profiles, disturbance and noise;
+* :mod:`~ncsftc_control.blocks.reference`: the reference generator;
+* :mod:`~ncsftc_control.blocks.plant`: the nonlinear plant block;
+* :mod:`~ncsftc_control.blocks.delay`: the mean-value network filter;
+* :mod:`~ncsftc_control.network.distributions`, :mod:`~ncsftc_control.network.loss`,
+  :mod:`~ncsftc_control.network.channel`, :mod:`~ncsftc_control.network` and
+  :mod:`~ncsftc_control.network.delaymodels`: the real network (delay
   distributions, packet loss, the packet channel block, network specs) and
   general delay models;
-* :mod:`~ncsftc_control.agechain`, :mod:`~ncsftc_control.jumpsystem`,
-  :mod:`~ncsftc_control.msanalysis`, :mod:`~ncsftc_control.netanalysis` and
-  :mod:`~ncsftc_control.netdesign`: the channel's age chain, the loop over it
+* :mod:`~ncsftc_control.analysis.agechain`, :mod:`~ncsftc_control.analysis.jumpsystem`,
+  :mod:`~ncsftc_control.analysis.msanalysis`, :mod:`~ncsftc_control.analysis.netanalysis` and
+  :mod:`~ncsftc_control.analysis.netdesign`: the channel's age chain, the loop over it
   as a jump linear system, its exact mean-square analysis, and designs
   certified for the channel;
-* :mod:`~ncsftc_control.observers`: the learning observer (10) and the
+* :mod:`~ncsftc_control.blocks.observers`: the learning observer (10) and the
   adaptive baseline observer;
-* :mod:`~ncsftc_control.controllers`: the FTC law (28) and the PI baseline;
-* :mod:`~ncsftc_control.closedloop`: the loop, via ``control.interconnect``;
-* :mod:`~ncsftc_control.design` and :mod:`~ncsftc_control.gainchecks`:
+* :mod:`~ncsftc_control.blocks.controllers`: the FTC law (28) and the PI baseline;
+* :mod:`~ncsftc_control.loop.closedloop`: the loop, via ``control.interconnect``;
+* :mod:`~ncsftc_control.design` and :mod:`~ncsftc_control.design.checks`:
   gains without LMIs and checks of any gains;
-  :mod:`~ncsftc_control.lmi_solve`, :mod:`~ncsftc_control.lmi_observer`,
-  :mod:`~ncsftc_control.lmi_controller` and
-  :mod:`~ncsftc_control.lmi_loop` (re-exported by
-  :mod:`~ncsftc_control.lmi`): the certified LMI designs;
-  :mod:`~ncsftc_control.baseline_design`: the baseline's gains;
-* :mod:`~ncsftc_control.evaluator`, :mod:`~ncsftc_control.simulation`,
-  :mod:`~ncsftc_control.metrics`, :mod:`~ncsftc_control.batch`,
-  :mod:`~ncsftc_control.montecarlo`: evaluating a loop's blocks (one run or
+  :mod:`~ncsftc_control.design.lmi_solve`, :mod:`~ncsftc_control.design.lmi_observer`,
+  :mod:`~ncsftc_control.design.lmi_controller` and
+  :mod:`~ncsftc_control.design.lmi_loop` (re-exported by
+  :mod:`~ncsftc_control.design.lmi`): the certified LMI designs;
+  :mod:`~ncsftc_control.design.baseline`: the baseline's gains;
+* :mod:`~ncsftc_control.loop.evaluator`, :mod:`~ncsftc_control.loop.simulation`,
+  :mod:`~ncsftc_control.loop.metrics`, :mod:`~ncsftc_control.loop.batch`,
+  :mod:`~ncsftc_control.loop.montecarlo`: evaluating a loop's blocks (one run or
   a batch), running scenarios one at a time, batched, or as Monte Carlo
   studies;
-* :mod:`~ncsftc_control.reproduce`, :mod:`~ncsftc_control.plotting`,
+* :mod:`~ncsftc_control.studies.reproduce`, :mod:`~ncsftc_control.studies.plotting`,
   :mod:`~ncsftc_control.cli`: the paper's figures and the command line.
 """
 
+import importlib
 from importlib.metadata import PackageNotFoundError, version
 
-from .channel import create_network_iosystem
-from .closedloop import create_ncs_iosystem, default_gains
-from .controllers import create_ftc_iosystem, create_pi_ftc_iosystem
-from .delay import create_delay_iosystem
-from .delaymodels import create_delay_model_iosystem
-from .design import (
-    LoopGains,
-    design_pole_placement,
-    fault_dc_gain,
-    fault_matching_gain,
-    place_joint_observer,
-    place_state_feedback,
-    regulator_feedforward,
-    sine_exosystem,
-)
-from .errors import ExtremeGainWarning, LMIInfeasibleError, SimulationDivergedError
-from .faults import (
+from .blocks.controllers import create_ftc_iosystem, create_pi_ftc_iosystem
+from .blocks.delay import create_delay_iosystem
+from .blocks.faults import (
     SCENARIOS,
     Constant,
     ExponentialApproach,
@@ -73,12 +60,26 @@ from .faults import (
     create_fault_iosystem,
     no_fault,
 )
+from .blocks.observers import create_adaptive_observer_iosystem, create_learning_observer_iosystem
+from .blocks.plant import create_plant_iosystem
+from .blocks.reference import create_reference_iosystem
+from .design.placement import (
+    LoopGains,
+    design_pole_placement,
+    fault_dc_gain,
+    fault_matching_gain,
+    place_joint_observer,
+    place_state_feedback,
+    regulator_feedforward,
+    sine_exosystem,
+)
+from .errors import ExtremeGainWarning, LMIInfeasibleError, SimulationDivergedError
+from .loop.closedloop import create_ncs_iosystem, default_gains
+from .loop.simulation import run_scenario, simulate
 from .model import AugmentedModel, NCSModel
-from .observers import create_adaptive_observer_iosystem, create_learning_observer_iosystem
-from .plant import create_plant_iosystem
-from .reference import create_reference_iosystem
+from .network.channel import create_network_iosystem
+from .network.delaymodels import create_delay_model_iosystem
 from .robot import PAPER_GAINS, single_link_robot
-from .simulation import run_scenario, simulate
 
 try:
     __version__ = version('ncsftc_control')
@@ -105,7 +106,7 @@ __all__ = [
 
 # Fault diagnosis: residuals, fault signatures, evaluation and decision blocks,
 # thresholds and Monte Carlo performance studies.
-from .diagnosis import (  # noqa: E402
+from .diagnosis.residuals import (  # noqa: E402
     Decision,
     FaultSignature,
     FilterEvaluator,
@@ -117,7 +118,7 @@ from .diagnosis import (  # noqa: E402
     create_residual_iosystem,
     fault_signature,
 )
-from .diagnosis_study import (  # noqa: E402
+from .diagnosis.study import (  # noqa: E402
     Diagnoser,
     DiagnosisStudy,
     ThresholdResult,
@@ -135,11 +136,34 @@ __all__ += [
 
 # The loop over the packet channel: age chain, jump system, exact analysis,
 # certified designs.
-from .agechain import AgeChain, ChainTooLargeError, age_chain  # noqa: E402
-from .netanalysis import NetworkAnalysis, analyze_network  # noqa: E402
-from .netdesign import NetworkDesign, design_for_network  # noqa: E402
+from .analysis.agechain import AgeChain, ChainTooLargeError, age_chain  # noqa: E402
+from .analysis.netanalysis import NetworkAnalysis, analyze_network  # noqa: E402
+from .analysis.netdesign import NetworkDesign, design_for_network  # noqa: E402
 
 __all__ += [
     'AgeChain', 'ChainTooLargeError', 'age_chain', 'NetworkAnalysis',
     'analyze_network', 'NetworkDesign', 'design_for_network',
 ]
+
+# The old flat module paths (ncsftc_control.batch, ...) forward to the new
+# homes for one release, with a DeprecationWarning.
+from . import (  # noqa: E402, F401 - the subpackages, as nc.loop, nc.network, ...
+    _deprecated,
+    actuators,
+    analysis,
+    blocks,
+    design,
+    diagnosis,
+    loop,
+    network,
+    studies,
+)
+
+_deprecated.install()
+
+
+def __getattr__(name):
+    # ``nc.batch`` and the other old module attributes, deprecated
+    if name in _deprecated.OLD_MODULES:
+        return importlib.import_module(f'{__name__}.{name}')
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

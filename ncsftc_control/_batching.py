@@ -6,7 +6,7 @@ functions ``fcn(t, x, u, params)`` that accept one state ``x`` of shape
 ``(nx,)`` with inputs ``u`` of shape ``(nu,)``, **or** a batch of R runs as
 the columns of arrays of shapes ``(nx, R)`` and ``(nu, R)`` (numpy
 broadcasting: matrices multiply from the left).  The python-control system
-and the batch engine (:func:`~ncsftc_control.batch.simulate_batch`) call the
+and the batch engine (:func:`~ncsftc_control.loop.batch.simulate_batch`) call the
 same functions, so the loop's dynamics are written once.
 
 :func:`mark_batched` records on the system what the engine needs besides the
@@ -35,7 +35,7 @@ def mark_batched(sys, *, feedthrough=None, state_norm=None, runs=None):
 
     Use it on a block of your own whose update and output functions work on
     states ``(nx, R)`` and inputs ``(nu, R)`` as well as on one run, so that
-    :func:`~ncsftc_control.batch.simulate_batch` evaluates it for all runs
+    :func:`~ncsftc_control.loop.batch.simulate_batch` evaluates it for all runs
     at once instead of one run at a time.
 
     Parameters
@@ -61,7 +61,7 @@ def mark_batched(sys, *, feedthrough=None, state_norm=None, runs=None):
     --------
     >>> import numpy as np
     >>> import control as ct
-    >>> from ncsftc_control.batch import mark_batched
+    >>> from ncsftc_control.loop.batch import mark_batched
     >>> gain = ct.nlsys(None, lambda t, x, u, params: 2.0 * u, inputs=1,
     ...                 outputs=1, dt=None)
     >>> mark_batched(gain, feedthrough=[0]) is gain
@@ -123,7 +123,7 @@ def stack_runs(signals):
     """One batched signal from the signals of R runs.
 
     Uses the class's own ``stack`` (for example
-    :meth:`~ncsftc_control.faults.SinusoidalDisturbance.stack`) when every
+    :meth:`~ncsftc_control.blocks.faults.SinusoidalDisturbance.stack`) when every
     signal is of the same class and it has one, else :class:`ColumnStack`.
     None if every signal is None.
     """

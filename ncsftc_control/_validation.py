@@ -376,7 +376,7 @@ def reject_kwargs(kwargs):
 
 
 def check_scenario(scenario, name='scenario'):
-    """Return `scenario` if it names a scenario of :data:`~ncsftc_control.faults.SCENARIOS`.
+    """Return `scenario` if it names a scenario of :data:`~ncsftc_control.blocks.faults.SCENARIOS`.
 
     The one check of scenario names: every function taking a scenario name
     calls it, so the message is the same everywhere.
@@ -399,7 +399,7 @@ def check_scenario(scenario, name='scenario'):
     ValueError
         If it is not a scenario name.
     """
-    from .faults import SCENARIOS
+    from .blocks.faults import SCENARIOS
     if not isinstance(scenario, str):
         raise ControlArgument(
             f"{name} must be a scenario name, one of {list(SCENARIOS)}; "

@@ -115,7 +115,7 @@ def _connect(command, address):
     """A client of the scheduler `address` (None: in-process), or _UsageError."""
     if address is None:
         return None
-    from .montecarlo import connect_scheduler
+    from .loop.montecarlo import connect_scheduler
     try:
         return connect_scheduler(address, timeout=5.0)
     except (ConnectionError, OSError, TimeoutError) as exc:
@@ -156,7 +156,7 @@ def _check_timebase(dt, tau1, duration, network=None, *, step=0.01):
 
 def _loop_gains(args, model, gains):
     """The gains of the run: --gains, or the default design for --tau1."""
-    from .closedloop import default_gains
+    from .loop.closedloop import default_gains
     tau1 = getattr(args, 'tau1', None)
     if gains is not None:
         if tau1 is not None and not np.isclose(tau1, gains.tau1):
@@ -182,7 +182,7 @@ def _model_and_gains(args):
 
 def _load_design(path, model):
     """(gains, model) from a design JSON (``ncsftc design --json``), or a str error."""
-    from .netdesign import design_from_dict
+    from .analysis.netdesign import design_from_dict
     try:
         with open(path, encoding='utf-8') as fh:
             data = json.load(fh)
@@ -245,7 +245,7 @@ def _positive_int(text):
 def _default_tau1():
     import inspect
 
-    from .closedloop import default_gains
+    from .loop.closedloop import default_gains
     return inspect.signature(default_gains).parameters['tau1'].default
 
 
@@ -264,7 +264,7 @@ def _cmd_simulate(args):
     args.model, args.gains_obj = loaded
     engine = (getattr(args, 'engine', 'interconnect') != 'interconnect'
               or getattr(args, 'network', 'mean') != 'mean')
-    from .network import network_spec
+    from .network.spec import network_spec
     net = network_spec(args.network) if engine else None
     dt = 0.01 if engine and args.dt == 0 else args.dt
     _check_timebase(dt, _tau1_of(args, args.gains_obj), args.duration, net)
@@ -273,9 +273,9 @@ def _cmd_simulate(args):
         return _cmd_simulate_actuators(args)
     if engine:
         return _cmd_simulate_engine(args)
-    from .faults import SCENARIOS  # noqa: F401 - validated by argparse
-    from .reproduce import PAPER_RMS_WINDOWS
-    from .simulation import run_scenario
+    from .blocks.faults import SCENARIOS  # noqa: F401 - validated by argparse
+    from .loop.simulation import run_scenario
+    from .studies.reproduce import PAPER_RMS_WINDOWS
     res = run_scenario(args.scenario, duration=args.duration, dt=args.dt,
                        seed=args.seed, model=args.model, gains=args.gains_obj,
                        windows=PAPER_RMS_WINDOWS)
@@ -296,7 +296,7 @@ def _cmd_simulate(args):
 def _cmd_simulate_actuators(args):
     # simulate --scenario loe|stuck and/or --limits UMAX: the plant with
     # actuator limits and faults, the observer fed the applied command ua
-    from .actuator_study import run_actuator_scenario
+    from .studies.actuator_study import run_actuator_scenario
     if args.engine != 'interconnect' or args.network != 'mean':
         raise _UsageError("--scenario loe/stuck and --limits run the "
                           "interconnect engine on the mean-value filter; "
@@ -320,11 +320,11 @@ def _cmd_simulate_actuators(args):
 def _cmd_simulate_engine(args):
     # simulate --engine batch and/or --network NAME: one run of the sampled
     # loop, by the batched engine or through interconnect.
-    from .batch import simulate_batch, simulate_interconnect
-    from .faults import fault_change_times, scenario_exogenous
-    from .network import network_spec
-    from .reproduce import PAPER_RMS_WINDOWS
-    from .simulation import compute_metrics
+    from .blocks.faults import fault_change_times, scenario_exogenous
+    from .loop.batch import simulate_batch, simulate_interconnect
+    from .loop.simulation import compute_metrics
+    from .network.spec import network_spec
+    from .studies.reproduce import PAPER_RMS_WINDOWS
     model = args.model
     changes = fault_change_times(
         scenario_exogenous(model, args.scenario, args.seed)['fault'])
@@ -377,9 +377,9 @@ def _cmd_simulate_engine(args):
 
 def _network_rho(model, gains, net):
     """Rho of the case's loop over its channel (None for the filter or 'last')."""
-    from .agechain import ChainTooLargeError
-    from .netanalysis import analyze_network
-    from .network import NetworkSpec
+    from .analysis.agechain import ChainTooLargeError
+    from .analysis.netanalysis import analyze_network
+    from .network.spec import NetworkSpec
     if not isinstance(net, NetworkSpec):
         return None, 'the mean-value filter has no packets: no jump system'
     try:
@@ -392,9 +392,9 @@ def _network_rho(model, gains, net):
 
 def _cmd_montecarlo(args):
     from ._validation import finite_or_none
-    from .montecarlo import Case, plot_bands, run_monte_carlo
-    from .network import network_spec
-    from .reproduce import PAPER_RMS_WINDOWS
+    from .loop.montecarlo import Case, plot_bands, run_monte_carlo
+    from .network.spec import network_spec
+    from .studies.reproduce import PAPER_RMS_WINDOWS
     _check_folder(args.out, '--out')
     _check_file(args.json, '--json', created=[args.out])
     loaded = _model_and_gains(args)
@@ -470,12 +470,12 @@ def _cmd_montecarlo_actuators(args, model, gains, net):
     # montecarlo --scenario loe|stuck and/or --limits UMAX: the batch engine
     # with the plant's actuator limits and faults and the observer on ua
     from ._validation import finite_or_none
-    from .actuator_study import actuator_scenario_faults
-    from .actuators import ActuatorLimits
-    from .batch import simulate_batch
-    from .closedloop import default_gains
-    from .observers import create_learning_observer_iosystem
-    from .plant import create_plant_iosystem
+    from .actuators.estimation import ActuatorLimits
+    from .blocks.observers import create_learning_observer_iosystem
+    from .blocks.plant import create_plant_iosystem
+    from .loop.batch import simulate_batch
+    from .loop.closedloop import default_gains
+    from .studies.actuator_study import actuator_scenario_faults
     gains = default_gains(model) if gains is None else gains
     faults = actuator_scenario_faults(model, args.scenario)
     limits = (None if args.limits is None
@@ -534,9 +534,9 @@ def _cmd_diagnose(args):
     if args.duration <= args.window:
         raise _UsageError("argument --duration: expected a multiple of --dt longer "
                      f"than --window; received {args.duration}")
-    from .diagnosis import FilterEvaluator
-    from .diagnosis_study import Diagnoser, diagnosis_report
-    from .network import network_spec
+    from .diagnosis.residuals import FilterEvaluator
+    from .diagnosis.study import Diagnoser, diagnosis_report
+    from .network.spec import network_spec
     from .robot import single_link_robot
     model = single_link_robot()
     net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
@@ -561,7 +561,7 @@ def _cmd_diagnose(args):
             matplotlib.use('Agg')
             import matplotlib.pyplot as plt
 
-            from .diagnosis_study import plot_detection_time, plot_roc
+            from .diagnosis.study import plot_detection_time, plot_roc
             for name, plot in (('roc.png', plot_roc),
                                ('detection_time.png', plot_detection_time)):
                 ax = plot(study)
@@ -581,7 +581,7 @@ def _cmd_diagnose(args):
 def _cmd_design(args):
     _check_file(args.json, '--json')
     if args.network is None:
-        from .reproduce import design_report
+        from .studies.reproduce import design_report
         report = design_report()
     else:
         if args.network == 'mean':
@@ -591,8 +591,8 @@ def _cmd_design(args):
             return _usage_error('design', "argument --protocol: certified "
                                 "designs support 'newest'; received "
                                 f"{args.protocol!r}")
-        from .netdesign import design_for_network, design_to_dict
-        from .network import network_spec
+        from .analysis.netdesign import design_for_network, design_to_dict
+        from .network.spec import network_spec
         from .robot import single_link_robot
         net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
         say = None if args.no_progress else (
@@ -620,10 +620,10 @@ def _cmd_analyze(args):
     if args.network == 'mean':
         return _usage_error('analyze', "argument --network: the analysis needs "
                             "a packet channel; received 'mean'")
-    from .agechain import ChainTooLargeError
-    from .closedloop import default_gains
-    from .netanalysis import analyze_network
-    from .network import network_spec
+    from .analysis.agechain import ChainTooLargeError
+    from .analysis.netanalysis import analyze_network
+    from .loop.closedloop import default_gains
+    from .network.spec import network_spec
     loaded = _model_and_gains(args)
     if isinstance(loaded, str):
         return _usage_error('analyze', loaded)
@@ -637,7 +637,7 @@ def _cmd_analyze(args):
         report = res.as_dict()
     except ChainTooLargeError as exc:
         # the exact chain is out of reach: say so and fall back to Monte Carlo
-        from .montecarlo import Case, run_monte_carlo
+        from .loop.montecarlo import Case, run_monte_carlo
         print(f"ncsftc analyze: {exc}; falling back to {args.fallback_runs} "
               f"Monte Carlo runs of {args.fallback_duration:g} s",
               file=sys.stderr)
@@ -672,8 +672,8 @@ def _cmd_reproduce(args):
     import shutil
     import tempfile
 
-    from .faults import SCENARIOS
-    from .reproduce import CONFIGS, reproduce
+    from .blocks.faults import SCENARIOS
+    from .studies.reproduce import CONFIGS, reproduce
     _check_folder(args.out, '--out')
     _check_file(args.json, '--json', created=[args.out])
     with _Outputs() as staged:
@@ -725,8 +725,8 @@ def build_parser():
 
     """
     from . import __version__
-    from .faults import SCENARIOS
-    from .network import NETWORKS, PROTOCOLS
+    from .blocks.faults import SCENARIOS
+    from .network.spec import NETWORKS, PROTOCOLS
     parser = _Parser(
         prog='ncsftc',
         description='Integrated fault diagnosis and fault-tolerant control '
@@ -805,7 +805,7 @@ def build_parser():
     ana.add_argument('--json', metavar='F', required=True)
     ana.set_defaults(func=_cmd_analyze)
 
-    from .reproduce import CONFIGS
+    from .studies.reproduce import CONFIGS
     rep = sub.add_parser(
         'reproduce', help="run the paper's Section 5: figures 1-11, table, JSON")
     rep.add_argument('--out', metavar='DIR', default='reproduction',

@@ -58,7 +58,7 @@ class ExtremeGainWarning(UserWarning):
     """A design returned gains that are extreme for the loop.
 
     Issued with the number: a gain norm above the documented bound
-    (:data:`ncsftc_control.gainchecks.GAIN_NORM_BOUND`) or a sampled loop
+    (:data:`ncsftc_control.design.checks.GAIN_NORM_BOUND`) or a sampled loop
     that the chosen step cannot integrate stably
-    (:func:`ncsftc_control.gainchecks.sampled_loop_radii`).
+    (:func:`ncsftc_control.design.checks.sampled_loop_radii`).
     """

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.actuator_study import run_actuator_scenario
 from ncsftc_control.cli import main
+from ncsftc_control.studies.actuator_study import run_actuator_scenario
 
 
 @pytest.fixture(scope='module')

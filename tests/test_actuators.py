@@ -11,8 +11,8 @@ from ncsftc_control.actuators import (
     create_effectiveness_estimator_iosystem,
     estimate_effectiveness,
 )
-from ncsftc_control.faults import Step
-from ncsftc_control.vehicle import hovercraft, thruster_matrix
+from ncsftc_control.actuators.vehicle import hovercraft, thruster_matrix
+from ncsftc_control.blocks.faults import Step
 
 
 def test_limits_magnitude_and_rate():

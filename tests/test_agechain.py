@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.agechain import AgeChain, ChainTooLargeError, age_chain
+from ncsftc_control.analysis.agechain import AgeChain, ChainTooLargeError, age_chain
 from ncsftc_control.network import (
     ConstantDelay,
     DelayDistribution,

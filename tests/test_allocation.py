@@ -5,13 +5,13 @@ import pytest
 from scipy.optimize import lsq_linear
 
 from ncsftc_control.actuators import ActuatorLimits
-from ncsftc_control.allocation import (
+from ncsftc_control.actuators.allocation import (
     allocation_qp_terms,
     create_allocation_iosystem,
     pinv_allocation,
     solve_box_qp,
 )
-from ncsftc_control.vehicle import hovercraft, thruster_matrix
+from ncsftc_control.actuators.vehicle import hovercraft, thruster_matrix
 
 
 def _random_problem(rng, m, nv, R):
@@ -194,7 +194,7 @@ def test_errors():
 def test_batched_loop_matches_osqp_loop():
     # the hovercraft loop with QP allocation: R runs through the exact batched
     # method equal one run through OSQP to OSQP's tolerance (eps 1e-8)
-    from ncsftc_control.actuator_study import hovercraft_loop, simulate_loop
+    from ncsftc_control.studies.actuator_study import hovercraft_loop, simulate_loop
     sys = hovercraft_loop('qp', effectiveness='true')
     _, Y1 = simulate_loop(sys, 0.5)
     _, YR = simulate_loop(sys, 0.5, runs=2)

@@ -14,14 +14,14 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control import faults, network
-from ncsftc_control.batch import simulate_batch, simulate_interconnect
+from ncsftc_control.blocks import faults, network
 from ncsftc_control.cli import _Outputs, _write_json, main
-from ncsftc_control.delaymodels import create_delay_model_iosystem
 from ncsftc_control.design import fault_dc_gain, regulator_feedforward
+from ncsftc_control.design.lmi import certify_decay_rate, design_lmi
 from ncsftc_control.diagnosis import create_evaluator_iosystem, fault_signature
-from ncsftc_control.lmi import certify_decay_rate, design_lmi
-from ncsftc_control.simulation import run_scenario, time_vector
+from ncsftc_control.loop.batch import simulate_batch, simulate_interconnect
+from ncsftc_control.loop.simulation import run_scenario, time_vector
+from ncsftc_control.network.delaymodels import create_delay_model_iosystem
 
 ROBOT = nc.single_link_robot()
 GAINS = nc.design_pole_placement(ROBOT)
@@ -626,7 +626,7 @@ CLI_CASES = [
 @pytest.fixture(scope='module')
 def design_json(tmp_path_factory):
     """A design JSON of the robot (pole placement, tau1 = 0.01)."""
-    from ncsftc_control.netdesign import design_to_dict
+    from ncsftc_control.analysis.netdesign import design_to_dict
     path = tmp_path_factory.mktemp('design') / 'gains.json'
     path.write_text(json.dumps(design_to_dict(GAINS, ROBOT.lam)))
     return path
@@ -720,7 +720,7 @@ def test_unknown_params_pass_through_a_user_block():
 
 
 def test_reproduce_writes_all_or_nothing(tmp_path, monkeypatch):
-    import ncsftc_control.reproduce as rep
+    import ncsftc_control.studies.reproduce as rep
     argv = ['reproduce', '--duration', '1', '--scenarios', 'case1',
             '--configs', 'ftc', '--jobs', '1', '--no-progress']
     out, js = tmp_path / 'rep', tmp_path / 'r.json'

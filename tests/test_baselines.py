@@ -5,15 +5,15 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import ncsftc_control as nc
-from ncsftc_control.baseline_design import (
+from ncsftc_control.blocks.controllers import create_pi_ftc_iosystem
+from ncsftc_control.blocks.observers import create_adaptive_observer_iosystem
+from ncsftc_control.design.baseline import (
     adaptive_joint_matrix,
     certify_adaptive_observer,
     design_adaptive_observer,
     design_pi_tracking,
 )
-from ncsftc_control.controllers import create_pi_ftc_iosystem
-from ncsftc_control.observers import create_adaptive_observer_iosystem
-from ncsftc_control.simulation import simulate, time_vector
+from ncsftc_control.loop.simulation import simulate, time_vector
 
 
 @pytest.fixture(scope='module')

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.batch import run_seeds, simulate_batch, simulate_interconnect
+from ncsftc_control.loop.batch import run_seeds, simulate_batch, simulate_interconnect
+from ncsftc_control.loop.simulation import run_scenario
 from ncsftc_control.network import (
     BernoulliLoss,
     Exponential,
@@ -10,7 +11,6 @@ from ncsftc_control.network import (
     GilbertElliottLoss,
     NetworkSpec,
 )
-from ncsftc_control.simulation import run_scenario
 
 SIG = ('y', 'fhat', 'u', 'z')
 
@@ -87,7 +87,7 @@ def test_divergence_reported_like_the_plant_block(robot, gains):
         clsys = nc.create_ncs_iosystem(robot, gains=gains,
                                        scenario='case2-disturbed', seed=5,
                                        dt=0.01, delay=spec.iosystem(robot, 5, 0, 0.01))
-        nc.simulation.simulate(clsys, nc.simulation.time_vector(3.0, 0.01))
+        nc.loop.simulation.simulate(clsys, nc.loop.simulation.time_vector(3.0, 0.01))
     b = simulate_batch(robot, runs=[0], seed=5, gains=gains, network=spec,
                        duration=3.0)
     assert b.diverged[0] and b.diverged_at[0] == exc.value.time

@@ -19,16 +19,16 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.batch import simulate_batch, simulate_interconnect
-from ncsftc_control.controllers import create_pi_ftc_iosystem
-from ncsftc_control.delaymodels import create_delay_model_iosystem
-from ncsftc_control.design import LoopGains
-from ncsftc_control.faults import Ramp, Sinusoid, Step
-from ncsftc_control.network import BernoulliLoss, Erlang, NetworkSpec
-from ncsftc_control.observers import (
+from ncsftc_control.blocks.controllers import create_pi_ftc_iosystem
+from ncsftc_control.blocks.faults import Ramp, Sinusoid, Step
+from ncsftc_control.blocks.observers import (
     create_adaptive_observer_iosystem,
     create_learning_observer_iosystem,
 )
+from ncsftc_control.design import LoopGains
+from ncsftc_control.loop.batch import simulate_batch, simulate_interconnect
+from ncsftc_control.network import BernoulliLoss, Erlang, NetworkSpec
+from ncsftc_control.network.delaymodels import create_delay_model_iosystem
 
 DT = 0.01
 SIG = ('y', 'yd', 'f', 'fhat', 'u', 'z')

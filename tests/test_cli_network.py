@@ -11,9 +11,9 @@ import time
 import pytest
 
 import ncsftc_control as nc
+from ncsftc_control.analysis.netanalysis import analyze_network
+from ncsftc_control.analysis.netdesign import design_to_dict, effective_rate_model
 from ncsftc_control.cli import main
-from ncsftc_control.netanalysis import analyze_network
-from ncsftc_control.netdesign import design_to_dict, effective_rate_model
 from ncsftc_control.network import Exponential, NetworkSpec
 
 KEYS = ('rho', 'ms_rate_per_s', 'mean_square_stable', 'certificate', 'K',

@@ -4,14 +4,6 @@ import pytest
 from scipy import integrate, stats
 
 import ncsftc_control as nc
-from ncsftc_control.delaymodels import (
-    augmented_matrices,
-    create_delay_model_iosystem,
-    effective_delay_samples,
-    fit_delay,
-    fit_effective_delay,
-    rational_approximation,
-)
 from ncsftc_control.network import (
     ConstantDelay,
     Empirical,
@@ -22,6 +14,14 @@ from ncsftc_control.network import (
     NetworkChannel,
     NetworkSpec,
     Uniform,
+)
+from ncsftc_control.network.delaymodels import (
+    augmented_matrices,
+    create_delay_model_iosystem,
+    effective_delay_samples,
+    fit_delay,
+    fit_effective_delay,
+    rational_approximation,
 )
 
 W = np.array([0.0, 0.2, 0.5, 1.0, 2.0])

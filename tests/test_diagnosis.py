@@ -1,4 +1,4 @@
-"""Tests of ncsftc_control.diagnosis and ncsftc_control.diagnosis_study.
+"""Tests of ncsftc_control.diagnosis and ncsftc_control.diagnosis.study.
 
 Every expected number is derived independently of the code under test; where
 it comes from is said next to it.
@@ -30,7 +30,6 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.batch import simulate_batch
 from ncsftc_control.diagnosis import (
     Decision,
     FilterEvaluator,
@@ -47,7 +46,7 @@ from ncsftc_control.diagnosis import (
     isolate,
     peak_to_peak_gain,
 )
-from ncsftc_control.diagnosis_study import (
+from ncsftc_control.diagnosis.study import (
     Diagnoser,
     _block_quantile,
     calibrate_threshold,
@@ -57,6 +56,7 @@ from ncsftc_control.diagnosis_study import (
     rate_per_hour,
     wilson_interval,
 )
+from ncsftc_control.loop.batch import simulate_batch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from plants import two_pendulums  # noqa: E402
@@ -642,7 +642,7 @@ def test_atomic_writers_keep_existing_files(tmp_path):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    from ncsftc_control.diagnosis_study import savefig_atomic, write_json_atomic
+    from ncsftc_control.diagnosis.study import savefig_atomic, write_json_atomic
     path = tmp_path / 'r.json'
     write_json_atomic(path, {'x': float('nan'), 'y': [1, 2]})
     assert json.loads(path.read_text()) == {'x': None, 'y': [1, 2]}

@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.batch import simulate_batch, simulate_interconnect
 from ncsftc_control.design import LoopGains
 from ncsftc_control.errors import SimulationDivergedError
-from ncsftc_control.simulation import run_scenario, time_vector
+from ncsftc_control.loop.batch import simulate_batch, simulate_interconnect
+from ncsftc_control.loop.simulation import run_scenario, time_vector
 
 BOUND = 1e6           # the plant's default divergence bound
 NEVER = {'plant_divergence_bound': 1e300}

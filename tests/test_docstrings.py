@@ -235,8 +235,8 @@ def test_every_module_has_all():
 def test_collects_package_names():
     # the collection reaches functions, classes, methods and properties of every module
     paths = public_objects()
-    for expected in ('ncsftc_control.closedloop.create_ncs_iosystem',
-                     'ncsftc_control.agechain.AgeChain',
+    for expected in ('ncsftc_control.loop.closedloop.create_ncs_iosystem',
+                     'ncsftc_control.analysis.agechain.AgeChain',
                      'ncsftc_control.errors.SimulationDivergedError'):
         assert expected in paths
     assert any(p.startswith('ncsftc_control.diagnosis.') and p.count('.') == 3 for p in paths)

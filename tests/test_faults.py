@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.faults import scenario_exogenous
+from ncsftc_control.blocks.faults import scenario_exogenous
 
 
 def test_case1_and_case2_match_paper():
@@ -76,7 +76,7 @@ def test_fault_errors():
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from ncsftc_control.faults import (  # noqa: E402
+from ncsftc_control.blocks.faults import (  # noqa: E402
     SCENARIOS,
     disturbance_direction,
     output_ranges,

@@ -1,5 +1,5 @@
 # test_gainchecks.py - extreme-gain warnings, sampled-loop radii, LoopGains validation
-"""Tests of ncsftc_control.gainchecks and of the gain containers' checks."""
+"""Tests of ncsftc_control.design.checks and of the gain containers' checks."""
 
 import dataclasses
 import warnings
@@ -10,13 +10,13 @@ from plants import two_pendulums
 from scipy.signal import cont2discrete
 
 import ncsftc_control as nc
-from ncsftc_control.errors import ExtremeGainWarning
-from ncsftc_control.gainchecks import (
+from ncsftc_control.design.checks import (
     GAIN_NORM_BOUND,
     extreme_gain_report,
     pbh_detectable,
     sampled_loop_radii,
 )
+from ncsftc_control.errors import ExtremeGainWarning
 
 
 @pytest.fixture(scope='module')
@@ -184,7 +184,7 @@ def test_regulator_outputs_checked(pp_gains):
 
 
 def test_certify_decay_rate_rejects_unknown_solver():
-    from ncsftc_control.lmi import certify_decay_rate
+    from ncsftc_control.design.lmi import certify_decay_rate
     with pytest.raises(ValueError, match="solver must be one of .* received "
                        "'BOGUS'"):
         certify_decay_rate(-np.eye(2), 0.5, solver='BOGUS')

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.batch import simulate_batch
-from ncsftc_control.faults import scenario_exogenous
-from ncsftc_control.jumpsystem import linear_copy, loop_jump_system
+from ncsftc_control.analysis.jumpsystem import linear_copy, loop_jump_system
+from ncsftc_control.blocks.faults import scenario_exogenous
+from ncsftc_control.loop.batch import simulate_batch
 from ncsftc_control.network import Exponential, NetworkSpec
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -36,7 +36,7 @@ def random_linear_model(rng, n, m, p, l, lam):
 def _exogenous_matrix(model, gains, jls, scenario, seed, T):
     """W (N, nw) of the run, from the scenario's own signal objects."""
     exo = scenario_exogenous(model, scenario, seed)
-    from ncsftc_control.closedloop import loop_blocks
+    from ncsftc_control.loop.closedloop import loop_blocks
     ref = loop_blocks(model, gains, dt=jls.dt)['reference']
     cols = []
     for t in T:

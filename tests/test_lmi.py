@@ -1,5 +1,5 @@
 # test_lmi.py - tests of the LMI design module
-"""Tests of ncsftc_control.lmi: certificates, known answers, robot targets."""
+"""Tests of ncsftc_control.design.lmi: certificates, known answers, robot targets."""
 
 import json
 import warnings
@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from scipy.linalg import expm, solve_continuous_are
 
-from ncsftc_control import lmi
+import ncsftc_control as nc
+from ncsftc_control.design import lmi
 from ncsftc_control.errors import LMIInfeasibleError
 from ncsftc_control.model import NCSModel
 from ncsftc_control.robot import PAPER_GAINS, single_link_robot
@@ -162,7 +163,7 @@ def test_sector_region_places_eigenvalues(robot):
 
 
 def test_design_report_json(robot_gains):
-    rep = lmi.design_report()
+    rep = nc.studies.reproduce.design_report()
     text = json.dumps(rep)
     back = json.loads(text)
     assert set(back) == {'lambda', 'observer', 'controller', 'solve_time_s',
@@ -205,7 +206,7 @@ def test_paper_gains_reproduce_audit():
     # work"), each verified here independently of the package's model code
     # on the augmented matrices printed in Section 5
     from ncsftc_control.robot import PAPER_AUGMENTED
-    d = lmi.paper_gains_diagnostics()
+    d = nc.studies.reproduce.paper_gains_diagnostics()
     assert d['fault_dc_gain'][0, 0] == pytest.approx(_paper_dc_gain(),
                                                      rel=1e-9)
     assert -2e-4 < d['fault_dc_gain'][0, 0] < 0    # audit: ~ -1e-4
@@ -495,7 +496,7 @@ def test_scs_fallback_when_clarabel_fails():
 
 def test_certify_decay_rate_known_answer():
     """x' = -x: every alpha < 1 is certified, alpha > 1 is not (analytic)."""
-    from ncsftc_control.lmi import certify_decay_rate
+    from ncsftc_control.design.lmi import certify_decay_rate
     J = -np.eye(2)
     assert certify_decay_rate(J, 0.9) is not None
     assert certify_decay_rate(J, 1.1) is None

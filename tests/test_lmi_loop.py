@@ -1,5 +1,5 @@
 # test_lmi_loop.py - design_lmi's model-derived defaults and designs on plants other than the robot
-"""Tests of ncsftc_control.lmi_loop and the general designs: the cart-pole,
+"""Tests of ncsftc_control.design.lmi_loop and the general designs: the cart-pole,
 the two pendulums and seeded random models, through the public API."""
 
 import warnings
@@ -10,11 +10,11 @@ from plants import cart_pole, two_pendulums
 from test_lmi import _random_lipschitz
 
 import ncsftc_control as nc
+from ncsftc_control.design.lmi import design_lmi
+from ncsftc_control.design.lmi_controller import CONTROLLER_REGION
+from ncsftc_control.design.lmi_loop import observer_disk
+from ncsftc_control.design.lmi_solve import lipschitz_structure
 from ncsftc_control.errors import LMIInfeasibleError
-from ncsftc_control.lmi import design_lmi
-from ncsftc_control.lmi_controller import CONTROLLER_REGION
-from ncsftc_control.lmi_loop import observer_disk
-from ncsftc_control.lmi_solve import lipschitz_structure
 
 
 def _quiet(fun, *args, **kw):
@@ -153,11 +153,11 @@ def test_auto_defaults_succeed_where_fixed_defaults_fail(seed, n, m, p, l,
     # the part named by `fixed` fails on its own with the fixed default
     if fixed == 'controller':
         with pytest.raises(LMIInfeasibleError, match='design_ftc_controller'):
-            _quiet(nc.lmi.design_ftc_controller, model, alpha=1.5,
+            _quiet(nc.design.lmi.design_ftc_controller, model, alpha=1.5,
                    region=CONTROLLER_REGION, outputs=[0], solver='CLARABEL')
     else:
         with pytest.raises(LMIInfeasibleError, match='design_joint_observer'):
-            nc.lmi.design_joint_observer(model, alpha=1.5, hinf_bound=10.0,
+            nc.design.lmi.design_joint_observer(model, alpha=1.5, hinf_bound=10.0,
                                          region=observer_disk(model, 1.5),
                                          solver='CLARABEL')
     gains = _quiet(design_lmi, model, outputs=[0])

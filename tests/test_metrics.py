@@ -1,7 +1,12 @@
 import numpy as np
 import pytest
 
-from ncsftc_control.metrics import fault_settling_times, final_abs_error, peak_abs, tracking_rms
+from ncsftc_control.loop.metrics import (
+    fault_settling_times,
+    final_abs_error,
+    peak_abs,
+    tracking_rms,
+)
 
 
 def test_settling_analytic():
@@ -41,14 +46,14 @@ def test_metric_errors():
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from ncsftc_control.metrics import (  # noqa: E402
+from ncsftc_control.loop.metrics import (  # noqa: E402
     channel_change_times,
     channel_settling_times,
     default_final_window,
     default_rms_windows,
     rms_window_key,
 )
-from ncsftc_control.simulation import compute_metrics  # noqa: E402
+from ncsftc_control.loop.simulation import compute_metrics  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 from plants import two_pendulums  # noqa: E402

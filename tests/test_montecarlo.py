@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.batch import simulate_batch
-from ncsftc_control.montecarlo import (
+from ncsftc_control.loop.batch import simulate_batch
+from ncsftc_control.loop.montecarlo import (
     Case,
     connect_scheduler,
     flatten_metrics,

@@ -9,8 +9,8 @@ scalar jump system.  Models are seeded random jump systems of several sizes.
 import numpy as np
 import pytest
 
-from ncsftc_control.jumpsystem import JumpLinearSystem
-from ncsftc_control.msanalysis import (
+from ncsftc_control.analysis.jumpsystem import JumpLinearSystem
+from ncsftc_control.analysis.msanalysis import (
     MomentOperator,
     lyapunov_certificate,
     spectral_radius,

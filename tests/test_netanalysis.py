@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.batch import simulate_batch
-from ncsftc_control.jumpsystem import linear_copy
-from ncsftc_control.netanalysis import analyze_network
+from ncsftc_control.analysis.jumpsystem import linear_copy
+from ncsftc_control.analysis.netanalysis import analyze_network
+from ncsftc_control.loop.batch import simulate_batch
 from ncsftc_control.network import Exponential, NetworkSpec
 
 EXP1 = NetworkSpec(Exponential(1.0))

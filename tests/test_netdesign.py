@@ -15,14 +15,14 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.batch import simulate_batch
-from ncsftc_control.netanalysis import analyze_network
-from ncsftc_control.netdesign import (
+from ncsftc_control.analysis.netanalysis import analyze_network
+from ncsftc_control.analysis.netdesign import (
     design_for_network,
     design_from_dict,
     design_to_dict,
     effective_rate_model,
 )
+from ncsftc_control.loop.batch import simulate_batch
 from ncsftc_control.network import Exponential, NetworkSpec
 
 sys.path.insert(0, str(Path(__file__).parent))

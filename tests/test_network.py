@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
+from ncsftc_control.loop.simulation import time_vector
 from ncsftc_control.network import (
     BernoulliLoss,
     ConstantDelay,
@@ -19,7 +20,6 @@ from ncsftc_control.network import (
     delay_distribution,
     network_spec,
 )
-from ncsftc_control.simulation import time_vector
 
 
 def brute_force_applied(tau, lost, protocol, N, dt, nsteps, K):

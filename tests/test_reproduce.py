@@ -9,7 +9,9 @@ import pytest
 import ncsftc_control as nc
 from ncsftc_control.cli import main
 from ncsftc_control.design import fault_matching_gain
-from ncsftc_control.reproduce import (
+from ncsftc_control.loop.simulation import simulate, time_vector
+from ncsftc_control.robot import PAPER_GAINS
+from ncsftc_control.studies.reproduce import (
     CONFIGS,
     FIGURES,
     JSON_KEYS,
@@ -22,8 +24,6 @@ from ncsftc_control.reproduce import (
     run_config,
     runs_json,
 )
-from ncsftc_control.robot import PAPER_GAINS
-from ncsftc_control.simulation import simulate, time_vector
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -10,8 +10,8 @@ from ncsftc_control.actuators import (
     StuckAt,
     create_actuator_iosystem,
 )
-from ncsftc_control.evaluator import LoopEvaluator
-from ncsftc_control.faults import Step
+from ncsftc_control.blocks.faults import Step
+from ncsftc_control.loop.evaluator import LoopEvaluator
 
 DT = 0.01
 

@@ -6,13 +6,13 @@ from scipy.integrate import solve_ivp
 from test_closedloop import RANDOM_SIZES, random_model
 
 import ncsftc_control as nc
-from ncsftc_control.simulation import LoopEvaluator, exogenous_breaks
+from ncsftc_control.loop.simulation import LoopEvaluator, exogenous_breaks
 
 
 def _loops(robot, pp_gains):
     """Loops of several shapes: default, disturbed with noise, inputs exposed,
     an ss block, the adaptive/PI baseline (feedthrough in the observer)."""
-    from ncsftc_control.reproduce import baseline_blocks
+    from ncsftc_control.studies.reproduce import baseline_blocks
     loops = {
         'default': nc.create_ncs_iosystem(robot, gains=pp_gains),
         'disturbed': nc.create_ncs_iosystem(robot, gains=pp_gains,
@@ -64,7 +64,7 @@ def test_evaluator_on_random_plants(n, m, p, l, seed):
 def test_one_piece_is_python_control(robot, pp_gains):
     """simulate(breaks=False) is ct.input_output_response with the same settings."""
     T = np.linspace(0, 5, 501)
-    opts = dict(nc.simulation.SOLVER_DEFAULTS)
+    opts = dict(nc.loop.simulation.SOLVER_DEFAULTS)
     for cl, U in ((nc.create_ncs_iosystem(robot, gains=pp_gains), 0),
                   (nc.create_ncs_iosystem(robot, gains=pp_gains, inputs='fault'),
                    0.3 * (T > 1.234))):
@@ -201,7 +201,7 @@ def test_random_models_run_every_named_scenario(n, m, p, l, seed):
     """
     import warnings
 
-    from ncsftc_control.faults import scenario_exogenous
+    from ncsftc_control.blocks.faults import scenario_exogenous
     model = random_model(n, m, p, l, seed)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore')

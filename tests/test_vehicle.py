@@ -1,6 +1,6 @@
 import numpy as np
 
-from ncsftc_control.vehicle import (
+from ncsftc_control.actuators.vehicle import (
     HOVERCRAFT,
     hovercraft,
     hovercraft_limits,

@@ -1,0 +1,440 @@
+# gainchecks.py - checks of designed gains: eigenvalues, sampled loops, extreme gains
+r"""Checks of a set of loop gains, designed or given (numpy only).
+
+* Structural tests the designs need: :func:`pbh_detectable`.
+* The learning loop: :func:`fault_estimate_dc_gain`,
+  :func:`learning_loop_decay_rate`.
+* Eigenvalues: :func:`observer_error_eigenvalues`,
+  :func:`controller_eigenvalues`, and :func:`gains_diagnostics` for any
+  printed or designed set.
+* Extreme gains: :func:`sampled_loop_radii` (the discrete maps of the loop
+  at the step `dt` it is simulated with) and :func:`extreme_gain_report`,
+  which :func:`warn_extreme_gains` turns into an
+  :class:`~ncsftc_control.errors.ExtremeGainWarning`.  Every design of the
+  package calls it.
+"""
+
+import warnings
+
+import numpy as np
+from scipy.linalg import expm
+
+from .._validation import as_matrix, as_scalar
+from ..errors import ExtremeGainWarning
+from ..model import check_model
+from .placement import fault_dc_gain
+
+__all__ = ['pbh_detectable', 'fault_estimate_dc_gain',
+           'learning_loop_decay_rate', 'observer_error_eigenvalues',
+           'controller_eigenvalues', 'gains_diagnostics',
+           'sampled_loop_radii', 'extreme_gain_report', 'warn_extreme_gains',
+           'GAIN_NORM_BOUND']
+
+#: Spectral norm above which a gain (:math:`\bar L`, :math:`\Gamma`,
+#: :math:`L_2`, :math:`L_3`) is reported as extreme.  The designs of the
+#: package give norms below 100 on the example plants; a norm of 1e4 means
+#: error-dynamics rates of order 1e4 1/s for a plant of unit scale, which a
+#: sampled loop at millisecond steps cannot follow and which amplify
+#: measurement noise by as much.
+GAIN_NORM_BOUND = 1e4
+
+
+def pbh_detectable(A, C, alpha=0.0, tol=1e-9):
+    r"""PBH test restricted to the modes slower than `alpha`.
+
+    True if :math:`\mathrm{rank}[\lambda I - A; C] = n` for every
+    eigenvalue :math:`\lambda` of `A` with :math:`\mathrm{Re}\,\lambda \ge
+    -\alpha`: every mode that an error decaying at the rate `alpha` must
+    move is observable (``alpha = 0``: detectability).  The dual pair
+    ``(A.T, B.T)`` tests stabilisability.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    C : array_like, shape (p, n)
+        Output matrix.
+    alpha : float, optional
+        Decay rate (1/s), ``>= 0``.
+    tol : float, optional
+        Relative tolerance on the smallest singular value.
+
+    Returns
+    -------
+    bool
+        Whether every mode with real part ``>= -alpha`` is observable.
+    """
+    A = as_matrix(A, 'A')
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise ValueError(f"A must be square; received shape {A.shape}")
+    C = as_matrix(C, 'C', (None, n))
+    alpha = as_scalar(alpha, 'alpha', nonnegative=True)
+    scale = max(1.0, np.linalg.norm(A, 2), np.linalg.norm(C, 2))
+    for lam in np.linalg.eigvals(A):
+        if lam.real < -alpha - tol * scale:
+            continue
+        sv = np.linalg.svd(np.vstack([lam * np.eye(n) - A, C]),
+                           compute_uv=False)
+        if sv[-1] < tol * scale:
+            return False
+    return True
+
+
+def _eigs(mat):
+    eig = np.linalg.eigvals(mat)
+    return eig[np.lexsort((eig.imag, eig.real))]
+
+
+def fault_estimate_dc_gain(model, L, K1, K2, tau1):
+    r"""Steady-state fault-estimate gain :math:`Z_{ss}/f` of a learning law.
+
+    .. math::
+
+        Z_{ss} = (I - K_1 + K_2 G)^{-1} K_2 G f, \qquad
+        G = \bar C (\bar L \bar C - \bar A_{lin})^{-1} \bar E.
+
+    Wraps :func:`~ncsftc_control.design.fault_dc_gain`.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    L : array_like, shape (n+m, p)
+        Observer gain.
+    K1 : array_like, shape (l, l)
+        Learning-law memory gain.
+    K2 : array_like, shape (l, p)
+        Learning-law residual gain.
+    tau1 : float
+        Learning period (s).
+
+    Returns
+    -------
+    ndarray, shape (l, l)
+        :math:`Z_{ss}/f`; the identity for an unbiased law.
+
+    """
+    check_model(model)
+    return fault_dc_gain(model, L, K1, K2, tau1)
+
+
+def learning_loop_decay_rate(model, L, K1, K2, tau1):
+    r"""Decay rate (1/s) of the sampled learning loop.
+
+    Between samples the observer error obeys
+    :math:`\dot e = (\bar A_{lin} - \bar L \bar C) e - \bar E Z_k` with
+    :math:`Z` held; the learning law is
+    :math:`Z_{k+1} = K_1 Z_k + K_2 \bar C e_k`.  Over one period
+
+    .. math::
+
+        \begin{bmatrix} e_{k+1} \\ Z_{k+1} \end{bmatrix} =
+        \begin{bmatrix} \Phi & -\Psi \bar E \\ K_2 \bar C & K_1
+        \end{bmatrix}
+        \begin{bmatrix} e_k \\ Z_k \end{bmatrix},
+        \quad \Phi = e^{F \tau_1}, \quad
+        \Psi = \int_0^{\tau_1} e^{F s}\, ds,
+
+    with :math:`F = \bar A_{lin} - \bar L \bar C`.  The rate is
+    :math:`-\ln \rho / \tau_1` with :math:`\rho` the spectral radius of the
+    map (negative: the loop diverges).
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    L : array_like, shape (n+m, p)
+        Observer gain.
+    K1 : array_like, shape (l, l)
+        Learning-law memory gain.
+    K2 : array_like, shape (l, p)
+        Learning-law residual gain.
+    tau1 : float
+        Learning period (s).
+
+    Returns
+    -------
+    float
+        :math:`-\ln \rho / \tau_1` (1/s); ``inf`` when :math:`\rho = 0`.
+
+    """
+    aug = check_model(model).augmented()
+    nb, p, l = aug.nbar, model.p, model.l
+    L = as_matrix(L, 'L', (nb, p))
+    K1 = as_matrix(K1, 'K1', (l, l))
+    K2 = as_matrix(K2, 'K2', (l, p))
+    tau1 = as_scalar(tau1, 'tau1', positive=True)
+    F = aug.A_lin - L @ aug.C
+    big = np.zeros((nb + l, nb + l))
+    big[:nb, :nb] = F
+    big[:nb, nb:] = -aug.E
+    ex = expm(big * tau1)
+    Phi, PsiE = ex[:nb, :nb], ex[:nb, nb:]
+    Msamp = np.block([[Phi, PsiE], [K2 @ aug.C, K1]])
+    rho = float(np.max(np.abs(np.linalg.eigvals(Msamp))))
+    if rho == 0.0:
+        return float('inf')
+    return float(-np.log(rho) / tau1)
+
+
+def observer_error_eigenvalues(model, L, Gamma=None, *, linearized=False):
+    r"""Return the eigenvalues of the observer error dynamics.
+
+    :math:`\bar A - \bar L \bar C`, or with `Gamma` the joint matrix
+    :math:`A_a - [\bar L; \Gamma] C_a`; with ``linearized=True``
+    :math:`\bar A_{lin}` replaces :math:`\bar A`.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    L : array_like, shape (n+m, p)
+        Observer gain.
+    Gamma : array_like, shape (l, p), optional
+        Learning rate of the joint observer.
+    linearized : bool, optional
+        Use the Jacobian-corrected :math:`\bar A_{lin}`.
+
+    Returns
+    -------
+    ndarray
+        The eigenvalues (complex), sorted by real part.
+
+    """
+    aug = check_model(model).augmented()
+    nb, p, l = aug.nbar, model.p, model.l
+    L = as_matrix(L, 'L', (nb, p))
+    A = aug.A_lin if linearized else aug.A
+    if Gamma is None:
+        return _eigs(A - L @ aug.C)
+    Gamma = as_matrix(Gamma, 'Gamma', (l, p))
+    Aa, Ca = aug.joint_matrices()
+    Aa[:nb, :nb] = A
+    return _eigs(Aa - np.vstack([L, Gamma]) @ Ca)
+
+
+def controller_eigenvalues(model, L2, *, linearized=False):
+    r"""Return the eigenvalues of :math:`\bar A - \bar B L_2` (or :math:`\bar A_{lin}`).
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    L2 : array_like, shape (m, n+m)
+        State-feedback gain.
+    linearized : bool, optional
+        Use the Jacobian-corrected :math:`\bar A_{lin}`.
+
+    Returns
+    -------
+    ndarray
+        The eigenvalues (complex), sorted by real part.
+
+    """
+    aug = check_model(model).augmented()
+    L2 = as_matrix(L2, 'L2', (model.m, aug.nbar))
+    A = aug.A_lin if linearized else aug.A
+    return _eigs(A - aug.B @ L2)
+
+
+
+def gains_diagnostics(model, L, K1, K2, L2, *, P=None, tau1=0.01):
+    r"""Diagnose a set of gains: bias, eigenvalues, Lyapunov matrix.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    L : array_like, shape (n+m, p)
+        Observer gain.
+    K1 : array_like, shape (l, l)
+        Learning-law memory gain.
+    K2 : array_like, shape (l, p)
+        Learning-law residual gain.
+    L2 : array_like, shape (m, n+m)
+        State-feedback gain.
+    P : array_like, shape (k, k), optional
+        A Lyapunov matrix printed with the gains (checked for definiteness).
+    tau1 : float, optional
+        Learning period assumed for the sampled loop.
+
+    Returns
+    -------
+    dict
+        ``fault_dc_gain`` (:math:`Z_{ss}/f`), ``observer_eigs``
+        (:math:`\bar A - \bar L \bar C`), ``observer_eigs_linearized``,
+        ``controller_eigs`` (:math:`\bar A - \bar B L_2`),
+        ``learning_decay_rate``, ``fast_pair_damping`` (damping ratio of
+        the observer eigenvalue of largest modulus) and, with `P`,
+        ``P_eigs`` and ``P_positive_definite``.
+    """
+    tau1 = as_scalar(tau1, 'tau1', positive=True)
+    obs = observer_error_eigenvalues(model, L)
+    fast = obs[np.argmax(np.abs(obs))]
+    out = {
+        'fault_dc_gain': fault_estimate_dc_gain(model, L, K1, K2, tau1),
+        'observer_eigs': obs,
+        'observer_eigs_linearized': observer_error_eigenvalues(
+            model, L, linearized=True),
+        'controller_eigs': controller_eigenvalues(model, L2),
+        'learning_decay_rate': learning_loop_decay_rate(model, L, K1, K2,
+                                                        tau1),
+        'fast_pair_damping': float(-fast.real / abs(fast)),
+    }
+    if P is not None:
+        P = as_matrix(P, 'P')
+        P_eigs = np.linalg.eigvalsh((P + P.T) / 2)
+        out['P_eigs'] = P_eigs
+        out['P_positive_definite'] = bool(P_eigs.min() > 0)
+    return out
+
+
+def _zoh(A, dt):
+    """``(exp(A dt), int_0^dt exp(A s) ds)`` by one matrix exponential."""
+    n = A.shape[0]
+    big = np.zeros((2 * n, 2 * n))
+    big[:n, :n] = A
+    big[:n, n:] = np.eye(n)
+    ex = expm(big * dt)
+    return ex[:n, :n], ex[:n, n:]
+
+
+def _rk4_amplification(eigs, dt):
+    z = np.asarray(eigs) * dt
+    return np.abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24)
+
+
+def sampled_loop_radii(model, gains, dt=None):
+    r"""Spectral radii of the sampled loop's discrete maps at the step `dt`.
+
+    The sampled loop holds the residual and the actuator signal over each
+    step `dt` and updates the learning law every :math:`\tau_1`.  On the
+    linearisation :math:`\bar A_{lin}` (:math:`\Phi = e^{\bar A_{lin} dt}`,
+    :math:`\Psi = \int_0^{dt} e^{\bar A_{lin} s} ds`):
+
+    * ``observer``: the observer error and the learning state over one
+      learning period, :math:`N = \tau_1/dt` steps of
+      :math:`e_{k+1} = (\Phi - \Psi \bar L \bar C) e_k - \Psi \bar E Z`
+      with :math:`Z` held, then :math:`Z \leftarrow K_1 Z + K_2 \bar C e`;
+    * ``controller``: the state feedback with the input held,
+      :math:`\Phi - \Psi \bar B L_2`;
+    * ``closed_loop_rk4``: the largest RK4 amplification
+      :math:`|R(\lambda\, dt)|` over the eigenvalues of the continuous
+      closed loops :math:`\bar A_{lin} - \bar B L_2` and (the
+      :math:`K_1 = I` law) :math:`A_a - [\bar L; \Gamma] C_a`, which the
+      RK4 steps of the blocks must integrate stably (the open-loop plant
+      may be unstable; its closed loops may not).
+
+    A radius of 1 or more means the loop simulated at `dt` diverges (or
+    does not decay) although the continuous design is stable.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    gains : LoopGains
+        The loop gains.
+    dt : float, optional
+        Step of the sampled loop (s); default ``gains.tau1``, the largest
+        step a sampled loop with this learning period can take.
+
+    Returns
+    -------
+    dict
+        ``{'observer', 'controller', 'closed_loop_rk4'}`` (floats) and ``dt``.
+    """
+    aug = check_model(model).augmented()
+    tau1 = float(gains.tau1)
+    dt = tau1 if dt is None else as_scalar(dt, 'dt', positive=True)
+    N = int(round(tau1 / dt))
+    if N < 1 or abs(N * dt - tau1) > 1e-9 * tau1:
+        raise ValueError(f"dt must divide the learning period tau1 = "
+                         f"{tau1:g} s; received dt={dt!r}")
+    nb, l = aug.nbar, model.l
+    A, C, E = aug.A_lin, aug.C, aug.E
+    Phi, Psi = _zoh(A, dt)
+    step = np.block([[Phi - Psi @ gains.L @ C, -Psi @ E],
+                     [np.zeros((l, nb)), np.eye(l)]])
+    period = np.linalg.matrix_power(step, N)
+    period[nb:] = np.hstack([gains.K2 @ C, gains.K1])
+    rho_obs = float(np.max(np.abs(np.linalg.eigvals(period))))
+    rho_ctrl = float(np.max(np.abs(np.linalg.eigvals(
+        Phi - Psi @ aug.B @ gains.L2))))
+    eigs = [np.linalg.eigvals(A - aug.B @ gains.L2)]
+    if np.allclose(gains.K1, np.eye(l)):
+        Aa, Ca = aug.joint_matrices(linearized=True)
+        eigs.append(np.linalg.eigvals(
+            Aa - np.vstack([gains.L, gains.K2 / tau1]) @ Ca))
+    rk4 = float(max(_rk4_amplification(e, dt).max() for e in eigs))
+    return {'observer': rho_obs, 'controller': rho_ctrl, 'closed_loop_rk4': rk4,
+            'dt': dt}
+
+
+def extreme_gain_report(model, gains, dt=None, bound=GAIN_NORM_BOUND):
+    """List the findings that make a set of gains extreme (empty when none).
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    gains : LoopGains
+        The loop gains.
+    dt : float, optional
+        Step of the sampled loop; see :func:`sampled_loop_radii`.
+    bound : float, optional
+        Gain norm bound (default :data:`GAIN_NORM_BOUND`).
+
+    Returns
+    -------
+    list of str
+        One sentence per finding, each with its number.
+    """
+    bound = as_scalar(bound, 'bound', positive=True)
+    found = []
+    for name, val in (('L', gains.L), ('Gamma', gains.K2 / gains.tau1),
+                      ('L2', gains.L2), ('L3', gains.L3)):
+        norm = float(np.linalg.norm(val, 2))
+        if norm > bound:
+            found.append(f"|{name}| = {norm:.3g} exceeds the gain bound "
+                         f"{bound:.3g}")
+    radii = sampled_loop_radii(model, gains, dt)
+    for key, what in (('observer', 'the sampled observer and learning loop'),
+                      ('controller', 'the sampled state feedback'),
+                      ('closed_loop_rk4', 'the RK4 step of the loop\'s blocks')):
+        if not radii[key] < 1.0:
+            found.append(f"{what} is unstable at dt = {radii['dt']:g} s "
+                         f"(spectral radius {radii[key]:.4g} >= 1)")
+    return found
+
+
+def warn_extreme_gains(model, gains, dt=None, bound=GAIN_NORM_BOUND,
+                       stacklevel=3):
+    """Issue an :class:`~ncsftc_control.errors.ExtremeGainWarning` if needed.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    gains : LoopGains
+        The loop gains.
+    dt : float, optional
+        Step of the sampled loop; see :func:`sampled_loop_radii`.
+    bound : float, optional
+        Gain norm bound (default :data:`GAIN_NORM_BOUND`).
+    stacklevel : int, optional
+        Passed to :func:`warnings.warn`.
+
+    Returns
+    -------
+    list of str
+        The findings of :func:`extreme_gain_report` (warned when not empty).
+    """
+    found = extreme_gain_report(model, gains, dt, bound)
+    if found:
+        warnings.warn(f"extreme gains ({gains.method}): " + "; ".join(found)
+                      + "; the loop may diverge or amplify noise and model "
+                      "error as much: choose other poles, a smaller dt or "
+                      "the LMI design",
+                      ExtremeGainWarning, stacklevel=stacklevel)
+    return found

@@ -1,0 +1,116 @@
+# loop - the closed loop and its runs
+"""The closed loop and its runs: assembly with ``control.interconnect``, the
+block evaluator, simulation, metrics, batches and Monte Carlo studies.
+"""
+
+from . import (  # noqa: F401
+    batch,
+    closedloop,
+    evaluator,
+    metrics,
+    montecarlo,
+    simulation,
+)
+from .batch import (
+    BLOCKS,
+    SIGNALS,
+    BatchResult,
+    mark_batched,
+    run_seeds,
+    simulate_batch,
+    simulate_interconnect,
+)
+from .closedloop import (
+    INPUT_GROUPS,
+    LOOP_SIGNALS,
+    check_connections,
+    create_ncs_iosystem,
+    default_gains,
+    exposed_inputs,
+    loop_blocks,
+)
+from .evaluator import (
+    LoopEvaluator,
+)
+from .metrics import (
+    FINAL_WINDOW_FRACTION,
+    SETTLE_TOL,
+    change_sizes,
+    channel_change_times,
+    channel_settling_times,
+    default_final_window,
+    default_rms_windows,
+    fault_settling_times,
+    final_abs_error,
+    peak_abs,
+    rms_window_key,
+    settling_per_change,
+    tracking_rms,
+)
+from .montecarlo import (
+    Case,
+    MonteCarloResult,
+    connect_scheduler,
+    flatten_metrics,
+    grid,
+    plot_bands,
+    run_monte_carlo,
+    summarize,
+)
+from .simulation import (
+    SOLVER_DEFAULTS,
+    ScenarioResult,
+    compute_metrics,
+    exogenous_breaks,
+    run_scenario,
+    signal_block,
+    simulate,
+    time_vector,
+)
+
+__all__ = [
+    'BLOCKS',
+    'BatchResult',
+    'Case',
+    'FINAL_WINDOW_FRACTION',
+    'INPUT_GROUPS',
+    'LOOP_SIGNALS',
+    'LoopEvaluator',
+    'MonteCarloResult',
+    'SETTLE_TOL',
+    'SIGNALS',
+    'SOLVER_DEFAULTS',
+    'ScenarioResult',
+    'change_sizes',
+    'channel_change_times',
+    'channel_settling_times',
+    'check_connections',
+    'compute_metrics',
+    'connect_scheduler',
+    'create_ncs_iosystem',
+    'default_final_window',
+    'default_gains',
+    'default_rms_windows',
+    'exogenous_breaks',
+    'exposed_inputs',
+    'fault_settling_times',
+    'final_abs_error',
+    'flatten_metrics',
+    'grid',
+    'loop_blocks',
+    'mark_batched',
+    'peak_abs',
+    'plot_bands',
+    'rms_window_key',
+    'run_monte_carlo',
+    'run_scenario',
+    'run_seeds',
+    'settling_per_change',
+    'signal_block',
+    'simulate',
+    'simulate_batch',
+    'simulate_interconnect',
+    'summarize',
+    'time_vector',
+    'tracking_rms',
+]

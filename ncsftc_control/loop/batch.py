@@ -1,0 +1,458 @@
+# batch.py - many runs of any loop of the package's blocks, simulated at once
+r"""A batched engine: R runs of a sampled loop, vectorised over runs.
+
+:func:`simulate_batch` runs the loop :func:`~ncsftc_control.create_ncs_iosystem`
+builds (plant, network, observer, controller, reference, fault, disturbance
+and noise, any of them replaced by another of the package's blocks), in
+sampled time, for many runs at once.  Each run ``r`` of a batch with base
+seed ``S`` uses the scenario seed ``S + r`` (the disturbance phases and the
+noise) and, with a packet channel, the channel realisation ``(S, r)``
+(:func:`run_seeds`).
+
+The engine has no dynamics of its own.  It builds the same interconnection
+as the one-run path :func:`simulate_interconnect`, with the per-run signals
+(disturbance, noise, channel) held for R runs at once, and steps it with
+:class:`~ncsftc_control.loop.evaluator.LoopEvaluator`, which calls every block's
+own update and output functions on states with a trailing runs axis
+(:mod:`~ncsftc_control._batching`), in the order the interconnection's
+direct feedthroughs define.  Its trajectories therefore equal those of
+:func:`simulate_interconnect` (python-control's
+:func:`~control.input_output_response` on the same blocks) to rounding.
+
+A run diverges at the first :math:`t_k` with :math:`|x_k| >` bound (or a
+state that is not finite), exactly where the plant block raises
+:class:`~ncsftc_control.SimulationDivergedError`; it stops there and the
+others continue.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from control import InputOutputSystem
+
+from .._batching import mark_batched, stack_runs
+from .._validation import as_scalar, check_scenario, multiple_of
+from ..blocks.faults import _as_profiles, fault_change_times, scenario_exogenous
+from ..design.placement import LoopGains
+from ..errors import SimulationDivergedError
+from ..model import check_model
+from ..network.spec import FilterSpec, NetworkSpec
+from .closedloop import create_ncs_iosystem
+from .evaluator import LoopEvaluator
+from .simulation import compute_metrics, signal_block, simulate, time_vector
+
+__all__ = ['simulate_batch', 'simulate_interconnect', 'BatchResult',
+           'run_seeds', 'mark_batched', 'SIGNALS', 'BLOCKS']
+
+#: Signals a batch can store, each of shape (runs, signals, samples).
+SIGNALS = ('y', 'yd', 'f', 'fhat', 'u', 'z')
+
+#: Blocks of the loop that :func:`simulate_batch` and
+#: :func:`simulate_interconnect` let a caller replace (as in
+#: :func:`~ncsftc_control.create_ncs_iosystem`).
+BLOCKS = ('plant', 'delay', 'observer', 'controller', 'reference', 'exogenous')
+
+
+def run_seeds(seed, run):
+    """Return the seeds of run `run` in a batch with base seed `seed`.
+
+    Parameters
+    ----------
+    seed : int
+        Base seed of the batch.
+    run : int
+        Run index.
+
+    Returns
+    -------
+    scenario_seed : int
+        Seed of the disturbance and noise, ``seed + run``.
+    channel_seed : tuple of int
+        ``(seed, run)``, the packet channel's realisation.
+    """
+    seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
+    run = as_scalar(run, 'run', integer=True, nonnegative=True)
+    return seed + run, (seed, run)
+
+
+def _check_common(model, gains, scenario, network, dt, blocks):
+    if model is None:
+        raise TypeError("model is required: pass the NCSModel to simulate; "
+                        "received None")
+    check_model(model)
+    check_scenario(scenario)
+    if gains is not None and not isinstance(gains, LoopGains):
+        raise TypeError(f"gains must be a LoopGains or None; received "
+                        f"{type(gains).__name__}")
+    for key, blk in blocks.items():
+        if key not in BLOCKS:
+            raise TypeError(f"unrecognized keywords: {key} (blocks that "
+                            f"can be replaced: {list(BLOCKS)})")
+        if blk is not None and not isinstance(blk, InputOutputSystem):
+            raise TypeError(f"{key} must be a python-control system; "
+                            f"received {type(blk).__name__}")
+    if isinstance(network, str) and network == 'mean':
+        network = None
+    if network is not None and blocks.get('delay') is not None:
+        raise ValueError("network and delay exclude each other: give the "
+                         "network as a spec or the delay block, not both")
+    if network is None:
+        network = FilterSpec()
+    if not isinstance(network, (NetworkSpec, FilterSpec)):
+        raise TypeError("network must be None or 'mean' (the mean-value "
+                        "filter), a FilterSpec or a NetworkSpec; received "
+                        f"{type(network).__name__}")
+    dt = as_scalar(dt, 'dt', positive=True)
+    if isinstance(network, NetworkSpec):
+        multiple_of(network.h, dt, 'h', 'dt')
+    return model, gains, network, dt
+
+
+def _loop(model, gains, scenario, network, dt, compensation, fault, seed,
+          runs, blocks, outputs=None):
+    """The loop of one run (`runs` an int) or of a batch (a 1-D int array).
+
+    The one place both engines build their interconnection: the same
+    blocks, with the disturbance, noise and channel of the given runs.
+    """
+    if np.ndim(runs) == 0:
+        sseed, (cseed, crun) = run_seeds(seed, runs)
+        exo = scenario_exogenous(model, scenario, sseed)
+        dist, noise, run_arg = exo['disturbance'], exo['noise'], crun
+    else:
+        exos = [scenario_exogenous(model, scenario, run_seeds(seed, r)[0])
+                for r in runs]
+        dist = stack_runs(e['disturbance'] for e in exos)
+        noise = stack_runs(e['noise'] for e in exos)
+        run_arg = [int(r) for r in runs]
+    blocks = dict(blocks)
+    if blocks.get('delay') is None:
+        blocks['delay'] = network.iosystem(model, seed, run_arg, dt)
+    return create_ncs_iosystem(model, gains=gains, scenario=scenario,
+                               fault=fault, disturbance=dist, noise=noise,
+                               dt=dt, compensation=compensation,
+                               outputs=outputs, **blocks)
+
+
+def simulate_interconnect(model, *, gains=None, scenario='case2-disturbed',
+                          seed=0, run=0, network=None, duration=100.0,
+                          dt=0.01, compensation=True, divergence_bound=1e6,
+                          fault=None, **blocks):
+    """Simulate one run of a batch through :func:`control.interconnect`.
+
+    The reference path of :func:`simulate_batch`: the same loop, with the
+    run's seeds (:func:`run_seeds`), stepped by :func:`simulate`.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    gains : LoopGains, optional
+        Default :func:`~ncsftc_control.loop.closedloop.default_gains`.
+    scenario : str, optional
+        One of :data:`~ncsftc_control.SCENARIOS`.
+    seed, run : int, optional
+        Base seed and run index.
+    network : None, 'mean', FilterSpec or NetworkSpec, optional
+        The mean-value filter (default: rate ``model.lam``) or a packet
+        channel.
+    duration, dt : float, optional
+        Length of the run and sample time (s).
+    compensation : bool, optional
+        False sets ``L3 = 0``.
+    divergence_bound : float, optional
+        State-norm bound of the plant.
+    fault : str, FaultProfile or list of FaultProfile, optional
+        Overrides the scenario's fault (as in :func:`create_ncs_iosystem`);
+        the scenario's disturbance and noise are kept.
+    **blocks : InputOutputSystem, optional
+        Replacements of the loop's ``plant``, ``delay``, ``observer``,
+        ``controller``, ``reference`` or ``exogenous`` block (as in
+        :func:`create_ncs_iosystem`), sampled at `dt`.
+
+    Returns
+    -------
+    dict
+        ``t``, ``y``, ``yd``, ``f``, ``fhat``, ``u``, ``z`` (arrays of shape
+        (signals, samples), truncated before the divergence time),
+        ``diverged``, ``diverged_at`` and ``diverged_norm`` (the state norm
+        the plant's test failed on).
+    """
+    model, gains, network, dt = _check_common(model, gains, scenario,
+                                              network, dt, blocks)
+    clsys = _loop(model, gains, scenario, network, dt, compensation, fault,
+                  seed, run, blocks)
+    T = time_vector(duration, dt)
+    params = {'plant_divergence_bound': float(divergence_bound)}
+    try:
+        resp = simulate(clsys, T, params=params)
+        out = {k: signal_block(resp, k) for k in SIGNALS}
+        out.update(t=T, diverged=False, diverged_at=None, diverged_norm=None)
+    except SimulationDivergedError as exc:
+        resp = getattr(exc, 'response', None)   # the run before t = exc.time
+        t = T[T < exc.time]
+        out = {k: (signal_block(resp, k)[:, :t.size] if resp is not None
+                   else None) for k in SIGNALS}
+        out.update(t=t, diverged=True, diverged_at=exc.time,
+                   diverged_norm=exc.norm)
+    return out
+
+
+@dataclass
+class BatchResult:
+    """Results of :func:`simulate_batch`.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Sample times (s).
+    runs : ndarray of int, shape (R,)
+        Run indices.
+    seed : int
+        Base seed.
+    scenario_seeds : ndarray of int, shape (R,)
+        Scenario seed of each run.
+    diverged : ndarray of bool, shape (R,)
+        True for each run that diverged.
+    diverged_at : ndarray, shape (R,)
+        Time of divergence (nan if none).
+    diverged_norm : ndarray, shape (R,)
+        State norm at the divergence (nan if none; inf for a state that is
+        not finite), as :class:`~ncsftc_control.SimulationDivergedError`
+        reports it for one run.
+    simulated_s : ndarray, shape (R,)
+        Simulated time of each run (diverging runs stop early).
+    signals : dict
+        Stored signals, name -> ndarray (R, signals, N); samples at and
+        after a run's divergence are nan.
+    metrics : list of dict
+        :func:`~ncsftc_control.loop.simulation.compute_metrics` of each run
+        (empty if not requested).
+    wall_s : float
+        Wall time of the batch.
+    """
+
+    t: np.ndarray
+    runs: np.ndarray
+    seed: int
+    scenario_seeds: np.ndarray
+    diverged: np.ndarray
+    diverged_at: np.ndarray
+    simulated_s: np.ndarray
+    diverged_norm: np.ndarray = None
+    signals: dict = field(default_factory=dict)
+    metrics: list = field(default_factory=list)
+    wall_s: float = 0.0
+
+    @property
+    def stable_fraction(self):
+        """Fraction of runs that did not diverge."""
+        return float(np.mean(~self.diverged)) if self.diverged.size else float('nan')
+
+    def __getattr__(self, name):
+        signals = self.__dict__.get('signals', {})
+        if name in signals:
+            return signals[name]
+        raise AttributeError(name)
+
+
+def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
+                   gains=None, network=None, duration=100.0, dt=0.01,
+                   compensation=True, divergence_bound=1e6,
+                   store=('y', 'fhat', 'u'), metrics=True, chunk_size=256,
+                   progress=None, fault=None, windows=None, **blocks):
+    r"""Simulate many runs of a sampled loop at once.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    runs : int or sequence of int, optional
+        Number of runs (indices ``0 .. runs-1``) or the run indices.
+    seed : int, optional
+        Base seed (see :func:`run_seeds`).
+    scenario : str, optional
+        One of :data:`~ncsftc_control.SCENARIOS` (default
+        ``'case2-disturbed'``).
+    gains : LoopGains, optional
+        Default :func:`~ncsftc_control.loop.closedloop.default_gains`.
+    network : None, 'mean', FilterSpec or NetworkSpec, optional
+        The mean-value filter (default: rate ``model.lam``) or a packet
+        channel.
+    duration : float, optional
+        Length of each run (s).
+    dt : float, optional
+        Sample time (s), > 0; the learning period and `h` must be multiples.
+    compensation : bool, optional
+        False sets ``L3 = 0``.
+    divergence_bound : float, optional
+        State-norm bound of the plant.
+    store : sequence of str, optional
+        Signals to keep (of :data:`SIGNALS`); () keeps none.
+    metrics : bool, optional
+        Compute each run's metrics (as :func:`run_scenario` does).
+    chunk_size : int, optional
+        Runs simulated together (memory about 50 kB per run and 10 s).
+    progress : callable, optional
+        Called with the number of runs finished after each chunk.
+    fault : str, FaultProfile or list of FaultProfile, optional
+        Overrides the scenario's fault (as in :func:`create_ncs_iosystem`);
+        the scenario's disturbance and noise are kept.
+    windows : sequence of (t0, t1), optional
+        RMS windows of the metrics (default: derived from `duration` and the
+        fault's change times, as :func:`~ncsftc_control.loop.simulation.compute_metrics`
+        does; a diverged run keeps the windows of the full run).
+    **blocks : InputOutputSystem, optional
+        Replacements of the loop's ``plant``, ``delay``, ``observer``,
+        ``controller``, ``reference`` or ``exogenous`` block, as in
+        :func:`create_ncs_iosystem` (for example the adaptive observer, the
+        PI law, or the learning observer with ``innovation='continuous'``),
+        sampled at `dt`.  The package's blocks are evaluated for all runs
+        at once; any other block one run at a time.
+
+    Returns
+    -------
+    BatchResult
+        Times, divergence, stored signals and metrics of every run.
+
+    Examples
+    --------
+    >>> import ncsftc_control as nc
+    >>> from ncsftc_control.loop.batch import simulate_batch
+    >>> robot = nc.single_link_robot()
+    >>> res = simulate_batch(robot, runs=2, duration=1.0,
+    ...                      gains=nc.design_pole_placement(robot))
+    >>> res.y.shape
+    (2, 2, 101)
+    """
+    t_start = time.perf_counter()
+    model, gains, network, dt = _check_common(model, gains, scenario,
+                                              network, dt, blocks)
+    if isinstance(runs, (int, np.integer)) and not isinstance(runs, bool):
+        runs = np.arange(as_scalar(runs, 'runs', integer=True, positive=True))
+    else:
+        runs = np.asarray(runs)
+        if runs.ndim != 1 or runs.size == 0 or runs.dtype.kind not in 'iu' \
+                or np.any(runs < 0):
+            raise ValueError("runs must be a positive count or a 1-D sequence "
+                             f"of run indices >= 0; received {runs!r}")
+    seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
+    store = tuple(store)
+    for name in store:
+        if name not in SIGNALS:
+            raise ValueError(f"store must list names of {list(SIGNALS)}; "
+                             f"received {name!r}")
+    chunk_size = as_scalar(chunk_size, 'chunk_size', integer=True,
+                           positive=True)
+    if progress is not None and not callable(progress):
+        raise TypeError("progress must be None or a callable taking the "
+                        f"number of runs finished; received {progress!r}")
+    if not isinstance(compensation, (bool, np.bool_)):
+        raise TypeError("compensation must be True or False; received "
+                        f"{compensation!r}")
+    bound = as_scalar(divergence_bound, 'divergence_bound', positive=True)
+    T = time_vector(duration, dt)
+    R = runs.size
+    res = BatchResult(t=T, runs=runs, seed=seed,
+                      scenario_seeds=seed + runs,
+                      diverged=np.zeros(R, dtype=bool),
+                      diverged_at=np.full(R, np.nan),
+                      simulated_s=np.zeros(R),
+                      diverged_norm=np.full(R, np.nan))
+    profiles = (scenario_exogenous(model, scenario, 0)['fault'] if fault is None
+                else _as_profiles(fault, model.l))
+    changes = fault_change_times(profiles)
+    per_channel = [sorted(float(c) for c in prof.change_times) for prof in profiles]
+    sizes = {'y': model.p, 'yd': model.p, 'f': model.l, 'fhat': model.l,
+             'u': model.m, 'z': model.m}
+    kept = tuple(dict.fromkeys(store + (('y', 'yd', 'f', 'fhat', 'u')
+                                        if metrics else ())))
+    labels = [f'{s}[{i}]' for s in kept for i in range(sizes[s])]
+    for name in store:
+        res.signals[name] = np.full((R, sizes[name], T.size), np.nan)
+    for start in range(0, R, chunk_size):
+        sel = slice(start, min(R, start + chunk_size))
+        clsys = _loop(model, gains, scenario, network, dt, compensation, fault,
+                      seed, runs[sel], blocks, outputs=labels)
+        rec, kdiv, norms = _step_batch(clsys, T, sel.stop - sel.start, bound)
+        res.diverged_norm[sel] = norms
+        res.diverged[sel] = kdiv >= 0
+        res.diverged_at[sel] = np.where(kdiv >= 0, T[np.maximum(kdiv, 0)],
+                                        np.nan)
+        res.simulated_s[sel] = np.where(kdiv >= 0, T[np.maximum(kdiv, 0)],
+                                        T[-1])
+        out, row = {}, 0
+        for name in kept:
+            out[name] = rec[:, row:row + sizes[name]]
+            row += sizes[name]
+        for name in store:
+            res.signals[name][sel] = out[name]
+        if metrics:
+            for j in range(rec.shape[0]):
+                k = kdiv[j]
+                if k >= 0:
+                    nk = int(np.sum(T < T[k])) if np.any(T < T[k]) else 2
+                else:
+                    nk = T.size
+                sig = {s: out[s][j][:, :nk] for s in ('y', 'yd', 'f', 'fhat',
+                                                      'u')}
+                res.metrics.append(compute_metrics(
+                    T[:nk], sig['y'], sig['yd'], sig['f'], sig['fhat'],
+                    sig['u'], changes, k >= 0, windows=windows,
+                    duration=float(T[-1] - T[0]),
+                    changes_per_channel=per_channel))
+        if progress is not None:
+            progress(sel.stop - sel.start)
+    res.wall_s = time.perf_counter() - t_start
+    return res
+
+
+def _step_batch(clsys, T, R, bound):
+    """Step the loop `clsys` (built for R runs) over `T`.
+
+    Returns the outputs, shape (R, noutputs, N), nan at and after a run's
+    divergence, the divergence step of each run (-1: none) and the state
+    norm the test failed on (nan: none).  A run
+    diverges where the plant's own test (``state_norm``, the test the plant
+    block applies to one run) fails, or, in a loop whose plant declares no
+    test, where a state is not finite; its state is then held at zero so it
+    cannot overflow while the others run.
+    """
+    clsys._update_params({'plant_divergence_bound': float(bound)})
+    ev = LoopEvaluator(clsys, runs=R)
+    X = np.zeros((ev.nstates, R))
+    rec = np.empty((T.size, clsys.noutputs, R))
+    kdiv = np.full(R, -1, dtype=np.int64)
+    norms = np.full(R, np.nan)
+    tested = bool(ev.state_norms(T[0], X))
+    dead = None                      # runs already stopped (None: none yet)
+    with np.errstate(over='ignore', invalid='ignore'):
+        for k, t in enumerate(T):
+            # The plant's test (a norm that is not finite fails it too); a
+            # loop without one: every state finite.
+            bad = None if tested else ~np.isfinite(X.sum(axis=0))
+            nrm_k = None if tested else np.where(bad, np.inf, np.nan)
+            for _, nrm, bnd in ev.state_norms(t, X):
+                fail = ~(nrm <= bnd)
+                if fail.any():
+                    if bad is None:
+                        bad, nrm_k = fail, np.where(fail, nrm, np.nan)
+                    else:
+                        nrm_k = np.where(fail & ~bad, nrm, nrm_k)
+                        bad = bad | fail
+            if bad is not None and dead is not None:
+                bad &= ~dead
+            if bad is not None and bad.any():
+                kdiv[bad] = k
+                norms[bad] = nrm_k[bad]
+                dead = bad if dead is None else dead | bad
+                if dead.all():
+                    break
+            if dead is not None:
+                X[:, dead] = 0.0
+            rec[k], X = ev.step(t, X)
+    rec = np.transpose(rec, (2, 1, 0))
+    for j in np.flatnonzero(kdiv >= 0):
+        rec[j, :, kdiv[j]:] = np.nan
+    return rec, kdiv, norms

@@ -1,0 +1,624 @@
+# montecarlo.py - Monte Carlo studies over seeds, scenarios and parameters
+r"""Monte Carlo studies of the loop, locally or on a dask.distributed cluster.
+
+A study is a list of *cases* (a scenario, a network, gains, a model: see
+:func:`grid`), each run for ``runs`` seeds with the batched engine
+(:func:`~ncsftc_control.loop.batch.simulate_batch`).  Run ``r`` of every case
+uses the scenario seed ``seed + r`` and the channel realisation
+``(seed, r)``, so a case's per-run results do not depend on where it runs:
+the runs are split into the same chunks locally and on a cluster.
+
+Every case names its model: there is no default plant.  Each run's metrics
+are :func:`~ncsftc_control.loop.simulation.compute_metrics` of its trajectories
+(RMS windows given by ``windows=``, by default derived from the duration
+and the fault change times).
+
+For each case :meth:`MonteCarloResult.summary` reports the stable fraction
+(:math:`1 -` fraction diverged), the statistics ``mean``, ``p05``,
+``p50``, ``p95`` of every metric over the **stable** runs only (a study
+whose runs all diverged has no metric statistics: they are NaN with count
+0), the diverged runs separately (their count, fraction and divergence
+times), and bands over time (mean and 5-95 % percentiles) of the tracking
+error of the first output, :math:`y_0 - y_{d,0}`, and of the fault
+estimate.
+"""
+
+import itertools
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validation import as_scalar, check_scenario, check_scenarios, reject_kwargs
+from ..blocks.faults import fault_change_times
+from ..defaults import DEFAULT_DT
+from ..model import NCSModel
+from ..network.spec import FilterSpec, NetworkSpec
+from .batch import simulate_batch
+from .closedloop import default_gains
+from .metrics import _check_window
+from .simulation import compute_metrics
+
+__all__ = ['Case', 'grid', 'run_monte_carlo', 'MonteCarloResult',
+           'summarize', 'flatten_metrics', 'plot_bands', 'connect_scheduler']
+
+
+@dataclass
+class Case:
+    """One configuration of a Monte Carlo study.
+
+    Attributes
+    ----------
+    name : str
+        Case label.
+    scenario : str
+        Named scenario.
+    network : FilterSpec or NetworkSpec or None
+        None: the mean-value filter with the model's rate.
+    gains : LoopGains or None
+        None: :func:`default_gains` of the model.
+    model : NCSModel
+        The plant (required: :func:`run_monte_carlo` rejects a case without
+        one).
+    compensation : bool
+        False runs the loop with ``L3 = 0``.
+    params : dict
+        Free-form labels (for example the mean delay), copied to each run.
+    """
+
+    name: str
+    scenario: str = 'case2-disturbed'
+    network: object = None
+    gains: object = None
+    model: object = None
+    compensation: bool = True
+    params: dict = field(default_factory=dict)
+
+
+def grid(scenarios=('case2-disturbed',), networks=None, gains=None,
+         model=None, compensation=True):
+    """Build the cases for every combination of scenarios, networks and gains.
+
+    Parameters
+    ----------
+    scenarios : sequence of str, optional
+        Named scenarios.
+    networks : dict of str to FilterSpec/NetworkSpec/None, optional
+        Default ``{'mean': None}``.
+    gains : dict of str to LoopGains/None, optional
+        Default ``{'default': None}``.
+    model : NCSModel
+        The plant of every case (required).
+    compensation : bool, optional
+        False runs the loop with ``L3 = 0``.
+
+    Returns
+    -------
+    list of Case
+        One case per combination.
+
+    Raises
+    ------
+    TypeError
+        If `model` is missing or not an NCSModel.
+    """
+    if not isinstance(model, NCSModel):
+        raise TypeError("model must be an NCSModel (grid has no default "
+                        f"model); received {type(model).__name__}")
+    networks = {'mean': None} if networks is None else dict(networks)
+    gains = {'default': None} if gains is None else dict(gains)
+    scenarios = check_scenarios(scenarios)
+    cases = []
+    for sc, (nname, net), (gname, gn) in itertools.product(
+            scenarios, networks.items(), gains.items()):
+        cases.append(Case(name=f"{sc}/{nname}/{gname}", scenario=sc,
+                          network=net, gains=gn, model=model,
+                          compensation=compensation,
+                          params={'scenario': sc, 'network': nname,
+                                  'gains': gname}))
+    return cases
+
+
+def flatten_metrics(metrics):
+    """Flatten a metric dict: list entries become ``name[i]``; None -> nan.
+
+    Parameters
+    ----------
+    metrics : dict
+        Metric dict of a run (values: numbers, lists or None).
+
+    Returns
+    -------
+    dict of str to float
+        One number per scalar metric or list entry (nan for None).
+    """
+    out = {}
+    for key, val in metrics.items():
+        if key == 'diverged':
+            continue
+        if isinstance(val, (list, tuple)):
+            for i, v in enumerate(val):
+                out[f'{key}[{i}]'] = float('nan') if v is None else float(v)
+        else:
+            out[key] = float('nan') if val is None else float(val)
+    return out
+
+
+def summarize(values):
+    """``mean``, ``p05``, ``p50``, ``p95`` and ``count`` of the finite values.
+
+    Parameters
+    ----------
+    values : array_like
+        Values (nan and None are left out).
+
+    Returns
+    -------
+    dict
+        NaN statistics (count 0) if no value is finite.
+    """
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {'mean': float('nan'), 'p05': float('nan'),
+                'p50': float('nan'), 'p95': float('nan'), 'count': 0}
+    p05, p50, p95 = np.percentile(x, [5, 50, 95])
+    return {'mean': float(np.mean(x)), 'p05': float(p05), 'p50': float(p50),
+            'p95': float(p95), 'count': int(x.size)}
+
+
+def _run_metrics(res, j, profiles, duration, windows):
+    """compute_metrics of run `j` of a BatchResult, truncated at its divergence."""
+    T = res.t
+    nk = T.size
+    if res.diverged[j]:
+        nk = max(2, int(np.sum(T < res.diverged_at[j])))
+    sig = {k: res.signals[k][j][:, :nk] for k in ('y', 'yd', 'f', 'fhat', 'u')}
+    return compute_metrics(T[:nk], sig['y'], sig['yd'], sig['f'], sig['fhat'],
+                           sig['u'], fault_change_times(profiles),
+                           bool(res.diverged[j]), windows=windows,
+                           duration=duration,
+                           changes_per_channel=[p.change_times
+                                                for p in profiles])
+
+
+def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None):
+    """Simulate one chunk of runs of a case (a picklable task)."""
+    from ..blocks.faults import scenario_exogenous
+    model = case.model
+    gains = default_gains(model) if case.gains is None else case.gains
+    res = simulate_batch(model, runs=np.asarray(runs), seed=seed,
+                         scenario=case.scenario, gains=gains,
+                         network=case.network, duration=duration, dt=dt,
+                         compensation=case.compensation,
+                         store=('y', 'yd', 'f', 'fhat', 'u'), metrics=False,
+                         chunk_size=max(1, len(runs)))
+    profiles = scenario_exogenous(model, case.scenario, seed)['fault']
+    per_run = []
+    for j, r in enumerate(res.runs):
+        row = {'case': case.name, 'run': int(r),
+               'seed': int(res.scenario_seeds[j]),
+               'diverged': bool(res.diverged[j]),
+               'diverged_at': (None if not res.diverged[j]
+                               else float(res.diverged_at[j])),
+               'simulated_s': float(res.simulated_s[j])}
+        row.update(case.params)
+        row.update(flatten_metrics(_run_metrics(res, j, profiles, duration,
+                                                windows)))
+        per_run.append(row)
+    sl = slice(None, None, keep_every)
+    err = res.y[:, 0, sl] - res.yd[:, 0, sl]
+    bands = {'t': res.t[sl], 'track_err': err, 'fhat': res.fhat[:, 0, sl]}
+    return {'per_run': per_run, 'bands': bands, 'wall_s': res.wall_s,
+            'simulated_s': float(np.sum(res.simulated_s))}
+
+
+@dataclass
+class MonteCarloResult:
+    """Results of :func:`run_monte_carlo`.
+
+    Attributes
+    ----------
+    cases : list of Case
+        The cases of the study.
+    runs, seed : int
+        Number of runs per case, and the base seed of the study.
+    per_run : list of dict
+        One row per (case, run): ``case``, ``run``, ``seed``, ``diverged``,
+        ``diverged_at``, ``simulated_s``, the case's params and the
+        flattened metrics.
+    bands : dict
+        Case name -> ``t``, and arrays (runs, samples) ``track_err`` and
+        ``fhat`` (decimated; nan after a run diverges).
+    failed : list of dict
+        Chunks that could not be computed (case, runs, error), if any.
+    wall_s : float
+        Wall time of the study (s).
+    simulated_s : float
+        Total simulated time over all runs (s).
+    engine : str
+        ``'local'`` or the scheduler address.
+    """
+
+    cases: list
+    runs: int
+    seed: int
+    per_run: list
+    bands: dict
+    failed: list = field(default_factory=list)
+    wall_s: float = 0.0
+    simulated_s: float = 0.0
+    engine: str = 'local'
+
+    def rows(self, case=None):
+        """Per-run rows, optionally of one case (by name).
+
+        Parameters
+        ----------
+        case : str, optional
+            Case name.
+
+        Returns
+        -------
+        list of dict
+            The per-run rows of the case.
+        """
+        return [r for r in self.per_run if case is None or r['case'] == case]
+
+    def stable_fraction(self, case=None):
+        """Fraction of runs (of one case, or all) that did not diverge.
+
+        Parameters
+        ----------
+        case : str, optional
+            Case name.
+
+        Returns
+        -------
+        float
+            Fraction of the case's runs that did not diverge.
+        """
+        rows = self.rows(case)
+        return float(np.mean([not r['diverged'] for r in rows])) if rows \
+            else float('nan')
+
+    def metric_names(self):
+        """Return the names of the flattened metrics.
+
+        Returns
+        -------
+        list of str
+            Metric names in a stable order.
+        """
+        skip = {'case', 'run', 'seed', 'diverged', 'diverged_at',
+                'simulated_s'}
+        skip |= {k for c in self.cases for k in c.params}
+        names = []
+        for r in self.per_run:
+            for k in r:
+                if k not in skip and k not in names:
+                    names.append(k)
+        return names
+
+    def summary(self, case=None):
+        """Summarise a case: every metric over its stable runs, the diverged runs apart.
+
+        Parameters
+        ----------
+        case : str, optional
+            Default: all runs together.
+
+        Returns
+        -------
+        dict
+            ``runs``
+                Number of runs.
+            ``stable_fraction``
+                Fraction of the runs that did not diverge.
+            ``stable_runs``, ``diverged_runs``
+                Their counts.
+            ``diverged_fraction``
+                ``diverged_runs / runs``.
+            ``diverged_at_s``
+                Divergence time of each diverged run (s), sorted.
+            ``metrics``
+                Name -> :func:`summarize` dict **over the stable runs only**
+                (within them, over the runs where the metric is defined: its
+                ``count``).  With no stable run every statistic is NaN with
+                ``count`` 0: metrics of diverged runs describe truncated
+                trajectories and are never averaged in.  The entry
+                ``diverged_at`` summarises the divergence times of the
+                diverged runs.
+        """
+        rows = self.rows(case)
+        stable = [r for r in rows if not r['diverged']]
+        times = sorted(float(r['diverged_at']) for r in rows if r['diverged']
+                       and r['diverged_at'] is not None)
+        n_div = len(rows) - len(stable)
+        out = {'runs': len(rows), 'stable_fraction': self.stable_fraction(case),
+               'stable_runs': len(stable), 'diverged_runs': n_div,
+               'diverged_fraction': (n_div / len(rows) if rows
+                                     else float('nan')),
+               'diverged_at_s': times, 'metrics': {}}
+        for name in self.metric_names():
+            out['metrics'][name] = summarize([r.get(name, np.nan)
+                                              for r in stable])
+        out['metrics']['diverged_at'] = summarize(times)
+        return out
+
+    def table(self):
+        """One summary line per case: name, stable fraction, median tracking RMS.
+
+        The RMS is that of the first output over the last RMS window (the
+        latest-ending ``track_rms_{t0}_{t1}``), over the stable runs.
+
+        Returns
+        -------
+        list of dict
+            Keys ``case``, ``runs``, ``stable_fraction``, ``stable_runs``,
+            ``diverged_runs``, ``'<rms key>[0] p50'`` and the case's params.
+        """
+        rms_keys = [k for k in self.metric_names()
+                    if k.startswith('track_rms_') and k.endswith('[0]')]
+        key = max(rms_keys, key=_window_end, default=None)
+        out = []
+        for c in self.cases:
+            s = self.summary(c.name)
+            row = {'case': c.name, 'runs': s['runs'],
+                   'stable_fraction': s['stable_fraction'],
+                   'stable_runs': s['stable_runs'],
+                   'diverged_runs': s['diverged_runs']}
+            if key is not None:
+                row[f'{key} p50'] = s['metrics'].get(key, {}).get('p50')
+            row.update(c.params)
+            out.append(row)
+        return out
+
+
+def _window_end(key):
+    # 'track_rms_60_100[0]' -> (100.0, 60.0): sort by end, then start
+    t0, t1 = key[len('track_rms_'):].split('[')[0].split('_')
+    return float(t1), float(t0)
+
+
+def connect_scheduler(scheduler, timeout=10.0):
+    """Connect a dask.distributed client to `scheduler`.
+
+    Parameters
+    ----------
+    scheduler : str or distributed.Client
+        Address such as ``'tcp://127.0.0.1:8786'``, or a client.
+    timeout : float, optional
+        Seconds to wait for the scheduler.
+
+    Returns
+    -------
+    distributed.Client
+        The connected client.
+
+    Raises
+    ------
+    ImportError
+        If dask.distributed is not installed (``pip install
+        ncsftc_control[dask]``).
+    ConnectionError
+        If the scheduler cannot be reached; the message names `scheduler`.
+    """
+    try:
+        from distributed import Client
+    except ImportError as exc:  # pragma: no cover - optional extra
+        raise ImportError("scheduler needs dask.distributed: pip install "
+                          "'ncsftc_control[dask]'") from exc
+    if isinstance(scheduler, Client):
+        return scheduler
+    if not isinstance(scheduler, str) or not scheduler:
+        raise TypeError("scheduler must be an address string such as "
+                        "'tcp://127.0.0.1:8786' or a distributed.Client; "
+                        f"received {scheduler!r}")
+    try:
+        return Client(scheduler, timeout=f"{float(timeout)}s",
+                      set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        raise ConnectionError(
+            f"scheduler: cannot reach the dask scheduler at {scheduler!r} "
+            f"within {timeout:g} s ({type(exc).__name__}: {exc})") from None
+
+
+def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
+                    dt=DEFAULT_DT, scheduler=None, progress=True,
+                    chunk_size=100, keep_every=10, retries=2, timeout=5.0,
+                    windows=None, **kwargs):
+    """Run every case for `runs` seeds; locally or on a dask cluster.
+
+    Parameters
+    ----------
+    cases : list of Case
+        The study (required; :func:`grid` builds one): each case names its
+        model.
+    runs : int, optional
+        Runs per case.
+    seed : int, optional
+        Base seed (run ``r``: scenario seed ``seed + r``, channel
+        ``(seed, r)``).
+    duration, dt : float, optional
+        Length of each run and sample time (s).
+    scheduler : str or distributed.Client, optional
+        None (default): in-process.  Otherwise the address of a
+        dask.distributed scheduler; chunks are submitted as tasks with
+        `retries` (a task on a lost worker is re-run elsewhere; a chunk
+        that still fails is listed in ``failed``, its runs missing).
+    progress : bool, optional
+        Show a tqdm progress bar (runs done).
+    chunk_size : int, optional
+        Runs per task (the same locally and on a cluster).
+    keep_every : int, optional
+        Decimation of the stored bands.
+    retries : int, optional
+        Retries of a failed task on the cluster.
+    timeout : float, optional
+        Seconds to wait for the scheduler.
+    windows : sequence of (t0, t1), optional
+        RMS windows of every run's metrics (s); default derived from
+        `duration` and the fault change times
+        (:func:`~ncsftc_control.loop.metrics.default_rms_windows`).
+    **kwargs
+        Unrecognised keywords raise ``TypeError`` (as in python-control).
+
+    Returns
+    -------
+    MonteCarloResult
+        Per-run rows, summaries and bands.
+
+    Raises
+    ------
+    TypeError
+        If `cases` is missing, or a case has no model.
+    """
+    reject_kwargs(kwargs)
+    if cases is None:
+        raise TypeError("cases must be a list of Case (there is no default "
+                        "study: build one with grid(model=...)); received None")
+    cases = list(cases)
+    for k, c in enumerate(cases):
+        if not isinstance(c, Case):
+            raise TypeError(f"cases[{k}] must be a Case; received "
+                            f"{type(c).__name__}")
+        check_scenario(c.scenario, f"cases[{k}].scenario")
+        if not isinstance(c.model, NCSModel):
+            raise TypeError(f"cases[{k}].model must be an NCSModel (a case "
+                            "names its model); received "
+                            f"{type(c.model).__name__}")
+        if c.network is not None and not isinstance(c.network,
+                                                     (FilterSpec, NetworkSpec)):
+            raise TypeError(f"cases[{k}].network must be None, a FilterSpec "
+                            f"or a NetworkSpec; received "
+                            f"{type(c.network).__name__}")
+    if len({c.name for c in cases}) != len(cases):
+        raise ValueError("cases must have distinct names")
+    runs = as_scalar(runs, 'runs', integer=True, positive=True)
+    seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
+    duration = as_scalar(duration, 'duration', positive=True)
+    dt = as_scalar(dt, 'dt', positive=True)
+    chunk_size = as_scalar(chunk_size, 'chunk_size', integer=True,
+                           positive=True)
+    keep_every = as_scalar(keep_every, 'keep_every', integer=True,
+                           positive=True)
+    if windows is not None:
+        windows = [_check_window(w, f'windows[{k}]')
+                   for k, w in enumerate(windows)]
+    tasks = [(ci, list(range(s, min(runs, s + chunk_size))))
+             for ci in range(len(cases)) for s in range(0, runs, chunk_size)]
+    bar = _progress(progress, runs * len(cases))
+    t0 = time.perf_counter()
+    outputs, failed = {}, []
+    engine = 'local'
+    if scheduler is None:
+        for ti, (ci, rr) in enumerate(tasks):
+            outputs[ti] = _run_chunk(cases[ci], rr, seed, duration, dt,
+                                     keep_every, windows)
+            bar.update(len(rr))
+    else:
+        client = connect_scheduler(scheduler, timeout)
+        engine = str(getattr(client.scheduler, 'address', scheduler))
+        from distributed import as_completed
+        futs = {}
+        for ti, (ci, rr) in enumerate(tasks):
+            fut = client.submit(_run_chunk, cases[ci], rr, seed, duration, dt,
+                                keep_every, windows, retries=retries,
+                                pure=False,
+                                key=f"ncsftc-mc-{ti}-{time.time_ns()}")
+            futs[fut.key] = (ti, fut)
+        for fut in as_completed([f for _, f in futs.values()],
+                                loop=client.loop):
+            ti, _ = futs[fut.key]
+            ci, rr = tasks[ti]
+            try:
+                outputs[ti] = fut.result()
+            except Exception as exc:  # noqa: BLE001 - reported, not lost
+                failed.append({'case': cases[ci].name, 'runs': rr,
+                               'error': f"{type(exc).__name__}: {exc}"})
+            bar.update(len(rr))
+        if isinstance(scheduler, str):
+            client.close()
+    bar.close()
+    per_run, bands, sim_s = [], {}, 0.0
+    for ti in sorted(outputs):
+        ci, _ = tasks[ti]
+        out = outputs[ti]
+        per_run.extend(out['per_run'])
+        sim_s += out['simulated_s']
+        b = bands.setdefault(cases[ci].name, {'t': out['bands']['t'],
+                                              'track_err': [], 'fhat': []})
+        b['track_err'].append(out['bands']['track_err'])
+        b['fhat'].append(out['bands']['fhat'])
+    for b in bands.values():
+        b['track_err'] = np.concatenate(b['track_err'])
+        b['fhat'] = np.concatenate(b['fhat'])
+    return MonteCarloResult(cases=cases, runs=runs, seed=seed,
+                            per_run=per_run, bands=bands, failed=failed,
+                            wall_s=time.perf_counter() - t0,
+                            simulated_s=sim_s, engine=engine)
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
+def _progress(progress, total):
+    if not progress:
+        return _NoBar()
+    from tqdm.auto import tqdm
+    return tqdm(total=total, unit='run', desc='Monte Carlo')
+
+
+def plot_bands(result, signal='track_err', cases=None, ax=None):
+    """Plot the mean over runs with a 5-95 % band, per case.
+
+    Diverged runs contribute until they diverge (nan afterwards is
+    ignored), so late bands describe the surviving runs.
+
+    Parameters
+    ----------
+    result : MonteCarloResult
+        The study.
+    signal : {'track_err', 'fhat'}, optional
+    cases : list of str, optional
+        Case names (default all).
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw on (default: new figure).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The axes drawn on.
+    """
+    if signal not in ('track_err', 'fhat'):
+        raise ValueError("signal must be 'track_err' or 'fhat'; received "
+                         f"{signal!r}")
+    import matplotlib.pyplot as plt
+    if ax is None:
+        _, ax = plt.subplots(figsize=(8, 3.5))
+    names = list(result.bands) if cases is None else list(cases)
+    for name in names:
+        if name not in result.bands:
+            raise ValueError(f"cases must list names of {list(result.bands)};"
+                             f" received {name!r}")
+        b = result.bands[name]
+        x = b[signal]
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', RuntimeWarning)
+            mean = np.nanmean(x, axis=0)
+            lo, hi = np.nanpercentile(x, [5, 95], axis=0)
+        line, = ax.plot(b['t'], mean, label=f"{name} (mean)")
+        ax.fill_between(b['t'], lo, hi, color=line.get_color(), alpha=0.25,
+                        label=f"{name} (5-95 %)")
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel({'track_err': r'$y_0 - y_{d,0}$',
+                   'fhat': r'$\hat f$'}[signal])
+    ax.legend(fontsize='small')
+    return ax
