@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.blocks import faults, network
+from ncsftc_control import network
+from ncsftc_control.blocks import faults
 from ncsftc_control.cli import _Outputs, _write_json, main
 from ncsftc_control.design import fault_dc_gain, regulator_feedforward
 from ncsftc_control.design.lmi import certify_decay_rate, design_lmi
