@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 import ncsftc_control as nc
-from ncsftc_control.diagnosis.study import (
+from ncsftc_control.diagnosis import (
     Diagnoser,
     calibrate_threshold,
     diagnosis_report,

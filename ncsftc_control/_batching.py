@@ -27,6 +27,8 @@ a time: correct, but at the speed of a Python loop over runs.
 
 import numpy as np
 
+from ._compat import get_mark, set_mark
+
 __all__ = []
 
 
@@ -67,34 +69,34 @@ def mark_batched(sys, *, feedthrough=None, state_norm=None, runs=None):
     >>> mark_batched(gain, feedthrough=[0]) is gain
     True
     """
-    sys._ncs_batched = True
+    set_mark(sys, 'batched', True)
     if feedthrough is not None:
-        sys._ncs_feedthrough = sorted(int(k) for k in feedthrough)
+        set_mark(sys, 'feedthrough', sorted(int(k) for k in feedthrough))
     if state_norm is not None:
-        sys._ncs_state_norm = state_norm
+        set_mark(sys, 'state_norm', state_norm)
     if runs is not None:
-        sys._ncs_runs = int(runs)
+        set_mark(sys, 'runs', int(runs))
     return sys
 
 
 def is_batched(sys):
     """True if `sys`'s functions accept a trailing runs axis."""
-    return bool(getattr(sys, '_ncs_batched', False))
+    return bool(get_mark(sys, 'batched', False))
 
 
 def block_runs(sys):
     """R of a block built for R runs at once, else None."""
-    return getattr(sys, '_ncs_runs', None)
+    return get_mark(sys, 'runs')
 
 
 def declared_feedthrough(sys):
     """The inputs with a direct feedthrough, if `sys` declares them, else None."""
-    return getattr(sys, '_ncs_feedthrough', None)
+    return get_mark(sys, 'feedthrough')
 
 
 def state_norm_of(sys):
     """The block's ``state_norm(t, x, params)`` (the plant's), else None."""
-    return getattr(sys, '_ncs_state_norm', None)
+    return get_mark(sys, 'state_norm')
 
 
 class ColumnStack:

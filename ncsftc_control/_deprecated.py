@@ -20,7 +20,7 @@ import sys
 import types
 import warnings
 
-__all__ = ['OLD_MODULES', 'forwarder', 'install']
+__all__ = ['OLD_MODULES', 'forwarder', 'install', 'keep_names', 'warn_moved']
 
 PACKAGE = 'ncsftc_control'
 
@@ -41,7 +41,7 @@ OLD_MODULES = {
     'design': ('design.gains', 'design.placement', 'design.checks', 'design.lmi_loop'),
     'gainchecks': ('design.checks',),
     'lmi': ('design.lmi', 'design.lmi_loop', 'design.lmi_solve', 'design.lmi_observer',
-            'design.lmi_controller', 'design.checks', 'studies.reproduce'),
+            'design.lmi_controller', 'design.checks', 'studies.reproduce', 'model'),
     'lmi_solve': ('design.lmi_solve',),
     'lmi_observer': ('design.lmi_observer',),
     'lmi_controller': ('design.lmi_controller',),
@@ -50,14 +50,14 @@ OLD_MODULES = {
     'distributions': ('network.distributions',),
     'loss': ('network.loss',),
     'channel': ('network.channel',),
-    'network': ('network.spec',),
+    'network': ('network.spec', 'network.delaymodels'),
     'delaymodels': ('network.delaymodels',),
     'closedloop': ('loop.closedloop', 'design.lmi_loop'),
     'evaluator': ('loop.evaluator',),
     'simulation': ('loop.simulation',),
     'metrics': ('loop.metrics',),
     'batch': ('loop.batch',),
-    'montecarlo': ('loop.montecarlo',),
+    'montecarlo': ('loop.tasks', 'loop.metrics', 'loop.montecarlo'),
     'agechain': ('analysis.agechain',),
     'jumpsystem': ('analysis.jumpsystem',),
     'msanalysis': ('analysis.msanalysis',),
@@ -65,7 +65,7 @@ OLD_MODULES = {
     'netdesign': ('analysis.netdesign',),
     'diagnosis': ('diagnosis.residuals', 'diagnosis.evaluation', 'diagnosis.decision',
                   'diagnosis.thresholds', 'diagnosis.accommodation'),
-    'diagnosis_study': ('diagnosis.study', 'diagnosis.calibration',
+    'diagnosis_study': ('diagnosis.study', 'diagnosis.calibration', 'diagnosis.runs',
                         'diagnosis.statistics', 'diagnosis.report'),
     'actuator_study': ('studies.actuator_study',),
     'reproduce': ('studies.reproduce',),
@@ -73,17 +73,39 @@ OLD_MODULES = {
 }
 
 
+def warn_moved(old, new, stacklevel=3):
+    """Warn :class:`DeprecationWarning` that `old` moved to `new`.
+
+    Parameters
+    ----------
+    old, new : str
+        Dotted paths of the old and the new home.
+    stacklevel : int, optional
+        Passed to :func:`warnings.warn`; the default 3 points at the code
+        that used the old path through a module ``__getattr__``.
+    """
+    warnings.warn(f"{old} moved to {new}; the old path works until version 0.3",
+                  DeprecationWarning, stacklevel=stacklevel)
+
+
 def _find(old, name):
     """Return ``(module path, object)`` of `name` of old module `old`."""
+    mods = []
     for new in OLD_MODULES[old]:
         try:
-            mod = importlib.import_module(f'{PACKAGE}.{new}')
+            mods.append(importlib.import_module(f'{PACKAGE}.{new}'))
         except ModuleNotFoundError as exc:
             if exc.name != f'{PACKAGE}.{new}':
                 raise
-            continue
+    for mod in mods:
         if name in vars(mod):
             return mod.__name__, vars(mod)[name]
+    for mod in mods:       # a name its new module keeps as a deprecated alias
+        if '__getattr__' in vars(mod):
+            try:
+                return mod.__name__, getattr(mod, name)
+            except AttributeError:
+                pass
     raise AttributeError(f"module '{PACKAGE}.{old}' has no attribute {name!r}")
 
 
@@ -109,8 +131,7 @@ def forwarder(old, exported=()):
         if name.startswith('__') or name in exported:
             raise AttributeError(f"module '{PACKAGE}.{old}' has no attribute {name!r}")
         home, obj = _find(old, name)
-        warnings.warn(f"{PACKAGE}.{old}.{name} moved to {home}.{name}; the old path "
-                      "works until version 0.3", DeprecationWarning, stacklevel=2)
+        warn_moved(f'{PACKAGE}.{old}.{name}', f'{home}.{name}')
         return obj
 
     return __getattr__
@@ -129,9 +150,8 @@ class _ShimLoader(importlib.abc.Loader):
         homes = ', '.join(f'{PACKAGE}.{new}' for new in OLD_MODULES[self.old])
         module.__doc__ = f"Deprecated path of {homes}."
         module.__getattr__ = forwarder(self.old)
-        warnings.warn(f"module {PACKAGE}.{self.old} moved to "
-                      f"{PACKAGE}.{OLD_MODULES[self.old][0]}; the old path works until "
-                      "version 0.3", DeprecationWarning, stacklevel=2)
+        warn_moved(f'module {PACKAGE}.{self.old}', f'{PACKAGE}.{OLD_MODULES[self.old][0]}',
+                   stacklevel=2)
 
 
 class _ShimFinder(importlib.abc.MetaPathFinder):
@@ -152,3 +172,31 @@ def install():
     """Put the finder of the old module paths on :data:`sys.meta_path` (once)."""
     if not any(isinstance(f, _ShimFinder) for f in sys.meta_path):
         sys.meta_path.append(_ShimFinder())
+
+
+class _Package(types.ModuleType):
+    """The package module, keeping names that an old module path would shadow."""
+
+    _kept = frozenset()
+
+    def __setattr__(self, name, value):
+        # importing the old module ``ncsftc_control.diagnosis_study`` binds the
+        # module to the package's attribute of that name; the name means the
+        # function ``diagnosis_study`` (as it did), so the binding is skipped
+        if name in self._kept and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+def keep_names(package, names):
+    """Keep the package attributes `names` from being rebound to old modules.
+
+    Parameters
+    ----------
+    package : module
+        The package module (``sys.modules['ncsftc_control']``).
+    names : iterable of str
+        Names that are both an old module and a function of the package.
+    """
+    package.__class__ = _Package
+    type.__setattr__(_Package, '_kept', frozenset(names))

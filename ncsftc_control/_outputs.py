@@ -7,6 +7,8 @@ a failure leaves no partial output and never truncates an existing file.
 """
 
 import json
+import os
+import tempfile
 
 import numpy as np
 
@@ -38,8 +40,6 @@ class StagedOutputs:
         self._create = create_folders
 
     def _temp(self, path):
-        import os
-        import tempfile
         folder = os.path.dirname(os.path.abspath(path))
         if not os.path.isdir(folder):
             if not self._create:
@@ -70,18 +70,15 @@ class StagedOutputs:
 
     def figure(self, fig, path, **kwargs):
         """Stage a matplotlib figure (format from the file's extension)."""
-        import os
         fmt = os.path.splitext(path)[1].lstrip('.') or 'png'
         fig.savefig(self._temp(path), format=fmt, **kwargs)
 
     def file(self, src, path):
         """Stage the existing file `src` (moved into place at commit)."""
-        import os
         os.replace(src, self._temp(path))
 
     def commit(self):
         """Rename every staged file into place."""
-        import os
         umask = os.umask(0)
         os.umask(umask)
         for tmp, final in self._staged:
@@ -91,7 +88,6 @@ class StagedOutputs:
 
     def discard(self):
         """Remove the staged files (and the folders made for them)."""
-        import os
         for tmp, _ in self._staged:
             if os.path.exists(tmp):
                 os.remove(tmp)

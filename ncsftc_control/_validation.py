@@ -11,6 +11,8 @@ import numbers
 import numpy as np
 from control.exception import ControlArgument
 
+from ._compat import get_mark, set_mark
+
 __all__ = []
 
 
@@ -248,7 +250,7 @@ def declare_params(sys, schema):
     The block's own default parameters (``sys.params``) are validated now.
     Returns `sys`.
     """
-    sys._ncs_param_schema = dict(schema)
+    set_mark(sys, 'param_schema', dict(schema))
     for key, value in sys.params.items():
         if key in schema:
             sys.params[key] = schema[key](value, f"params[{key!r}]")
@@ -309,7 +311,7 @@ def check_params(sys, params, name="params"):
                 f"{name} keys must be str; received the key {key!r}")
     known, open_ended = set(), False
     for blk, local in _leaves(sys, params):
-        schema = getattr(blk, '_ncs_param_schema', None)
+        schema = get_mark(blk, 'param_schema')
         if schema is None:
             if isinstance(blk, StateSpace):
                 continue
@@ -373,62 +375,6 @@ def reject_kwargs(kwargs):
     """Raise the python-control error for leftover keyword arguments."""
     if kwargs:
         raise TypeError("unrecognized keywords: " + ", ".join(sorted(kwargs)))
-
-
-def check_scenario(scenario, name='scenario'):
-    """Return `scenario` if it names a scenario of :data:`~ncsftc_control.blocks.faults.SCENARIOS`.
-
-    The one check of scenario names: every function taking a scenario name
-    calls it, so the message is the same everywhere.
-
-    Parameters
-    ----------
-    scenario : str
-        The value to check.
-    name : str, optional
-        Argument name used in the message (e.g. ``'scenarios[2]'``).
-
-    Returns
-    -------
-    str
-
-    Raises
-    ------
-    TypeError
-        If `scenario` is not a str.
-    ValueError
-        If it is not a scenario name.
-    """
-    from .blocks.faults import SCENARIOS
-    if not isinstance(scenario, str):
-        raise ControlArgument(
-            f"{name} must be a scenario name, one of {list(SCENARIOS)}; "
-            f"received {scenario!r} ({type(scenario).__name__})")
-    if scenario not in SCENARIOS:
-        raise ValueError(f"{name} must be one of {list(SCENARIOS)}; received "
-                         f"{scenario!r}")
-    return scenario
-
-
-def check_scenarios(scenarios, name='scenarios'):
-    """Return `scenarios` as a tuple after :func:`check_scenario` of each entry.
-
-    Parameters
-    ----------
-    scenarios : sequence of str
-    name : str, optional
-        Argument name; entries are reported as ``name[k]``.
-
-    Returns
-    -------
-    tuple of str
-    """
-    if isinstance(scenarios, str) or not hasattr(scenarios, '__iter__'):
-        raise ControlArgument(
-            f"{name} must be a sequence of scenario names; received "
-            f"{scenarios!r} ({type(scenarios).__name__})")
-    return tuple(check_scenario(sc, f"{name}[{k}]")
-                 for k, sc in enumerate(scenarios))
 
 
 def finite_or_none(value):

@@ -24,6 +24,7 @@ with :math:`\bar A = [[A, B], [0, -\lambda I_m]]`,
 
 import numpy as np
 
+from ._plantfit import fit_iosystem
 from ._validation import as_matrix, as_scalar, as_vector, reject_kwargs
 
 __all__ = ['NCSModel', 'AugmentedModel', 'pbh_observable', 'check_model']
@@ -190,7 +191,6 @@ class NCSModel:
 
         """
         reject_kwargs(kwargs)
-        from ._plantfit import fit_iosystem
         parts = fit_iosystem(sys, E, xeq=xeq, ueq=ueq, region=region,
                              samples=samples, seed=seed)
         model = cls(parts['A'], parts['B'], parts['C'], parts['E'],

@@ -15,7 +15,7 @@ import pytest
 
 import ncsftc_control as nc
 from ncsftc_control import network
-from ncsftc_control.blocks import faults
+from ncsftc_control.blocks import faults, scenarios
 from ncsftc_control.cli import _Outputs, _write_json, main
 from ncsftc_control.design import fault_dc_gain, regulator_feedforward
 from ncsftc_control.design.lmi import certify_decay_rate, design_lmi
@@ -440,8 +440,7 @@ API_CASES = [
      ValueError, r'rate must be > 0'),
     ('noise-std-negative', lambda: faults.GaussianNoise(-1.0, 0.01),
      ValueError, r'std must be >= 0'),
-    ('scenario-exogenous-name', lambda: faults.scenario_exogenous(ROBOT,
-                                                                  'storm'),
+    ('scenario-exogenous-name', lambda: scenarios.scenario_exogenous(ROBOT, 'storm'),
      ValueError, r"scenario must be one of .*'storm'"),
     # --- design functions (their obvious arguments) --------------------------
     ('pole-placement-tau1', lambda: nc.design_pole_placement(ROBOT, tau1=0),

@@ -11,7 +11,7 @@ from ncsftc_control.robot import PAPER_GAINS
 def test_matching_gain_paper_value(robot):
     """Audit: exact cancellation needs L3 = (B+ E)(1 + L2_5) = 0.661 with the printed L2."""
     L2 = PAPER_GAINS['L2']['value']
-    L3 = nc.fault_matching_gain(robot, L2)
+    L3 = nc.design.fault_matching_gain(robot, L2)
     Bp_E = (np.linalg.pinv(robot.B) @ robot.E)[0, 0]
     assert L3[0, 0] == pytest.approx(Bp_E * (1 + L2[0, 4]), rel=1e-12)
     # the same number from the paper's printed data alone: B = 21.6 e2 and
@@ -53,7 +53,7 @@ def test_regulator_feedforward_solves_equations(robot):
     g = nc.design_pole_placement(robot)
     aug = robot.augmented()
     S, Q, _ = nc.sine_exosystem()
-    N, Pi = nc.regulator_feedforward(robot, g.L2, S, Q)
+    N, Pi = nc.design.regulator_feedforward(robot, g.L2, S, Q)
     Gff = N - g.L2 @ Pi
     np.testing.assert_allclose(Pi @ S, aug.A_lin @ Pi + aug.B @ Gff, atol=1e-9)
     np.testing.assert_allclose(aug.C @ Pi, Q, atol=1e-9)
@@ -70,7 +70,7 @@ def test_regulator_inconsistent_reference_raises(robot):
     g = nc.design_pole_placement(robot)
     S, _, _ = nc.sine_exosystem()
     with pytest.raises(ValueError, match='the regulator equations have no solution'):
-        nc.regulator_feedforward(robot, g.L2, S, [[1.0, 0], [1.0, 0]])
+        nc.design.regulator_feedforward(robot, g.L2, S, [[1.0, 0], [1.0, 0]])
 
 
 def test_default_poles():
@@ -82,11 +82,11 @@ def test_default_poles():
 
 def test_design_errors(robot):
     with pytest.raises(ValueError, match='poles must list 6 poles; received 2'):
-        nc.place_joint_observer(robot, [-1, -2])
+        nc.design.place_joint_observer(robot, [-1, -2])
     with pytest.raises(ValueError, match='open left half plane'):
-        nc.place_state_feedback(robot, [1, -2, -3, -4, -5])
+        nc.design.place_state_feedback(robot, [1, -2, -3, -4, -5])
     with pytest.raises(ValueError, match='Abar - Bbar L2 must be Hurwitz'):
-        nc.fault_matching_gain(robot, [[0, 0, 0, 0, -5.0]])
+        nc.design.fault_matching_gain(robot, [[0, 0, 0, 0, -5.0]])
     with pytest.raises(TypeError, match='unrecognized keywords: speed'):
         nc.design_pole_placement(robot, speed=3)
     with pytest.raises(ValueError, match='tau1 must be > 0'):

@@ -1,4 +1,4 @@
-"""Tests of ncsftc_control.diagnosis and ncsftc_control.diagnosis.study.
+"""Tests of ncsftc_control.diagnosis: residuals, evaluation, decision, thresholds, studies.
 
 Every expected number is derived independently of the code under test; where
 it comes from is said next to it.
@@ -30,32 +30,28 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
+from ncsftc_control.design import fault_matching_gain, place_state_feedback
+from ncsftc_control.design.checks import fault_dc_gain
 from ncsftc_control.diagnosis import (
     Decision,
+    Diagnoser,
     FilterEvaluator,
     RMSEvaluator,
     analytic_threshold,
+    calibrate_threshold,
     create_decision_iosystem,
     create_evaluator_iosystem,
     create_residual_iosystem,
-    decide,
-    evaluate,
-    fault_signature,
-    held_statistic,
-    hinf_norm,
-    isolate,
-    peak_to_peak_gain,
-)
-from ncsftc_control.diagnosis.study import (
-    Diagnoser,
-    _block_quantile,
-    calibrate_threshold,
     diagnosis_study,
+    fault_signature,
     plot_detection_time,
     plot_roc,
-    rate_per_hour,
-    wilson_interval,
 )
+from ncsftc_control.diagnosis.decision import decide, held_statistic, isolate
+from ncsftc_control.diagnosis.evaluation import evaluate
+from ncsftc_control.diagnosis.residuals import hinf_norm
+from ncsftc_control.diagnosis.statistics import _block_quantile, rate_per_hour, wilson_interval
+from ncsftc_control.diagnosis.thresholds import peak_to_peak_gain
 from ncsftc_control.loop.batch import simulate_batch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -72,9 +68,9 @@ def hand_gains(model, L1, Gam):
     Gamma = np.zeros((l, p))
     for j, g in enumerate(Gam):
         Gamma[j, min(j, p - 1)] = g
-    L2 = nc.place_state_feedback(model, -np.arange(2.0, 2.0 + nb))
+    L2 = place_state_feedback(model, -np.arange(2.0, 2.0 + nb))
     return nc.LoopGains(L=L, K1=np.eye(l), K2=TAU1 * Gamma, tau1=TAU1, L2=L2,
-                        L3=nc.fault_matching_gain(model, L2),
+                        L3=fault_matching_gain(model, L2),
                         D=np.zeros((model.m, p)),
                         feedforward=np.zeros((model.m, 2)),
                         S=np.array([[0.0, 1.0], [-1.0, 0.0]]),
@@ -194,11 +190,11 @@ def test_two_pendulums_isolable_at_dc_only():
 
 def test_robot_signature_dc_gain_matches_the_learning_law_formula(robot,
                                                                   pp_gains):
-    # design.fault_dc_gain: Z_ss/f = (I - K1 + K2 G)^-1 K2 G, G = Cbar (L Cbar -
+    # design.checks.fault_dc_gain: Z_ss/f = (I - K1 + K2 G)^-1 K2 G, G = Cbar (L Cbar -
     # Abar)^-1 Ebar, an algebraic formula (1 for K1 = I); the signature gets it
     # from the linearised interconnected loop, continuous and sampled
     g = pp_gains
-    ref = nc.fault_dc_gain(robot, g.L, g.K1, g.K2, g.tau1)[0, 0]
+    ref = fault_dc_gain(robot, g.L, g.K1, g.K2, g.tau1)[0, 0]
     for dt in (0, 0.01):
         sig = fault_signature(robot, g, residuals='both', dt=dt)
         np.testing.assert_allclose(sig.dc_gain[0, 0], ref, rtol=1e-7)
@@ -642,7 +638,7 @@ def test_atomic_writers_keep_existing_files(tmp_path):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    from ncsftc_control.diagnosis.study import savefig_atomic, write_json_atomic
+    from ncsftc_control.diagnosis.report import savefig_atomic, write_json_atomic
     path = tmp_path / 'r.json'
     write_json_atomic(path, {'x': float('nan'), 'y': [1, 2]})
     assert json.loads(path.read_text()) == {'x': None, 'y': [1, 2]}

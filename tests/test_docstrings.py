@@ -60,11 +60,14 @@ CODES = (
 
 
 def _modules():
-    """Return the package and its public modules (and private ones exporting names)."""
+    """Return the package, its subpackages and their public modules (and private
+    ones exporting names), found by walking the package's folders."""
     mods = [ncsftc_control]
-    for info in sorted(pkgutil.iter_modules(ncsftc_control.__path__), key=lambda m: m.name):
-        mod = importlib.import_module(f'ncsftc_control.{info.name}')
-        if not info.name.startswith('_') or getattr(mod, '__all__', None):
+    infos = pkgutil.walk_packages(ncsftc_control.__path__, prefix='ncsftc_control.')
+    for info in sorted(infos, key=lambda m: m.name):
+        mod = importlib.import_module(info.name)
+        last = info.name.rsplit('.', 1)[1]
+        if not last.startswith('_') or getattr(mod, '__all__', None):
             mods.append(mod)
     return mods
 

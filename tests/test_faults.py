@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import ncsftc_control as nc
-from ncsftc_control.blocks.faults import scenario_exogenous
+from ncsftc_control.blocks.scenarios import scenario_exogenous
 
 
 def test_case1_and_case2_match_paper():
@@ -76,8 +76,9 @@ def test_fault_errors():
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from ncsftc_control.blocks.faults import (  # noqa: E402
+from ncsftc_control.blocks.scenarios import (  # noqa: E402
     SCENARIOS,
+    check_scenario,
     disturbance_direction,
     output_ranges,
     scenario_faults,
@@ -165,7 +166,6 @@ def test_noise_scaled_to_output_range():
 
 
 def test_one_scenario_check_everywhere(robot):
-    from ncsftc_control._validation import check_scenario
     assert check_scenario('case1') == 'case1'
     with pytest.raises(TypeError, match=r'scenario must be a scenario name.*received 3 \(int\)'):
         check_scenario(3)

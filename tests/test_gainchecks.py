@@ -177,10 +177,10 @@ def test_regulator_outputs_checked(pp_gains):
     S, Q, _ = nc.sine_exosystem()
     with pytest.raises(ValueError, match=r'outputs must list output indices '
                        r'in \[0, 2\).*received \[7\]'):
-        nc.regulator_feedforward(robot, pp_gains.L2, S, Q, outputs=[7])
+        nc.design.regulator_feedforward(robot, pp_gains.L2, S, Q, outputs=[7])
     with pytest.raises(TypeError, match='outputs must be a sequence of '
                        'output indices'):
-        nc.regulator_feedforward(robot, pp_gains.L2, S, Q, outputs=[0.5])
+        nc.design.regulator_feedforward(robot, pp_gains.L2, S, Q, outputs=[0.5])
 
 
 def test_certify_decay_rate_rejects_unknown_solver():

@@ -15,7 +15,7 @@ import pytest
 
 import ncsftc_control as nc
 from ncsftc_control.analysis.jumpsystem import linear_copy, loop_jump_system
-from ncsftc_control.blocks.faults import scenario_exogenous
+from ncsftc_control.blocks.scenarios import scenario_exogenous
 from ncsftc_control.loop.batch import simulate_batch
 from ncsftc_control.network import Exponential, NetworkSpec
 

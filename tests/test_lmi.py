@@ -83,7 +83,7 @@ def test_robot_controller_eigenvalues_left_of_minus_one(robot, robot_gains):
 
 def test_robot_fault_estimate_unbiased(robot, robot_gains):
     g = robot_gains
-    dc = lmi.fault_estimate_dc_gain(robot, g.L, g.K1, g.K2, g.tau1)
+    dc = lmi.fault_dc_gain(robot, g.L, g.K1, g.K2, g.tau1)
     np.testing.assert_allclose(dc, np.eye(1), atol=1e-6)
     # independent: steady state of the joint error dynamics driven by a
     # constant fault through the learning law with K1 = I.
@@ -246,7 +246,7 @@ def test_paper_dc_gain_independent_formula(robot):
     Gmat = aug.C @ np.linalg.solve(L1 @ aug.C - aug.A_lin, aug.E)
     sG = (K2 @ Gmat)[0, 0]
     ref = sG / (1 - K1 + sG)
-    got = lmi.fault_estimate_dc_gain(robot, L1, [[K1]], K2, 0.01)[0, 0]
+    got = lmi.fault_dc_gain(robot, L1, [[K1]], K2, 0.01)[0, 0]
     assert got == pytest.approx(ref, rel=1e-12)
 
 
@@ -324,7 +324,7 @@ def test_lipschitz_observer_given_K1_K2(robot):
     L, K1, K2, info = lmi.design_lipschitz_observer(
         robot, K1=[[-0.48]], K2=[[0.032, 0.035]])
     np.testing.assert_allclose(K2, [[0.032, 0.035]])
-    dc = lmi.fault_estimate_dc_gain(robot, L, K1, K2, 0.01)
+    dc = lmi.fault_dc_gain(robot, L, K1, K2, 0.01)
     assert abs(dc[0, 0]) < 0.05    # still biased towards zero
 
 
@@ -477,8 +477,8 @@ def test_design_lmi_certified_on_random_models(seed, n, m, p, l, gamma):
     np.testing.assert_allclose(
         np.linalg.solve(gains.K2 @ Gm, gains.K2 @ Gm), np.eye(l), atol=1e-9)
     np.testing.assert_allclose(
-        lmi.fault_estimate_dc_gain(model, gains.L, gains.K1, gains.K2,
-                                   gains.tau1), np.eye(l), atol=1e-6)
+        lmi.fault_dc_gain(model, gains.L, gains.K1, gains.K2,
+                          gains.tau1), np.eye(l), atol=1e-6)
 
 
 def test_scs_fallback_when_clarabel_fails():

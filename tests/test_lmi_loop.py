@@ -97,7 +97,7 @@ def test_cart_pole_gravity_in_g_designs_on_its_linearisation():
     assert ctrb_rank(aug.A, aug.B) < nb
     assert ctrb_rank(aug.A_lin, aug.B) == nb
     poles = nc.design.default_poles(nb, 3.0, 6.0, nreal=1)
-    L2 = nc.place_state_feedback(model, poles)
+    L2 = nc.design.place_state_feedback(model, poles)
     # the specification: eigenvalues of Abar_lin - Bbar L2 are the poles
     np.testing.assert_allclose(
         np.sort_complex(np.linalg.eigvals(aug.A_lin - aug.B @ L2)),

@@ -5,15 +5,15 @@ import pytest
 
 import ncsftc_control as nc
 from ncsftc_control.loop.batch import simulate_batch
+from ncsftc_control.loop.metrics import flatten_metrics
 from ncsftc_control.loop.montecarlo import (
     Case,
-    connect_scheduler,
-    flatten_metrics,
     grid,
     plot_bands,
     run_monte_carlo,
     summarize,
 )
+from ncsftc_control.loop.tasks import connect_scheduler
 from ncsftc_control.network import NetworkSpec
 
 

@@ -144,6 +144,9 @@ def test_run_config_errors():
         run_config('case1', 'ftc', design='guess')
 
 
+REPRODUCTION = ROOT / 'docs' / 'reproduction.md'
+
+
 def _doc_row(path, prefix):
     """The line of a markdown file that starts with `prefix`."""
     lines = [ln for ln in path.read_text().splitlines() if ln.startswith(prefix)]
@@ -160,15 +163,15 @@ def case1_full(tmp_path_factory):
     return out, res
 
 
-@pytest.mark.parametrize('doc', ['README.md', 'docs/reproduction.md'])
-def test_case1_rows_and_targets_are_the_documented_ones(case1_full, doc):
-    """The documented table rows and targets of Case 1, from a 100-s run.
+def test_case1_rows_and_targets_are_the_documented_ones(case1_full):
+    """The documented table rows and targets of Case 1 against a 100-s run.
 
-    The expected values are the documentation's own (README.md and
-    docs/reproduction.md, measured by ``ncsftc reproduce``): the rows of
-    this run, formatted by the same table, must read exactly as there.
+    The expected values are the code's own: this run of ``reproduce``,
+    formatted by its own table. The documentation (docs/reproduction.md; the
+    README's results are checked against that page by tests/test_docs.py)
+    must read exactly as the run's rows, targets and summary numbers.
     """
-    path = ROOT / doc
+    path = REPRODUCTION
     out, res = case1_full
     table = res['table'].splitlines()
     for config in ('ftc', 'noftc'):
@@ -176,9 +179,9 @@ def test_case1_rows_and_targets_are_the_documented_ones(case1_full, doc):
         ours = next(ln for ln in table if ln.startswith(prefix)).split('|')
         theirs = _doc_row(path, prefix).split('|')
         # column 4, the final error, is at round-off (1e-16) in both: its
-        # digits are not a result; every other column reads as documented
+        # digits are not a result; every other column reads as computed
         assert float(ours[4]) < 1e-14 and float(theirs[4]) < 1e-14
-        assert ours[:4] + ours[5:] == theirs[:4] + theirs[5:]
+        assert theirs[:4] + theirs[5:] == ours[:4] + ours[5:]
     md = (out / 'results.md').read_text()
     assert res['table'] in md and res['targets_table'] in md
     met = {tg['target']: tg for tg in res['targets']}
@@ -192,13 +195,17 @@ def test_case1_rows_and_targets_are_the_documented_ones(case1_full, doc):
             assert float(met[target]['measured']) < 1e-14
             assert float(doc_row.split('|')[2]) < 1e-14 and doc_row.endswith('| yes |')
         else:
-            assert f"| {target} | {met[target]['measured']} | yes |" == doc_row
-    # the numbers the README's summary table quotes
+            assert doc_row == f"| {target} | {met[target]['measured']} | yes |"
+    # the numbers the page's summary table ("In short") quotes, from this run
     ftc, noftc = res['runs']
-    np.testing.assert_allclose(ftc['fault_est_settle_s'], [2.48, 2.47], atol=1e-9)
+    summary = _doc_row(path, '| Fig. 1: Case 1 fault estimate |')
+    s0, s1 = ftc['fault_est_settle_s']
+    assert f'| settles in {s0:.2f} s / {s1:.2f} s, final error at round-off' in summary
     assert ftc['fault_est_final_abs_err'] < 1e-14          # "at round-off"
     ratio = noftc['track_rms_60_100'][0] / ftc['track_rms_60_100'][0]
-    assert f"{ratio:.3g}" == '52.4'
+    assert f'noftc/ftc = {ratio:.3g} |' in _doc_row(
+        path, '| case1: RMS of Y1 at least 10x smaller than noftc |')
+    assert f'{ratio:.0f}x worse than `ftc`' in _doc_row(path, '| Figs. 8-9: without FTC |')
 
 
 def test_case1_metrics_recomputed_from_trajectories(case1_full):
@@ -231,24 +238,31 @@ def test_case1_metrics_recomputed_from_trajectories(case1_full):
 
 
 def test_case2_final_error_target():
-    """Case 2's documented final error (2.58e-05, README target table), 100 s."""
+    """Case 2's documented row and final-error target against a 100-s run.
+
+    Expected: the code's own row and target (``run_config`` formatted by
+    ``markdown_table`` and ``check_targets``); docs/reproduction.md must read
+    exactly as they do.
+    """
     r = run_config('case2', 'ftc')
     run = runs_json([r])['runs'][0]
     prefix = '| case2 | ftc |'
-    assert markdown_table([run]).splitlines()[2] == _doc_row(ROOT / 'README.md', prefix)
+    assert _doc_row(REPRODUCTION, prefix) == markdown_table([run]).splitlines()[2]
     tg = {t['target']: t for t in check_targets([run])}
     target = 'case2: final abs error of fhat < 1e-2'
     assert tg[target]['met'] is True
-    assert (f"| {target} | {tg[target]['measured']} | yes |"
-            == _doc_row(ROOT / 'README.md', f'| {target} |'))
+    assert (_doc_row(REPRODUCTION, f'| {target} |')
+            == f"| {target} | {tg[target]['measured']} | yes |")
 
 
 def test_cli_reproduce_nofault_target(tmp_path, capsys):
     """The CLI on the run that determines the no-fault target: 20 s covers 5-20 s.
 
-    Expected: the README's target row "nofault: RMS of Y1 - Yd1 over 5-20 s
-    < 0.05 | 0.0148 | yes" (the RMS over 5-20 s of a 20-s run is that of the
-    documented 100-s run: the loop is causal and the window ends at 20 s).
+    Expected: the target row and the RMS of the CLI's own run (the RMS over
+    5-20 s of a 20-s run is that of the documented 100-s run: the loop is
+    causal and the window ends at 20 s); docs/reproduction.md's target row
+    "nofault: RMS of Y1 - Yd1 over 5-20 s < 0.05" and the 5-20 s columns of its
+    nofault/ftc row must read as computed, and the target is met.
     """
     out = tmp_path / 'o'
     rc = main(['reproduce', '--out', str(out), '--json', str(tmp_path / 'r.json'),
@@ -260,12 +274,14 @@ def test_cli_reproduce_nofault_target(tmp_path, capsys):
     assert tuple(doc['runs'][0]) == JSON_KEYS
     text = capsys.readouterr().out
     target = 'nofault: RMS of Y1 - Yd1 over 5-20 s < 0.05'
-    row = _doc_row(ROOT / 'README.md', f'| {target} |')
-    assert row in text and row.endswith('| 0.0148 | yes |')
-    # the RMS columns 5-20 s of the README's nofault/ftc row
-    readme = _doc_row(ROOT / 'README.md', '| nofault | ftc |').split('|')
-    assert [f"{v:.3g}" for v in doc['runs'][0]['track_rms_5_20']] == [
-        readme[7].strip(), readme[8].strip()]
+    ours = next(ln for ln in text.splitlines() if ln.startswith(f'| {target} |'))
+    assert ours.endswith('| yes |')
+    assert _doc_row(REPRODUCTION, f'| {target} |') == ours
+    rms = doc['runs'][0]['track_rms_5_20']
+    assert ours == f'| {target} | {rms[0]:.3g} | yes |'
+    # the RMS columns 5-20 s of the documented nofault/ftc row
+    documented = _doc_row(REPRODUCTION, '| nofault | ftc |').split('|')
+    assert [documented[7].strip(), documented[8].strip()] == [f"{v:.3g}" for v in rms]
     assert (out / 'fig04.png').exists() and not (out / 'fig06.png').exists()
 
 

@@ -6,7 +6,9 @@ from scipy.integrate import solve_ivp
 from test_closedloop import RANDOM_SIZES, random_model
 
 import ncsftc_control as nc
-from ncsftc_control.loop.simulation import LoopEvaluator, exogenous_breaks
+from ncsftc_control import _compat
+from ncsftc_control.loop.evaluator import LoopEvaluator
+from ncsftc_control.loop.simulation import exogenous_breaks
 
 
 def _loops(robot, pp_gains):
@@ -30,16 +32,16 @@ def _loops(robot, pp_gains):
 
 
 def test_evaluator_is_bitwise_python_control(robot, pp_gains, rng):
-    """Right-hand side and outputs equal InterconnectedSystem._rhs/_out bit for bit."""
+    """Right-hand side and outputs equal python-control's own (``_rhs``/``_out``) bit for bit."""
     for name, cl in _loops(robot, pp_gains).items():
-        cl._update_params({})
+        _compat.update_params(cl, {})
         ev = LoopEvaluator(cl)
         for _ in range(5):
             x = rng.standard_normal(cl.nstates)
             u = rng.standard_normal(cl.ninputs)
             t = float(rng.uniform(0, 100))
-            assert np.array_equal(ev.rhs(t, x, u), cl._rhs(t, x, u)), name
-            assert np.array_equal(ev.output(t, x, u), cl._out(t, x, u)), name
+            assert np.array_equal(ev.rhs(t, x, u), _compat.rhs(cl)(t, x, u)), name
+            assert np.array_equal(ev.output(t, x, u), _compat.out(cl)(t, x, u)), name
 
 
 @pytest.mark.parametrize('n, m, p, l, seed', RANDOM_SIZES)
@@ -49,13 +51,13 @@ def test_evaluator_on_random_plants(n, m, p, l, seed):
     Q = np.random.default_rng(seed).standard_normal((p, 2))
     g = nc.design_pole_placement(model, S=S, Q=Q, outputs=[0])
     cl = nc.create_ncs_iosystem(model, gains=g, inputs=['disturbance', 'noise'])
-    cl._update_params({})
+    _compat.update_params(cl, {})
     ev = LoopEvaluator(cl)
     rng = np.random.default_rng(seed)
     for _ in range(5):
         x, u = rng.standard_normal(cl.nstates), rng.standard_normal(cl.ninputs)
-        assert np.array_equal(ev.rhs(1.5, x, u), cl._rhs(1.5, x, u))
-        assert np.array_equal(ev.output(1.5, x, u), cl._out(1.5, x, u))
+        assert np.array_equal(ev.rhs(1.5, x, u), _compat.rhs(cl)(1.5, x, u))
+        assert np.array_equal(ev.output(1.5, x, u), _compat.out(cl)(1.5, x, u))
     # the controller has direct feedthrough from xhat and fhat; the plant from v
     assert ev.order.index('observer') < ev.order.index('ftc')
     assert ev.feedthrough[model.name] == list(range(m + l + n, m + l + n + p))
@@ -201,7 +203,7 @@ def test_random_models_run_every_named_scenario(n, m, p, l, seed):
     """
     import warnings
 
-    from ncsftc_control.blocks.faults import scenario_exogenous
+    from ncsftc_control.blocks.scenarios import scenario_exogenous
     model = random_model(n, m, p, l, seed)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore')

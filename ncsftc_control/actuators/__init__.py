@@ -1,31 +1,45 @@
-# actuators - actuators
-"""Actuators: estimation of actuator faults, control allocation and the
-vehicle example.
+# actuators - over-actuated plants: effectiveness estimation, allocation, the vehicle example
+"""Over-actuated plants on the controller side, in the order of the loop.
+
+* the actuators themselves, limits and actuator faults, are blocks of the
+  plant: :mod:`~ncsftc_control.blocks.actuator` (re-exported here:
+  :class:`ActuatorLimits`, :class:`LossOfEffectiveness`,
+  :class:`LockInPlace`, :class:`StuckAt`, :class:`Float`,
+  :class:`ActuatorFaultSet`, :func:`create_actuator_iosystem`);
+* :mod:`~ncsftc_control.actuators.estimation`: the actuators' effectiveness
+  estimated from the observer's fault estimate, from a record
+  (:func:`estimate_effectiveness`) or in the loop
+  (:func:`create_effectiveness_estimator_iosystem`,
+  :func:`create_isolating_estimator_iosystem`);
+* :mod:`~ncsftc_control.actuators.allocation`: control allocation of a
+  virtual control over redundant actuators with limits and the estimated
+  effectiveness (:func:`create_allocation_iosystem`);
+* :mod:`~ncsftc_control.actuators.vehicle`: the four-thruster hovercraft
+  example (:func:`hovercraft`).
+
+The other names (the QP's terms and solver, the allocation's statistics,
+the actuator stage) have their home in their modules.
 """
 
+from ..blocks.actuator import (
+    ActuatorFaultSet,
+    ActuatorLimits,
+    Float,
+    LockInPlace,
+    LossOfEffectiveness,
+    StuckAt,
+    create_actuator_iosystem,
+)
 from . import (  # noqa: F401
     allocation,
     estimation,
     vehicle,
 )
 from .allocation import (
-    AllocationStats,
-    allocation_qp_terms,
     create_allocation_iosystem,
     pinv_allocation,
-    solve_box_qp,
 )
 from .estimation import (
-    ActuatorFault,
-    ActuatorFaultSet,
-    ActuatorLimits,
-    ActuatorStage,
-    Float,
-    LockInPlace,
-    LossOfEffectiveness,
-    StuckAt,
-    actuator_stage,
-    create_actuator_iosystem,
     create_effectiveness_estimator_iosystem,
     create_isolating_estimator_iosystem,
     estimate_effectiveness,
@@ -39,28 +53,26 @@ from .vehicle import (
 )
 
 __all__ = [
-    'ActuatorFault',
-    'ActuatorFaultSet',
+    # the plant's actuators (limits and faults; home: blocks.actuator)
     'ActuatorLimits',
-    'ActuatorStage',
-    'AllocationStats',
-    'Float',
-    'HOVERCRAFT',
-    'LockInPlace',
     'LossOfEffectiveness',
+    'LockInPlace',
     'StuckAt',
-    'actuator_stage',
-    'allocation_qp_terms',
+    'Float',
+    'ActuatorFaultSet',
     'create_actuator_iosystem',
-    'create_allocation_iosystem',
+    # effectiveness estimation
+    'estimate_effectiveness',
     'create_effectiveness_estimator_iosystem',
     'create_isolating_estimator_iosystem',
-    'estimate_effectiveness',
+    # allocation
+    'create_allocation_iosystem',
+    'pinv_allocation',
+    # the vehicle example
+    'HOVERCRAFT',
     'hovercraft',
     'hovercraft_limits',
     'hovercraft_virtual',
-    'pinv_allocation',
-    'solve_box_qp',
     'thruster_matrix',
 ]
 

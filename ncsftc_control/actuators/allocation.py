@@ -49,6 +49,7 @@ from control import nlsys
 from scipy import sparse
 
 from .._batching import mark_batched
+from .._compat import set_mark
 from .._validation import (
     as_matrix,
     as_scalar,
@@ -60,8 +61,8 @@ from .._validation import (
     reject_kwargs,
     signal_labels,
 )
+from ..blocks.actuator import ActuatorLimits
 from ..model import NCSModel
-from .estimation import ActuatorLimits
 
 __all__ = ['create_allocation_iosystem', 'solve_box_qp', 'pinv_allocation',
            'allocation_qp_terms', 'AllocationStats']
@@ -464,7 +465,7 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
         None (default): :math:`\hat k` is the run-time parameter
         ``alloc_khat`` (default zeros).  ``'input'``: the block has the
         inputs ``khat[k]`` (for instance from
-        :func:`ncsftc_control.actuators.create_effectiveness_estimator_iosystem`).
+        :func:`ncsftc_control.actuators.estimation.create_effectiveness_estimator_iosystem`).
     virtual_input : bool, optional
         If True the block's first inputs are the virtual control itself,
         ``v[i]`` (nv of them), instead of :math:`u_{nom}`: the controller
@@ -525,6 +526,31 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
     """
     reject_kwargs(kwargs)
     Bm = _effectiveness_matrix(B)
+    m = Bm.shape[1]
+    dt, sampled, limits, W2, eps0 = _check_allocation_args(
+        Bm, limits, W, eps, method, effectiveness, subtract_loe, dt)
+    settings = {'eps_abs': 1e-8, 'eps_rel': 1e-8, 'polish': False,
+                'warm_starting': True, 'verbose': False, 'max_iter': 20000}
+    settings.update(solver_options or {})
+    stats = AllocationStats()
+    solver = _OSQPAllocator(m, settings, stats)
+    allocate = _allocation_law(
+        Bm, W2, limits, dt, sampled, eps0, method, effectiveness == 'input',
+        virtual_input, subtract_loe, solver, stats, name)
+    return _package_allocation(
+        Bm, _solve_once_per_point(allocate, sampled), limits, dt, sampled, eps0,
+        effectiveness == 'input', virtual_input, stats, solver, inputs, outputs,
+        states, name, params)
+
+
+def _check_allocation_args(Bm, limits, W, eps, method, effectiveness,
+                           subtract_loe, dt):
+    """Check the arguments of :func:`create_allocation_iosystem`.
+
+    Returns ``(dt, sampled, limits, W2, eps0)``: the checked sample time,
+    whether the block is sampled, the limits (default none), ``W^T W`` and
+    the checked `eps`.
+    """
     nv, m = Bm.shape
     dt = check_dt(dt)
     if dt is True:
@@ -545,8 +571,6 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
                          f"dt={dt!r}")
     W0 = np.eye(nv) if W is None else as_matrix(W, 'W', (nv, nv))
     W2 = W0.T @ W0
-    BtW20 = Bm.T @ W2
-    G0 = BtW20 @ Bm
     eps0 = as_scalar(eps, 'eps', nonnegative=True)
     if method not in ('qp', 'pinv'):
         raise ValueError(f"method must be 'qp' or 'pinv'; received {method!r}")
@@ -561,15 +585,17 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
             f"eps must be > 0 when W B is rank deficient (rank "
             f"{np.linalg.matrix_rank(W0 @ Bm)} < m = {m}): the QP has no "
             "unique minimiser; received eps=0")
-    settings = {'eps_abs': 1e-8, 'eps_rel': 1e-8, 'polish': False,
-                'warm_starting': True, 'verbose': False, 'max_iter': 20000}
-    settings.update(solver_options or {})
-    stats = AllocationStats()
-    solver = _OSQPAllocator(m, settings, stats)
-    k_in = effectiveness == 'input'
+    return dt, sampled, limits, W2, eps0
+
+
+def _allocation_law(Bm, W2, limits, dt, sampled, eps0, method, k_in,
+                    virtual_input, subtract_loe, solver, stats, name):
+    """Return ``allocate(x, u, params)``: the allocated input, (m,) or (m, R)."""
+    nv, m = Bm.shape
+    BtW20 = Bm.T @ W2
+    G0 = BtW20 @ Bm
     nin = nv if virtual_input else m
     zeros_m = np.zeros(m)
-    last = {}
 
     def allocate(x, u, params):
         """The allocated input for state x (uprev) and input u: (m,) or (m, R)."""
@@ -610,6 +636,13 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
                 RuntimeWarning, stacklevel=2)
         return pinv_allocation(Bm, v, khat, lo, hi)
 
+    return allocate
+
+
+def _solve_once_per_point(allocate, sampled):
+    """Return ``cached(t, x, u, params)``: `allocate`, solved once per point."""
+    last = {}
+
     def cached(t, x, u, params):
         # python-control evaluates the output and the update at the same
         # point: solve once per (t, x, u)
@@ -621,6 +654,14 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
             last['val'] = allocate(x, u, params)
         return last['val'].copy()
 
+    return cached
+
+
+def _package_allocation(Bm, cached, limits, dt, sampled, eps0, k_in,
+                        virtual_input, stats, solver, inputs, outputs, states,
+                        name, params):
+    """Label the signals and build the allocation block around `cached`."""
+    nv, m = Bm.shape
     in_labels = ([f'v[{i}]' for i in range(nv)] if virtual_input
                  else [f'unom[{k}]' for k in range(m)])
     if k_in:
@@ -629,7 +670,7 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
     outputs = signal_labels(outputs, 'outputs', [f'u[{k}]' for k in range(m)])
     schema = {'alloc_khat': lambda value, key: as_vector(value, key, m),
               'alloc_eps': param_scalar(nonnegative=True)}
-    defaults = block_params(schema, {'alloc_khat': zeros_m.copy(), 'alloc_eps': eps0},
+    defaults = block_params(schema, {'alloc_khat': np.zeros(m), 'alloc_eps': eps0},
                             params, 'allocation')
     if sampled:
         states = signal_labels(states, 'states', [f'uprev[{k}]' for k in range(m)])
@@ -643,7 +684,7 @@ def create_allocation_iosystem(B, *, limits=None, W=None, eps=1e-3,
                     dt=dt, params=defaults)
     declare_params(sys, schema)
     sys.allocation_stats = stats
-    sys._osqp = solver
+    set_mark(sys, 'osqp', solver)
     mark_batched(sys, feedthrough=range(len(inputs)))
     sys.effectiveness_matrix = Bm
     sys.limits = limits

@@ -36,11 +36,12 @@ constant is :math:`\mu m g / v_0` per unit mass (it enters the translational
 rows; the yaw row has linear damping only).  The faults :math:`f \in
 \mathbb R^3` are generalised forces (``E`` maps them as the thrust does),
 so every actuator fault has an additive equivalent in the range of ``E``
-(:mod:`ncsftc_control.actuators`).  Outputs: :math:`(p_x, p_y, \psi)`.
+(:mod:`ncsftc_control.blocks.actuator`).  Outputs: :math:`(p_x, p_y, \psi)`.
 """
 
 import numpy as np
 
+from ..blocks.actuator import ActuatorLimits
 from ..model import NCSModel
 
 __all__ = ['hovercraft', 'hovercraft_virtual', 'HOVERCRAFT', 'hovercraft_limits', 'thruster_matrix']
@@ -175,6 +176,5 @@ def hovercraft_limits():
         The thrusters' limits.
 
     """
-    from .estimation import ActuatorLimits
     return ActuatorLimits(4, umax=HOVERCRAFT['thrust_max'],
                           rate=HOVERCRAFT['thrust_rate'])

@@ -1,6 +1,20 @@
 # analysis - the loop over the packet channel
-"""The loop over the packet channel: the age chain, the jump linear system,
-its exact mean-square analysis and designs certified for the channel.
+"""The loop over the packet channel, exactly, in the order of the analysis:
+
+* :mod:`~ncsftc_control.analysis.agechain`: the age of the applied packet as
+  a finite Markov chain (:func:`age_chain`, :class:`AgeChain`);
+* :mod:`~ncsftc_control.analysis.jumpsystem`: the sampled loop over the
+  channel as a Markov jump linear system (:func:`loop_jump_system`, on one
+  of the :data:`LINEARIZATIONS`);
+* :mod:`~ncsftc_control.analysis.msanalysis`: its mean-square analysis
+  (:class:`MomentOperator`, :func:`spectral_radius`,
+  :func:`stationary_moments`, :func:`lyapunov_certificate`,
+  :func:`top_lyapunov_exponent`);
+* :mod:`~ncsftc_control.analysis.netanalysis`: all of it for a loop and a
+  network (:func:`analyze_network`, :class:`NetworkAnalysis`);
+* :mod:`~ncsftc_control.analysis.netdesign`: gains certified for the channel
+  (:func:`design_for_network`, :class:`NetworkDesign`) and their file
+  (:func:`design_to_dict`, :func:`design_from_dict`).
 """
 
 from . import (  # noqa: F401
@@ -16,9 +30,8 @@ from .agechain import (
     age_chain,
 )
 from .jumpsystem import (
-    VARIANTS,
+    LINEARIZATIONS,
     JumpLinearSystem,
-    linear_copy,
     loop_jump_system,
 )
 from .msanalysis import (
@@ -31,39 +44,24 @@ from .msanalysis import (
 from .netanalysis import (
     NetworkAnalysis,
     analyze_network,
-    stationary_inputs,
 )
 from .netdesign import (
-    DEFAULT_KNOBS,
-    RHO_MAX,
     NetworkDesign,
     design_for_network,
     design_from_dict,
     design_to_dict,
-    effective_rate_model,
 )
 
 __all__ = [
-    'AgeChain',
-    'ChainTooLargeError',
-    'DEFAULT_KNOBS',
-    'JumpLinearSystem',
-    'MomentOperator',
-    'NetworkAnalysis',
-    'NetworkDesign',
-    'RHO_MAX',
-    'VARIANTS',
-    'age_chain',
-    'analyze_network',
-    'design_for_network',
-    'design_from_dict',
-    'design_to_dict',
-    'effective_rate_model',
-    'linear_copy',
-    'loop_jump_system',
-    'lyapunov_certificate',
-    'spectral_radius',
-    'stationary_inputs',
-    'stationary_moments',
+    # the age chain
+    'age_chain', 'AgeChain', 'ChainTooLargeError',
+    # the jump linear system
+    'loop_jump_system', 'JumpLinearSystem', 'LINEARIZATIONS',
+    # its mean-square analysis
+    'MomentOperator', 'spectral_radius', 'stationary_moments', 'lyapunov_certificate',
     'top_lyapunov_exponent',
+    # a loop on a network
+    'analyze_network', 'NetworkAnalysis',
+    # gains certified for the channel
+    'design_for_network', 'NetworkDesign', 'design_to_dict', 'design_from_dict',
 ]

@@ -124,19 +124,16 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .._frames import describe_value, frame, html_summary, summary_items
 from .._validation import as_scalar, multiple_of
 from ..model import check_model
 from ..network.channel import PROTOCOLS
-from ..network.distributions import ConstantDelay, DelayDistribution, Empirical, Exponential
+from ..network.distributions import DelayDistribution, Exponential
 from ..network.loss import BernoulliLoss, GilbertElliottLoss, NoLoss
 from ..network.spec import NetworkSpec
+from ._lags import _LAG_EPS, _LagCDF, _Order
 
 __all__ = ['AgeChain', 'age_chain', 'ChainTooLargeError']
-
-#: The channel's lag rule: ``max(1, ceil(tau / dt - _LAG_EPS))``.
-_LAG_EPS = 1e-9
-#: Cells per grid step for the within-step arrival ordering ('last').
-_ORDER_CELLS = 256
 
 
 class ChainTooLargeError(ValueError):
@@ -232,6 +229,36 @@ class AgeChain:
 
         """
         return np.bincount(self.age - 1, weights=self.pi, minlength=self.K)
+
+    def rows(self):
+        """One record per age: its stationary probability (:meth:`age_pmf`).
+
+        Returns
+        -------
+        list of dict
+            ``age_steps`` (1 .. K), ``age_s`` (``age_steps * dt``) and
+            ``probability``.
+        """
+        return [{'age_steps': a, 'age_s': a * self.dt, 'probability': float(p)}
+                for a, p in enumerate(self.age_pmf(), start=1)]
+
+    def to_dataframe(self):
+        """The stationary age distribution as a DataFrame.
+
+        Returns
+        -------
+        pandas.DataFrame
+            The records of :meth:`rows`.
+        """
+        return frame(self.rows(), columns=['age_steps', 'age_s', 'probability'])
+
+    def _summary(self):
+        return ([('protocol', self.protocol), ('states', describe_value(self.nstates))]
+                + summary_items(self, ('K', 'N', 'h', 'dt', 'mean_age_s', 'tail_mass')))
+
+    def _repr_html_(self):
+        return html_summary('AgeChain: age of the applied packet', self._summary(),
+                            table=self.to_dataframe())
 
     def sample_path(self, nsteps, rng):
         """Simulate the chain from its stationary distribution.
@@ -398,48 +425,6 @@ def _loss_chain(loss):
                     f"GilbertElliottLoss; received {type(loss).__name__}")
 
 
-def _atoms(delay):
-    """The atoms of a purely discrete delay (Empirical, ConstantDelay) or None."""
-    if isinstance(delay, Empirical):
-        return np.asarray(delay.samples, dtype=float)
-    if isinstance(delay, ConstantDelay):
-        return np.array([delay.value])
-    return None
-
-
-class _LagCDF:
-    """F(q) = P(lag <= min(q, maxlag)) on integer steps q (0 for q <= 0)."""
-
-    def __init__(self, delay, dt, N, h, max_age):
-        self.delay, self.dt = delay, dt
-        if max_age is None:   # NetworkChannel's default buffer horizon
-            max_age = min(delay.quantile(1 - 1e-7), 60.0) + h
-        kbuf = max(1, int(math.ceil(max_age / h - 1e-9)))
-        self.maxlag = kbuf * N
-        atoms = _atoms(delay)
-        if atoms is not None:
-            lags = np.maximum(1, np.ceil(atoms / dt - _LAG_EPS)).astype(np.int64)
-            self.atom_lags = lags
-            self.atoms = atoms
-            self._sorted = np.sort(lags)
-        else:
-            self.atom_lags = self.atoms = None
-            try:
-                delay.cdf(0.0)
-            except NotImplementedError:
-                raise TypeError(f"network.delay must define cdf(t); received "
-                                f"{type(delay).__name__} without one") from None
-
-    def __call__(self, q):
-        q = np.minimum(np.asarray(q, dtype=np.int64), self.maxlag)
-        if self.atoms is not None:
-            out = np.searchsorted(self._sorted, q, side='right') / self._sorted.size
-        else:
-            out = np.asarray(self.delay.cdf((q + _LAG_EPS) * self.dt),
-                             dtype=float)
-        return np.where(q >= 1, out, 0.0)
-
-
 def _newest(F, loss, N, tail, max_states):
     """Transition matrix over (age, loss state) for protocol 'newest'."""
     T, lc, pic = loss
@@ -556,108 +541,68 @@ def _fmt_count(log10x):
     return f"{10 ** (log10x - e):.1f}e+{e}"
 
 
-class _Order:
-    """P(packet i arrives last in the step | the lags of the arrivals)."""
-
-    def __init__(self, F, delay, dt):
-        self.F, self.delay, self.dt = F, delay, dt
-        self.cache = {}
-        if F.atoms is not None:
-            lag = F.atom_lags
-            off = np.round((F.atoms - (lag - 1) * dt) / dt, 9)
-            self.offsets = {int(x): off[lag == x] for x in np.unique(lag)}
-        else:
-            self.v = np.linspace(0.0, dt, _ORDER_CELLS + 1)
-
-    def _grid(self, x):
-        lo, hi = self.F(x - 1), self.F(x)      # F(0) = 0
-        t = (x - 1 + _LAG_EPS) * self.dt + self.v
-        G = np.asarray(self.delay.cdf(t), dtype=float) - lo
-        return np.clip(G / (hi - lo), 0.0, 1.0)
-
-    def __call__(self, lags):
-        """Probabilities (same order as `lags`, a sorted tuple of ages)."""
-        if len(lags) == 1:
-            return (1.0,)
-        if lags in self.cache:
-            return self.cache[lags]
-        if self.F.atoms is not None:
-            out = self._discrete(lags)
-        else:
-            out = self._continuous(lags)
-        out = tuple(float(p) for p in np.asarray(out) / np.sum(out))
-        self.cache[lags] = out
-        return out
-
-    def _continuous(self, lags):
-        G = np.array([self._grid(x) for x in lags])         # (n, M+1)
-        g0, dg = G[:, :-1], np.diff(G, axis=1)
-        out = []
-        for i in range(len(lags)):
-            coef = [np.ones(g0.shape[1])]                    # poly in t
-            for j in range(len(lags)):
-                if j == i:
-                    continue
-                new = [g0[j] * coef[0]]
-                for k in range(1, len(coef)):
-                    new.append(g0[j] * coef[k] + dg[j] * coef[k - 1])
-                new.append(dg[j] * coef[-1])
-                coef = new
-            integral = sum(c / (k + 1) for k, c in enumerate(coef))
-            out.append(float(np.sum(dg[i] * integral)))
-        return out
-
-    def _discrete(self, lags):
-        out = []
-        for i, xi in enumerate(lags):
-            vi = self.offsets[xi]
-            prob = np.full(vi.size, 1.0 / vi.size)
-            for j, xj in enumerate(lags):
-                if j == i:
-                    continue
-                vj = np.sort(self.offsets[xj])
-                # the newer packet (smaller age) wins exact ties
-                side = 'right' if xj > xi else 'left'
-                prob = prob * np.searchsorted(vj, vi, side=side) / vj.size
-            out.append(float(prob.sum()))
-        return out
-
-
 def _last(F, loss, N, tail, max_states, delay, dt):
     """Transition matrix over (age, in-flight set, loss state) for 'last'."""
     T, lc, pic = loss
     C = lc.size
-    # lag horizon L: P(lag > L) <= tail (or the buffer horizon)
-    if F.atoms is not None:
-        L = int(min(F.atom_lags.max(), F.maxlag))
-    else:
-        q = delay.quantile(1.0 - tail)
-        L = max(1, int(math.ceil(q / dt - _LAG_EPS)))
-        while L < F.maxlag and 1.0 - F(L) > tail:
-            L += 1
-        L = int(min(L, F.maxlag))
+    L = _last_lag_horizon(F, delay, tail, dt)
     Fx = F(np.arange(L + 1))
-    FL = Fx[L]
-
-    def estimate(acap):
-        logs = []
-        for a in range(1, acap + 1):
-            cand = len(range(a % N, L, N)) - (1 if a < L else 0)
-            logs.append(cand * math.log10(2.0))
-        mx = max(logs)
-        return mx + math.log10(sum(10 ** (v - mx) for v in logs)) + math.log10(C)
-
-    def too_large(log10x):
-        return ChainTooLargeError(
-            f"the exact 'last' age chain has ~{_fmt_count(log10x)} states for "
-            f"this network (lag horizon {-(-L // N)} packets), more than "
-            f"max_states={max_states}; use Monte Carlo (`ncsftc montecarlo` / "
-            "`run_monte_carlo`) instead")
-
-    est = estimate(L + N)
+    sizes = (L, N, C, max_states)
+    est = _last_state_count(L + N, *sizes[:3])
     if est > math.log10(16 * max_states):
-        raise too_large(est)
-    # lump boundary b = L + m: P(no arrival during m steps) < tail
+        raise _last_too_large(est, L, N, max_states)
+    block = _last_lump_boundary(Fx, loss, sizes, tail)
+    acap = block + N - 1
+    est = _last_state_count(acap, *sizes[:3])
+    if est > math.log10(16 * max_states):
+        raise _last_too_large(est, L, N, max_states)
+    moves = _LastMoves(F, loss, N, L, Fx, _Order(F, delay, dt))
+    start_age = next(a for a in range(block, acap + 1) if a % N == 0)
+    start = (start_age, 1 if moves.entry[0] > 0 else 0, int(np.argmax(pic)))
+    states, (rows, cols, vals) = _last_reachable(start, moves, acap, N, est, sizes)
+    nS = len(states)
+    P = coo_matrix((vals, (rows, cols)), shape=(nS, nS)).toarray()
+    age = np.array([s[0] for s in states], dtype=np.int64)
+    inflight = [tuple(x for x in range(L) if s[1] >> x & 1) for s in states]
+    loss_state = np.array([s[2] for s in states]) if C > 1 else None
+    return dict(P=P, age=age, loss_state=loss_state, inflight=inflight,
+                horizon=L, lumped_from=block)
+
+
+def _last_lag_horizon(F, delay, tail, dt):
+    """Lag horizon L of 'last': P(lag > L) <= tail (or the buffer horizon)."""
+    if F.atoms is not None:
+        return int(min(F.atom_lags.max(), F.maxlag))
+    q = delay.quantile(1.0 - tail)
+    L = max(1, int(math.ceil(q / dt - _LAG_EPS)))
+    while L < F.maxlag and 1.0 - F(L) > tail:
+        L += 1
+    return int(min(L, F.maxlag))
+
+
+def _last_state_count(acap, L, N, C):
+    """log10 of a bound on the number of states with ages up to `acap`."""
+    logs = []
+    for a in range(1, acap + 1):
+        cand = len(range(a % N, L, N)) - (1 if a < L else 0)
+        logs.append(cand * math.log10(2.0))
+    mx = max(logs)
+    return mx + math.log10(sum(10 ** (v - mx) for v in logs)) + math.log10(C)
+
+
+def _last_too_large(log10x, L, N, max_states):
+    """The error of a 'last' chain with about ``10**log10x`` states."""
+    return ChainTooLargeError(
+        f"the exact 'last' age chain has ~{_fmt_count(log10x)} states for "
+        f"this network (lag horizon {-(-L // N)} packets), more than "
+        f"max_states={max_states}; use Monte Carlo (`ncsftc montecarlo` / "
+        "`run_monte_carlo`) instead")
+
+
+def _last_lump_boundary(Fx, loss, sizes, tail):
+    """Lump boundary ``b = L + m``: P(no arrival during m steps) < tail."""
+    T, lc, pic = loss
+    L, N, C, max_states = sizes
     m = 1
     while True:
         worst = 0.0
@@ -667,38 +612,46 @@ def _last(F, loss, N, tail, max_states, delay, dt):
             liks = 1.0 - np.outer(dF, 1.0 - lc)
             worst = max(worst, _hmm_prob(pic, T, liks))
         if worst < tail:
-            break
+            return L + m
         m += 1
         if m > 16 * max_states:
-            raise too_large(estimate(L + m))
-    block = L + m
-    acap = block + N - 1
-    est = estimate(acap)
-    if est > math.log10(16 * max_states):
-        raise too_large(est)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        den = FL - Fx[:-1]
-        eta = np.where(den > 0, np.diff(Fx) / den, 1.0)       # eta[x-1]: age x
-    eta = np.concatenate([[0.0], eta])
-    entry = (1.0 - lc) * FL
-    order = _Order(F, delay, dt)
-    moves = {}
+            raise _last_too_large(_last_state_count(L + m, L, N, C), L, N, max_states)
 
-    def outcomes(S, ph, c):
-        key = (S, ph, c)
-        if key in moves:
-            return moves[key]
-        shifted = [x + 1 for x in range(L) if S >> x & 1]
-        nph = (ph + 1) % N
-        if nph == 0:
+
+class _LastMoves:
+    """One step of 'last' from (in-flight set, phase, loss state), memoised."""
+
+    def __init__(self, F, loss, N, L, Fx, order):
+        self.T, lc, _ = loss
+        self.C, self.N, self.L, self.order = lc.size, N, L, order
+        FL = Fx[L]
+        with np.errstate(divide='ignore', invalid='ignore'):
+            den = FL - Fx[:-1]
+            eta = np.where(den > 0, np.diff(Fx) / den, 1.0)   # eta[x-1]: age x
+        self.eta = np.concatenate([[0.0], eta])
+        self.entry = (1.0 - lc) * FL
+        self.moves = {}
+
+    def _new_packets(self, ph, c):
+        """(probability, sent bit, next loss state) of the next step's send."""
+        T, entry = self.T, self.entry
+        if (ph + 1) % self.N == 0:
             new = []
-            for c2 in range(C):
+            for c2 in range(self.C):
                 if T[c, c2] > 0:
                     new += [(T[c, c2] * entry[c2], 1, c2),
                             (T[c, c2] * (1.0 - entry[c2]), 0, c2)]
         else:
             new = [(1.0, 0, c)]
-        new = [o for o in new if o[0] > 0]
+        return [o for o in new if o[0] > 0]
+
+    def __call__(self, S, ph, c):
+        key = (S, ph, c)
+        if key in self.moves:
+            return self.moves[key]
+        eta = self.eta
+        shifted = [x + 1 for x in range(self.L) if S >> x & 1]
+        new = self._new_packets(ph, c)
         out = {}
         for pick in itertools.product((0, 1), repeat=len(shifted)):
             pa = 1.0
@@ -709,40 +662,36 @@ def _last(F, loss, N, tail, max_states, delay, dt):
             arrived = tuple(x for x, arr in zip(shifted, pick, strict=True) if arr)
             rest = sum(1 << x for x, arr in zip(shifted, pick, strict=True)
                        if not arr)
-            wins = (zip(arrived, order(arrived), strict=True) if arrived
+            wins = (zip(arrived, self.order(arrived), strict=True) if arrived
                     else [(0, 1.0)])
             for x, po in wins:
                 for pn, bit, c2 in new:
                     k2 = (x, rest | bit, c2)
                     out[k2] = out.get(k2, 0.0) + pa * po * pn
-        moves[key] = list(out.items())
-        return moves[key]
+        self.moves[key] = list(out.items())
+        return self.moves[key]
 
-    start_age = next(a for a in range(block, acap + 1) if a % N == 0)
-    start = (start_age, 1 if entry[0] > 0 else 0, int(np.argmax(pic)))
+
+def _last_reachable(start, moves, acap, N, est, sizes):
+    """The states reachable from `start` (breadth first) and the transitions."""
+    L, _, _, max_states = sizes
     index = {start: 0}
     states = [start]
     rows, cols, vals = [], [], []
     limit = 4 * max_states
     for s_id, (a, S, c) in enumerate(states):   # grows while iterating (BFS)
         nxt_age = a + 1 if a + 1 <= acap else a + 1 - N
-        for (x, S2, c2), p in outcomes(S, a % N, c):
+        for (x, S2, c2), p in moves(S, a % N, c):
             st = (x if x else nxt_age, S2, c2)
             j = index.get(st)
             if j is None:
                 j = index[st] = len(states)
                 states.append(st)
                 if len(states) > limit:
-                    raise too_large(est)
+                    raise _last_too_large(est, L, N, max_states)
             rows.append(s_id)
             cols.append(j)
             vals.append(p)
-    nS = len(states)
-    if nS > limit:
-        raise too_large(est)
-    P = coo_matrix((vals, (rows, cols)), shape=(nS, nS)).toarray()
-    age = np.array([s[0] for s in states], dtype=np.int64)
-    inflight = [tuple(x for x in range(L) if s[1] >> x & 1) for s in states]
-    loss_state = np.array([s[2] for s in states]) if C > 1 else None
-    return dict(P=P, age=age, loss_state=loss_state, inflight=inflight,
-                horizon=L, lumped_from=block)
+    if len(states) > limit:
+        raise _last_too_large(est, L, N, max_states)
+    return states, (rows, cols, vals)

@@ -36,20 +36,40 @@ exogenous signals as inputs, and reads the matrices off with
   :math:`g` such as :math:`\sin x_3` acts as a bounded input).
 """
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from control import interconnect, linearize
 
 from .._validation import as_scalar
-from ..design.placement import LoopGains
+from ..design.gains import LoopGains
 from ..loop.closedloop import loop_blocks
 from ..model import NCSModel, check_model
 
-__all__ = ['JumpLinearSystem', 'loop_jump_system', 'linear_copy', 'VARIANTS']
+__all__ = ['JumpLinearSystem', 'loop_jump_system', 'linear_copy', 'LINEARIZATIONS']
 
-#: Linearisations accepted by :func:`loop_jump_system`.
-VARIANTS = ('small-signal', 'large-signal')
+#: Linearisations accepted by :func:`loop_jump_system` (its ``variant``).
+LINEARIZATIONS = ('small-signal', 'large-signal')
+
+
+def __getattr__(name):  # noqa: N807 - the module hook's name
+    # VARIANTS: the old name of LINEARIZATIONS (studies.actuator_study has
+    # its own VARIANTS, the allocation variants)
+    if name == 'VARIANTS':
+        warnings.warn(f"{__name__}.VARIANTS is deprecated: it is "
+                      f"{__name__}.LINEARIZATIONS (the old name works until "
+                      "version 0.3)", DeprecationWarning, stacklevel=2)
+        return LINEARIZATIONS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _check_linearization(variant):
+    """Raise ValueError unless `variant` is one of :data:`LINEARIZATIONS`."""
+    if variant not in LINEARIZATIONS:
+        raise ValueError(f"variant must be one of {list(LINEARIZATIONS)}; received "
+                         f"{variant!r}")
+    return variant
 
 
 def linear_copy(model, variant='small-signal'):
@@ -70,9 +90,7 @@ def linear_copy(model, variant='small-signal'):
 
     """
     check_model(model)
-    if variant not in VARIANTS:
-        raise ValueError(f"variant must be one of {list(VARIANTS)}; received "
-                         f"{variant!r}")
+    _check_linearization(variant)
     A = model.A + (model.g_jacobian(0.0) if variant == 'small-signal' else 0.0)
     out = NCSModel(A, model.B, model.C, model.E, lam=model.lam,
                    name=model.name)
@@ -106,7 +124,7 @@ class JumpLinearSystem:
     loop_states, inputs, errors : tuple of str
         Labels of :math:`x^l`, of :math:`w` and of :math:`e`.
     variant : str
-        Linearisation (:data:`VARIANTS`).
+        Linearisation (:data:`LINEARIZATIONS`).
 
     """
 

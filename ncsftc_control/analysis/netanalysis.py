@@ -31,14 +31,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_scalar, check_scenario
-from ..blocks.faults import GaussianNoise, SinusoidalDisturbance, scenario_exogenous
-from ..design.placement import LoopGains
+from .._frames import describe_value, frame, html_summary, short_repr, summary_items
+from .._validation import as_scalar
+from ..blocks.faults import GaussianNoise, SinusoidalDisturbance
+from ..blocks.scenarios import check_scenario, scenario_exogenous
+from ..design.gains import LoopGains
 from ..loop.closedloop import loop_blocks
 from ..model import check_model
 from ..network.spec import NetworkSpec
 from .agechain import age_chain
-from .jumpsystem import VARIANTS, loop_jump_system
+from .jumpsystem import _check_linearization, loop_jump_system
 from .msanalysis import (
     MomentOperator,
     lyapunov_certificate,
@@ -137,6 +139,44 @@ class NetworkAnalysis:
             'eigen_method': self.info.get('eigen_method'),
             'operator_applications': self.info.get('applications'),
         }
+
+    def rows(self):
+        """One record per output: its predicted stationary tracking RMS.
+
+        Returns
+        -------
+        list of dict
+            ``output`` (index) and ``predicted_tracking_rms`` (None when the
+            loop is not mean-square stable, then there are no rows).
+        """
+        rms = self.predicted_tracking_rms or []
+        return [{'output': i, 'predicted_tracking_rms': float(v)} for i, v in enumerate(rms)]
+
+    def to_dataframe(self):
+        """The predicted tracking RMS per output as a DataFrame.
+
+        Returns
+        -------
+        pandas.DataFrame
+            The records of :meth:`rows`, columns ``output`` and
+            ``predicted_tracking_rms``.
+        """
+        return frame(self.rows(), columns=['output', 'predicted_tracking_rms'])
+
+    def _summary(self):
+        items = summary_items(self, ('rho', 'mean_square_stable', 'ms_rate_per_s'))
+        items.append(('certified', describe_value(self.certificate.get('ok'))))
+        items += summary_items(self, ('K', 'tail_mass', 'mean_age_s',
+                                      'lyapunov_exponent_per_s', 'variant',
+                                      'protocol', 'h', 'wall_s'))
+        return items
+
+    def __repr__(self):
+        return short_repr('NetworkAnalysis', self._summary())
+
+    def _repr_html_(self):
+        return html_summary('NetworkAnalysis: exact mean-square analysis',
+                            self._summary(), table=self.to_dataframe())
 
 
 def _reference_phasors(model, gains, jls):
@@ -326,9 +366,7 @@ def analyze_network(model, gains, network, *, scenario='case2-disturbed',
     if not isinstance(network, NetworkSpec):
         raise TypeError("network must be a NetworkSpec (a packet channel); "
                         f"received {type(network).__name__}")
-    if variant not in VARIANTS:
-        raise ValueError(f"variant must be one of {list(VARIANTS)}; received "
-                         f"{variant!r}")
+    _check_linearization(variant)
     tail = as_scalar(tail, 'tail', positive=True)
     chain = age_chain(network, model=model, tail=tail, max_states=max_states)
     if chain.N != 1:

@@ -36,13 +36,17 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize
 
+from .._frames import describe_value, frame, html_summary, short_repr
 from .._validation import as_scalar, reject_kwargs
-from ..design.placement import LoopGains, fault_dc_gain, fault_matching_gain, regulator_feedforward
+from ..design.checks import fault_dc_gain
+from ..design.gains import LoopGains
+from ..design.lmi_loop import design_lmi
+from ..design.placement import fault_matching_gain, regulator_feedforward
 from ..errors import LMIInfeasibleError
 from ..model import NCSModel, check_model
 from ..network.spec import NetworkSpec
 from .agechain import age_chain
-from .jumpsystem import VARIANTS, loop_jump_system
+from .jumpsystem import _check_linearization, loop_jump_system
 from .msanalysis import MomentOperator, spectral_radius, stationary_moments
 from .netanalysis import NetworkAnalysis, analyze_network, stationary_inputs
 
@@ -112,6 +116,54 @@ class NetworkDesign:
     start: dict
     history: list = field(default_factory=list, repr=False)
     wall_s: float = 0.0
+
+    def rows(self):
+        """One record per evaluated design of the search (:attr:`history`).
+
+        Returns
+        -------
+        list of dict
+            ``evaluation`` (0, 1, ...), ``kind`` (``'start'`` or
+            ``'step'``), ``knobs`` (the start's LMI knobs as text, None for a
+            step), ``rho``, ``cost`` and ``error`` (an infeasible start's
+            message, else None).
+        """
+        out = []
+        for i, rec in enumerate(self.history):
+            start = 'knobs' in rec
+            out.append({'evaluation': i, 'kind': 'start' if start else 'step',
+                        'knobs': repr(rec['knobs']) if start else None,
+                        'rho': rec.get('rho'), 'cost': rec.get('cost'),
+                        'error': rec.get('error')})
+        return out
+
+    def to_dataframe(self):
+        """The search history as a DataFrame.
+
+        Returns
+        -------
+        pandas.DataFrame
+            The records of :meth:`rows`.
+        """
+        return frame(self.rows(), columns=['evaluation', 'kind', 'knobs', 'rho', 'cost',
+                                           'error'])
+
+    def _summary(self):
+        return [('method', describe_value(self.gains.method)),
+                ('rho', describe_value(self.analysis.rho)),
+                ('certified', describe_value(self.analysis.certificate.get('ok'))),
+                ('effective_rate', describe_value(self.model.lam)),
+                ('start_knobs', repr(self.start.get('knobs'))),
+                ('start_cost', describe_value(self.start.get('cost'))),
+                ('evaluations', describe_value(len(self.history))),
+                ('wall_s', describe_value(self.wall_s))]
+
+    def __repr__(self):
+        return short_repr('NetworkDesign', self._summary())
+
+    def _repr_html_(self):
+        return html_summary('NetworkDesign: gains certified for the channel',
+                            self._summary(), table=self.to_dataframe())
 
 
 class _Evaluator:
@@ -215,6 +267,41 @@ def design_for_network(model, network, *, scenario='case2-disturbed',
     """
     reject_kwargs(kwargs)
     t0 = time.perf_counter()
+    rho_max, tau1, weights, maxfev = _check_design_args(
+        model, network, rho_max, tau1, weights, maxfev, variant)
+
+    def say(msg):
+        if progress is not None:
+            progress(msg)
+
+    chain = age_chain(network, model=model, tail=design_tail)
+    dmodel = effective_rate_model(model, 1.0 / chain.mean_age_s)
+    target = rho_max - 0.002          # search target: the final chain differs
+    ev = _Evaluator(dmodel, network, chain, scenario, weights, variant)
+    history = []
+    cands = _lmi_starts(ev, dmodel, knobs, target, history, say, tau1=tau1,
+                        outputs=outputs, solver=solver)
+    J0, rho0, kn0, g0 = cands[0]
+    start = {'knobs': dict(kn0), 'rho': rho0, 'cost': J0}
+    best = (J0, rho0, g0)
+    if optimize and maxfev > 0:
+        best = _improve_L2(ev, dmodel, g0, best, target, maxfev, outputs, history, say)
+    g, res = _certify(dmodel, network, [best[2]] + [c[3] for c in cands], cands,
+                      scenario=scenario, tail=tail, variant=variant, rho_max=rho_max)
+    info = {'network': repr(network), 'effective_rate': dmodel.lam,
+            'start': start, 'analysis': res.as_dict(),
+            'fault_dc_gain': fault_dc_gain(dmodel, g.L, g.K1, g.K2,
+                                           g.tau1).tolist(),
+            'lmi_info': getattr(g, 'info', None)}
+    gains = LoopGains(L=g.L, K1=g.K1, K2=g.K2, tau1=g.tau1, L2=g.L2, L3=g.L3,
+                      D=g.D, feedforward=g.feedforward, S=g.S, Q=g.Q,
+                      method='network', info=info)
+    return NetworkDesign(gains=gains, model=dmodel, analysis=res, start=start,
+                         history=history, wall_s=time.perf_counter() - t0)
+
+
+def _check_design_args(model, network, rho_max, tau1, weights, maxfev, variant):
+    """Check the arguments of :func:`design_for_network`; return them converted."""
     check_model(model)
     if not isinstance(network, NetworkSpec):
         raise TypeError("network must be a NetworkSpec (a packet channel); "
@@ -223,9 +310,7 @@ def design_for_network(model, network, *, scenario='case2-disturbed',
         raise ValueError("design_for_network supports protocol 'newest' (the "
                          "exact age chain of 'last' is out of reach for slow "
                          f"networks); received {network.protocol!r}")
-    if variant not in VARIANTS:
-        raise ValueError(f"variant must be one of {list(VARIANTS)}; received "
-                         f"{variant!r}")
+    _check_linearization(variant)
     rho_max = as_scalar(rho_max, 'rho_max', positive=True)
     if not rho_max < 1:
         raise ValueError(f"rho_max must be < 1; received {rho_max}")
@@ -240,21 +325,19 @@ def design_for_network(model, network, *, scenario='case2-disturbed',
             raise ValueError(f"weights must be {model.p} finite weights >= 0; "
                              f"received {weights!r}")
     maxfev = as_scalar(maxfev, 'maxfev', integer=True, nonnegative=True)
-    from ..design.lmi import design_lmi
+    return rho_max, tau1, weights, maxfev
 
-    def say(msg):
-        if progress is not None:
-            progress(msg)
 
-    chain = age_chain(network, model=model, tail=design_tail)
-    dmodel = effective_rate_model(model, 1.0 / chain.mean_age_s)
-    target = rho_max - 0.002          # search target: the final chain differs
-    ev = _Evaluator(dmodel, network, chain, scenario, weights, variant)
-    history, cands = [], []
+def _lmi_starts(ev, dmodel, knobs, target, history, say, **design):
+    """Step 2: the LMI design for each knob setting, analysed; sorted candidates.
+
+    Returns ``[(cost or inf above target, rho, knobs, gains)]``, cheapest
+    first; every start is appended to `history`.
+    """
+    cands = []
     for kn in knobs:
         try:
-            g = design_lmi(dmodel, tau1=tau1, outputs=outputs, solver=solver,
-                           **kn)
+            g = design_lmi(dmodel, **design, **kn)
         except LMIInfeasibleError as exc:
             history.append({'knobs': dict(kn), 'error': str(exc)})
             say(f"start {kn}: infeasible")
@@ -269,58 +352,52 @@ def design_for_network(model, network, *, scenario='case2-disturbed',
                                  "for every start; pass other knobs",
                                  lmi='start')
     cands.sort(key=lambda c: (c[0], c[1]))
-    J0, rho0, kn0, g0 = cands[0]
-    start = {'knobs': dict(kn0), 'rho': rho0, 'cost': J0}
-    best = (J0, rho0, g0)
-    if optimize and maxfev > 0:
-        L20 = np.asarray(g0.L2, dtype=float)
-        scale = np.maximum(np.abs(L20), 0.1 * np.abs(L20).max())
-        ref = J0 if np.isfinite(J0) else 1.0
-        ev(g0)
+    return cands
 
-        def objective(theta):
-            nonlocal best
-            L2 = L20 + theta.reshape(L20.shape) * scale
-            try:
-                g = _gains_with_L2(dmodel, g0, L2, outputs)
-            except ValueError:
-                return 1e6 * ref
-            rho, J, rms = ev(g)
-            history.append({'step': len(history), 'rho': rho, 'cost': J})
-            if rho > target:
-                return ref * (1e3 + 1e4 * (rho - target)) if not np.isfinite(J) \
-                    else J + ref * 1e3 * (rho - target)
-            if J < best[0]:
-                best = (J, rho, g)
-            say(f"step {len(history)}: rho {rho:.5f}, cost {J:.4g}")
-            return J
 
-        minimize(objective, np.zeros(L20.size), method='Nelder-Mead',
-                 options={'maxfev': maxfev, 'xatol': 1e-3, 'fatol': 1e-4 * ref,
-                          'initial_simplex': _simplex(L20.size, 0.15)})
-    # certify on the full chain; fall back to the starts if needed
-    order = [best[2]] + [c[3] for c in cands]
+def _improve_L2(ev, dmodel, g0, best, target, maxfev, outputs, history, say):
+    """Step 3: Nelder-Mead on L2 from the start `g0`; return the best ``(J, rho, gains)``."""
+    J0 = best[0]
+    L20 = np.asarray(g0.L2, dtype=float)
+    scale = np.maximum(np.abs(L20), 0.1 * np.abs(L20).max())
+    ref = J0 if np.isfinite(J0) else 1.0
+    ev(g0)
+
+    def objective(theta):
+        nonlocal best
+        L2 = L20 + theta.reshape(L20.shape) * scale
+        try:
+            g = _gains_with_L2(dmodel, g0, L2, outputs)
+        except ValueError:
+            return 1e6 * ref
+        rho, J, rms = ev(g)
+        history.append({'step': len(history), 'rho': rho, 'cost': J})
+        if rho > target:
+            return ref * (1e3 + 1e4 * (rho - target)) if not np.isfinite(J) \
+                else J + ref * 1e3 * (rho - target)
+        if J < best[0]:
+            best = (J, rho, g)
+        say(f"step {len(history)}: rho {rho:.5f}, cost {J:.4g}")
+        return J
+
+    minimize(objective, np.zeros(L20.size), method='Nelder-Mead',
+             options={'maxfev': maxfev, 'xatol': 1e-3, 'fatol': 1e-4 * ref,
+                      'initial_simplex': _simplex(L20.size, 0.15)})
+    return best
+
+
+def _certify(dmodel, network, order, cands, *, scenario, tail, variant, rho_max):
+    """Step 4: the first of `order` certified on the full chain, and its analysis."""
     for g in order:
         res = analyze_network(dmodel, g, network, scenario=scenario, tail=tail,
                               variant=variant)
         if res.rho <= rho_max and res.certificate['ok']:
-            break
-    else:
-        raise LMIInfeasibleError(
-            f"design_for_network: no design reached rho <= {rho_max} on the "
-            f"channel (best {min(c[1] for c in cands):.4f}); try slower knobs "
-            "(controller_alpha, observer_alpha) or a faster network",
-            lmi='network')
-    info = {'network': repr(network), 'effective_rate': dmodel.lam,
-            'start': start, 'analysis': res.as_dict(),
-            'fault_dc_gain': fault_dc_gain(dmodel, g.L, g.K1, g.K2,
-                                           g.tau1).tolist(),
-            'lmi_info': getattr(g, 'info', None)}
-    gains = LoopGains(L=g.L, K1=g.K1, K2=g.K2, tau1=g.tau1, L2=g.L2, L3=g.L3,
-                      D=g.D, feedforward=g.feedforward, S=g.S, Q=g.Q,
-                      method='network', info=info)
-    return NetworkDesign(gains=gains, model=dmodel, analysis=res, start=start,
-                         history=history, wall_s=time.perf_counter() - t0)
+            return g, res
+    raise LMIInfeasibleError(
+        f"design_for_network: no design reached rho <= {rho_max} on the "
+        f"channel (best {min(c[1] for c in cands):.4f}); try slower knobs "
+        "(controller_alpha, observer_alpha) or a faster network",
+        lmi='network')
 
 
 def _simplex(n, step):
@@ -378,27 +455,6 @@ def design_from_dict(data, model):
         got = sorted(data) if isinstance(data, dict) else type(data).__name__
         raise ValueError("a design file must hold a JSON object with key "
                          f"'gains'; received {got}")
-    gd = data['gains']
-    need = ('L', 'K1', 'K2', 'tau1', 'L2', 'L3', 'D', 'feedforward', 'S', 'Q')
-    missing = [k for k in need if k not in gd]
-    if missing:
-        raise ValueError(f"the design's 'gains' lacks {missing}")
-    arr = {k: np.array(gd[k], dtype=float) for k in need if k != 'tau1'}
-    m, p, l, nb = model.m, model.p, model.l, model.n + model.m
-    shapes = {'L': (nb, p), 'K1': (l, l), 'K2': (l, p), 'L2': (m, nb),
-              'L3': (m, l), 'D': (m, p)}
-    for k, shp in shapes.items():
-        if arr[k].shape != shp:
-            raise ValueError(f"gains[{k!r}] must have shape {shp} for this "
-                             f"model; received {arr[k].shape}")
-        if not np.all(np.isfinite(arr[k])):
-            raise ValueError(f"gains[{k!r}] must be finite")
-    q = arr['S'].shape[0] if arr['S'].ndim == 2 else 0
-    fb = arr['feedforward'].reshape(m, -1) if arr['feedforward'].size else np.zeros((m, 0))
-    gains = LoopGains(L=arr['L'], K1=arr['K1'], K2=arr['K2'],
-                      tau1=float(gd['tau1']), L2=arr['L2'], L3=arr['L3'],
-                      D=arr['D'], feedforward=fb,
-                      S=arr['S'].reshape(q, q), Q=arr['Q'].reshape(p, q),
-                      method=str(gd.get('method', 'file')))
+    gains = LoopGains.from_dict(data['gains'], model=model)
     lam = data.get('model_lam')
     return gains, (model if lam is None else effective_rate_model(model, lam))

@@ -156,87 +156,16 @@ def create_learning_observer_iosystem(
     tau1 = as_scalar(tau1, 'tau1', positive=True)
     if xhat0 is not None:
         as_vector(xhat0, 'xhat0', nb)
-    Ab, Bb, Eb, Cb, gb = aug.A, aug.B, aug.E, aug.C, aug.g
-
-    def xhat_dot(t, xh, Z, ym, u, Lg):
-        eps = ym - Cb @ xh
-        return Ab @ xh + gb(t, xh) + Bb @ u + Eb @ Z + Lg @ eps
-
     schema = {'obs_L': param_matrix((nb, p)), 'obs_K1': param_matrix((l, l)),
               'obs_K2': param_matrix((l, p))}
     defaults = block_params(schema, {'obs_L': L0, 'obs_K1': K10, 'obs_K2': K20},
                             params, 'learning observer')
-    n = model.n
-    A_z = np.zeros_like(Ab)       # the B z coupling of the plant rows
-    A_z[:n, n:] = Ab[:n, n:]
-    A_0 = Ab - A_z
-
     if dt == 0:
-        if not np.allclose(K10, np.eye(l), rtol=0, atol=1e-12):
-            raise ValueError(
-                "K1 must be the identity in continuous time (dt=0): only the "
-                "K1 = I limit of the learning law, Z' = (K2/tau1) eps, exists "
-                f"there; received K1={K10.tolist()}. Use a sampled observer "
-                "(dt > 0) for K1 != I")
-
-        # [xhat; Z]' = Mx [xhat; Z] + Mu [ym; u] + [gbar(xhat); 0] with
-        # Mx = [[Abar - L Cbar, Ebar], [-Gamma Cbar, 0]], Mu = [[L, Bbar], [Gamma, 0]]
-        def joint(params):
-            Lg = params.get('obs_L', L0)
-            Gam = params.get('obs_K2', K20) / tau1
-            Mx = np.block([[Ab - Lg @ Cb - (A_z if applied_input else 0), Eb],
-                           [-Gam @ Cb, np.zeros((l, l))]])
-            Mu = np.block([[Lg, Bb], [Gam, np.zeros((l, m))]])
-            if applied_input:     # + [[B_z], [0]] ua
-                Mu = np.hstack([Mu, np.vstack([A_z[:, n:], np.zeros((l, m))])])
-            return Mx, Mu
-        joint_of = bind_params(joint)
-        g, n = (model.g if model._g is not None else None), model.n
-
-        def updfcn(t, x, u, params):
-            Mx, Mu = joint_of(params)
-            out = Mx @ x + Mu @ u
-            if g is not None:
-                out[:n] += g(t, x[:n])
-            return out
-        state_labels = ([f'xhat[{i}]' for i in range(nb)]
-                        + [f'Z[{j}]' for j in range(l)])
+        updfcn, state_labels = _continuous_learning_update(
+            model, aug, L0, K10, K20, tau1, applied_input)
     else:
-        if dt is True:
-            raise ValueError("dt must be a number (0 or > 0) for the learning "
-                             "observer; received dt=True")
-        N = multiple_of(tau1, dt, 'tau1', 'dt')
-
-        def updfcn(t, x, u, params):
-            Lg = params.get('obs_L', L0)
-            K1g, K2g = params.get('obs_K1', K10), params.get('obs_K2', K20)
-            xh, Z, Zn = x[:nb], x[nb:nb + l], x[nb + l:]
-            ym, uu = u[:p], u[p:p + m]
-            # B zhat, or B ua (applied_input), in the plant rows, held
-            Bz = A_z @ xh if not applied_input else A_z[:, n:] @ u[p + m:]
-            k = int(round(t / dt))
-            eps = ym - Cb @ xh          # residual sampled at t_k, held
-            if k % N == 0:              # learning instant t_j = k dt
-                Zn = K1g @ Z + K2g @ eps
-            # innovation='held': the actuator signal zhat (plant rows) and the
-            # residual are held over the step, as the sampled plant holds z
-            if held_innovation:
-                held = Bz + Bb @ uu + Eb @ Z + Lg @ eps
-
-                def rhs(s, xs):
-                    return A_0 @ xs + gb(s, xs) + held
-            else:
-                held = Bb @ uu + Eb @ Z + Lg @ ym + (Bz if applied_input else 0)
-                A_L = (A_0 if applied_input else Ab) - Lg @ Cb
-
-                def rhs(s, xs):
-                    return A_L @ xs + gb(s, xs) + held
-            xh_next = rk4_step(rhs, t, xh, dt)
-            Z_next = Zn if (k + 1) % N == 0 else Z
-            return np.concatenate([xh_next, Z_next, Zn])
-        state_labels = ([f'xhat[{i}]' for i in range(nb)]
-                        + [f'Z[{j}]' for j in range(l)]
-                        + [f'Zn[{j}]' for j in range(l)])
+        updfcn, state_labels = _sampled_learning_update(
+            model, aug, L0, K10, K20, tau1, dt, held_innovation, applied_input)
 
     def outfcn(t, x, u, params):
         return x[:nb + l].copy()
@@ -248,6 +177,96 @@ def create_learning_observer_iosystem(
                 name=name, dt=dt, params=defaults)
     declare_params(sys, schema)
     return mark_batched(sys, feedthrough=())
+
+
+def _plant_row_coupling(model, Ab):
+    """Split ``Abar`` into ``A_z`` (the ``B z`` coupling of the plant rows) and the rest."""
+    n = model.n
+    A_z = np.zeros_like(Ab)
+    A_z[:n, n:] = Ab[:n, n:]
+    return A_z, Ab - A_z
+
+
+def _continuous_learning_update(model, aug, L0, K10, K20, tau1, applied_input):
+    """Return ``(updfcn, state labels)`` of the continuous-time learning observer."""
+    m, l = model.m, model.l
+    Ab, Bb, Eb, Cb = aug.A, aug.B, aug.E, aug.C
+    A_z, _ = _plant_row_coupling(model, Ab)
+    if not np.allclose(K10, np.eye(l), rtol=0, atol=1e-12):
+        raise ValueError(
+            "K1 must be the identity in continuous time (dt=0): only the "
+            "K1 = I limit of the learning law, Z' = (K2/tau1) eps, exists "
+            f"there; received K1={K10.tolist()}. Use a sampled observer "
+            "(dt > 0) for K1 != I")
+    n = model.n
+
+    # [xhat; Z]' = Mx [xhat; Z] + Mu [ym; u] + [gbar(xhat); 0] with
+    # Mx = [[Abar - L Cbar, Ebar], [-Gamma Cbar, 0]], Mu = [[L, Bbar], [Gamma, 0]]
+    def joint(params):
+        Lg = params.get('obs_L', L0)
+        Gam = params.get('obs_K2', K20) / tau1
+        Mx = np.block([[Ab - Lg @ Cb - (A_z if applied_input else 0), Eb],
+                       [-Gam @ Cb, np.zeros((l, l))]])
+        Mu = np.block([[Lg, Bb], [Gam, np.zeros((l, m))]])
+        if applied_input:     # + [[B_z], [0]] ua
+            Mu = np.hstack([Mu, np.vstack([A_z[:, n:], np.zeros((l, m))])])
+        return Mx, Mu
+    joint_of = bind_params(joint)
+    g = model.g if model._g is not None else None
+
+    def updfcn(t, x, u, params):
+        Mx, Mu = joint_of(params)
+        out = Mx @ x + Mu @ u
+        if g is not None:
+            out[:n] += g(t, x[:n])
+        return out
+    state_labels = ([f'xhat[{i}]' for i in range(aug.nbar)]
+                    + [f'Z[{j}]' for j in range(l)])
+    return updfcn, state_labels
+
+
+def _sampled_learning_update(model, aug, L0, K10, K20, tau1, dt, held_innovation,
+                             applied_input):
+    """Return ``(updfcn, state labels)`` of the sampled learning observer."""
+    nb, n, m, p, l = aug.nbar, model.n, model.m, model.p, model.l
+    Ab, Bb, Eb, Cb, gb = aug.A, aug.B, aug.E, aug.C, aug.g
+    A_z, A_0 = _plant_row_coupling(model, Ab)
+    if dt is True:
+        raise ValueError("dt must be a number (0 or > 0) for the learning "
+                         "observer; received dt=True")
+    N = multiple_of(tau1, dt, 'tau1', 'dt')
+
+    def updfcn(t, x, u, params):
+        Lg = params.get('obs_L', L0)
+        K1g, K2g = params.get('obs_K1', K10), params.get('obs_K2', K20)
+        xh, Z, Zn = x[:nb], x[nb:nb + l], x[nb + l:]
+        ym, uu = u[:p], u[p:p + m]
+        # B zhat, or B ua (applied_input), in the plant rows, held
+        Bz = A_z @ xh if not applied_input else A_z[:, n:] @ u[p + m:]
+        k = int(round(t / dt))
+        eps = ym - Cb @ xh          # residual sampled at t_k, held
+        if k % N == 0:              # learning instant t_j = k dt
+            Zn = K1g @ Z + K2g @ eps
+        # innovation='held': the actuator signal zhat (plant rows) and the
+        # residual are held over the step, as the sampled plant holds z
+        if held_innovation:
+            held = Bz + Bb @ uu + Eb @ Z + Lg @ eps
+
+            def rhs(s, xs):
+                return A_0 @ xs + gb(s, xs) + held
+        else:
+            held = Bb @ uu + Eb @ Z + Lg @ ym + (Bz if applied_input else 0)
+            A_L = (A_0 if applied_input else Ab) - Lg @ Cb
+
+            def rhs(s, xs):
+                return A_L @ xs + gb(s, xs) + held
+        xh_next = rk4_step(rhs, t, xh, dt)
+        Z_next = Zn if (k + 1) % N == 0 else Z
+        return np.concatenate([xh_next, Z_next, Zn])
+    state_labels = ([f'xhat[{i}]' for i in range(nb)]
+                    + [f'Z[{j}]' for j in range(l)]
+                    + [f'Zn[{j}]' for j in range(l)])
+    return updfcn, state_labels
 
 
 def create_adaptive_observer_iosystem(

@@ -25,6 +25,7 @@ from .._validation import (
 )
 from ..errors import SimulationDivergedError
 from ..model import check_model
+from .actuator import actuator_stage
 
 __all__ = ['create_plant_iosystem']
 
@@ -52,7 +53,7 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
         Magnitude and rate limits of the actuators, applied to ``z``: the
         applied command :math:`u_a` is then the output ``ua[k]`` (after
         ``ym``).  A rate limit needs ``dt > 0`` (state ``uaprev[k]``, the
-        previous applied command).  See :mod:`ncsftc_control.actuators`.
+        previous applied command).  See :mod:`ncsftc_control.blocks.actuator`.
     actuator_faults : ActuatorFaultSet or list of ActuatorFault, optional
         Loss of effectiveness, lock-in-place, stuck and float faults acting
         on :math:`u_a`; the plant is driven by what the actuators deliver.
@@ -91,7 +92,6 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
     bound0 = as_scalar(divergence_bound, 'divergence_bound', positive=True)
     stage = None
     if limits is not None or actuator_faults is not None:
-        from ..actuators.estimation import actuator_stage
         stage = actuator_stage(model.m, limits, actuator_faults, dt)
     n, m, p, l = model.n, model.m, model.p, model.l
     A, C = model.A, model.C

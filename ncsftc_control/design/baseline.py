@@ -1,4 +1,4 @@
-# baseline_design.py - design of the [24]-style baseline: adaptive observer and PI law
+# baseline.py - design of the [24]-style baseline: adaptive observer and PI law
 r"""Design of the baseline the paper compares against ([24]).
 
 Reference [24] uses an adaptive fault-estimation observer and a PI-based
@@ -67,8 +67,7 @@ with a free :math:`\Gamma^{-1}` and no equality: a block-diagonal
    S-procedure block).
 
 Its LMI certificate is solved by :func:`ncsftc_control.design.lmi_solve.certify_decay_rate`
-(cvxpy is imported only by the ``lmi_*`` modules); the
-certificate is re-checked in numpy.
+(with cvxpy); the certificate is re-checked in numpy.
 
 :func:`design_pi_tracking` places the poles of the state feedback with
 integral action on the tracked outputs and adds the regulator feedforward
@@ -86,6 +85,7 @@ from scipy.optimize import minimize
 from .._validation import as_matrix, as_scalar, reject_kwargs
 from ..errors import LMIInfeasibleError
 from ..model import check_model
+from .lmi_solve import certify_decay_rate, lipschitz_structure
 from .placement import default_exosystem, default_poles, regulator_feedforward
 
 __all__ = ['AdaptiveObserverGains', 'PIGains', 'design_adaptive_observer',
@@ -232,7 +232,6 @@ def certify_adaptive_observer(model, L, Kp, sigma, alpha, *, lipschitz=True,
         numpy (largest eigenvalue of the LMI below ``-1e-7``, ``P`` positive
         definite), else None (see :func:`ncsftc_control.design.lmi_solve.certify_decay_rate`).
     """
-    from .lmi_solve import certify_decay_rate
     alpha = as_scalar(alpha, 'alpha', nonnegative=True)
     aug = check_model(model).augmented()
     l = model.l
@@ -242,7 +241,6 @@ def certify_adaptive_observer(model, L, Kp, sigma, alpha, *, lipschitz=True,
     if not use_g:
         return certify_decay_rate(J0, alpha, solver=solver,
                                   solver_options=solver_options)
-    from .lmi_solve import lipschitz_structure
     Bg, H = lipschitz_structure(aug)
     Hj = np.hstack([H, np.zeros((H.shape[0], l))])
     Bphi = np.vstack([Bg, -Kp @ aug.C @ Bg])

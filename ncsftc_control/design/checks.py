@@ -1,8 +1,9 @@
-# gainchecks.py - checks of designed gains: eigenvalues, sampled loops, extreme gains
+# checks.py - checks of designed gains: eigenvalues, sampled loops, extreme gains
 r"""Checks of a set of loop gains, designed or given (numpy only).
 
 * Structural tests the designs need: :func:`pbh_detectable`.
-* The learning loop: :func:`fault_estimate_dc_gain`,
+* The learning loop: :func:`fault_dc_gain` (its steady-state bias; the
+  old name :func:`fault_estimate_dc_gain` is a deprecated alias),
   :func:`learning_loop_decay_rate`.
 * Eigenvalues: :func:`observer_error_eigenvalues`,
   :func:`controller_eigenvalues`, and :func:`gains_diagnostics` for any
@@ -22,9 +23,8 @@ from scipy.linalg import expm
 from .._validation import as_matrix, as_scalar
 from ..errors import ExtremeGainWarning
 from ..model import check_model
-from .placement import fault_dc_gain
 
-__all__ = ['pbh_detectable', 'fault_estimate_dc_gain',
+__all__ = ['pbh_detectable', 'fault_dc_gain', 'fault_estimate_dc_gain',
            'learning_loop_decay_rate', 'observer_error_eigenvalues',
            'controller_eigenvalues', 'gains_diagnostics',
            'sampled_loop_radii', 'extreme_gain_report', 'warn_extreme_gains',
@@ -86,15 +86,16 @@ def _eigs(mat):
     return eig[np.lexsort((eig.imag, eig.real))]
 
 
-def fault_estimate_dc_gain(model, L, K1, K2, tau1):
+def fault_dc_gain(model, L, K1, K2, tau1):
     r"""Steady-state fault-estimate gain :math:`Z_{ss}/f` of a learning law.
 
-    .. math::
-
-        Z_{ss} = (I - K_1 + K_2 G)^{-1} K_2 G f, \qquad
-        G = \bar C (\bar L \bar C - \bar A_{lin})^{-1} \bar E.
-
-    Wraps :func:`~ncsftc_control.design.fault_dc_gain`.
+    For a constant fault the learning recursion
+    :math:`Z_k = K_1 Z_{k-1} + K_2 \varepsilon_{k-1}` with the observer in
+    steady state gives :math:`Z_{ss} = (I - K_1 + K_2 G)^{-1} K_2 G f`,
+    where :math:`G = \bar C (\bar L \bar C - \bar A_{lin})^{-1} \bar E` is the
+    DC gain from the fault-estimation error to the residual.  For
+    :math:`K_1 = I` the gain is 1 (unbiased) whenever :math:`K_2 G` is
+    invertible.  `tau1` does not enter the DC gain; it is validated.
 
     Parameters
     ----------
@@ -107,15 +108,72 @@ def fault_estimate_dc_gain(model, L, K1, K2, tau1):
     K2 : array_like, shape (l, p)
         Learning-law residual gain.
     tau1 : float
-        Learning period (s).
+        Learning period (s), validated only.
 
     Returns
     -------
     ndarray, shape (l, l)
-        :math:`Z_{ss}/f`; the identity for an unbiased law.
+        :math:`Z_{ss}/f`.
+
+    Raises
+    ------
+    ValueError
+        If :math:`\bar A_{lin} - \bar L \bar C` or the learning loop
+        :math:`I - K_1 + K_2 G` is singular.
 
     """
-    check_model(model)
+    aug = check_model(model).augmented()
+    l, p, nb = model.l, model.p, aug.nbar
+    L = as_matrix(L, 'L', (nb, p))
+    K1 = as_matrix(K1, 'K1', (l, l))
+    K2 = as_matrix(K2, 'K2', (l, p))
+    as_scalar(tau1, 'tau1', positive=True)
+    F = L @ aug.C - aug.A_lin
+    if _ill_conditioned(F):
+        raise ValueError(
+            "fault_dc_gain: Abar_lin - L Cbar is singular (an observer "
+            "error mode at s = 0), so the steady state is not defined; "
+            "received L with eigenvalues of Abar_lin - L Cbar "
+            f"{np.linalg.eigvals(-F).round(6).tolist()}")
+    G = aug.C @ np.linalg.solve(F, aug.E)
+    loop = np.eye(l) - K1 + K2 @ G
+    if _ill_conditioned(loop):
+        raise ValueError(
+            "fault_dc_gain: the learning loop I - K1 + K2 G is singular "
+            "(G = Cbar (L Cbar - Abar_lin)^-1 Ebar): a constant fault has "
+            "no unique steady-state estimate with these K1, K2; received "
+            f"I - K1 + K2 G = {loop.tolist()}")
+    return np.linalg.solve(loop, K2 @ G)
+
+
+def _ill_conditioned(mat):
+    return not np.linalg.cond(mat) < 1e12
+
+
+def fault_estimate_dc_gain(model, L, K1, K2, tau1):
+    """Deprecated name of :func:`fault_dc_gain` (warns :class:`DeprecationWarning`).
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    L : array_like, shape (n+m, p)
+        Observer gain.
+    K1 : array_like, shape (l, l)
+        Learning-law memory gain.
+    K2 : array_like, shape (l, p)
+        Learning-law residual gain.
+    tau1 : float
+        Learning period (s), validated only.
+
+    Returns
+    -------
+    ndarray, shape (l, l)
+        :func:`fault_dc_gain` of the same arguments.
+    """
+    warnings.warn("fault_estimate_dc_gain is deprecated (one function, two names); use "
+                  "ncsftc_control.design.checks.fault_dc_gain, which it calls",
+                  DeprecationWarning, stacklevel=2)
     return fault_dc_gain(model, L, K1, K2, tau1)
 
 
@@ -238,7 +296,6 @@ def controller_eigenvalues(model, L2, *, linearized=False):
     return _eigs(A - aug.B @ L2)
 
 
-
 def gains_diagnostics(model, L, K1, K2, L2, *, P=None, tau1=0.01):
     r"""Diagnose a set of gains: bias, eigenvalues, Lyapunov matrix.
 
@@ -273,7 +330,7 @@ def gains_diagnostics(model, L, K1, K2, L2, *, P=None, tau1=0.01):
     obs = observer_error_eigenvalues(model, L)
     fast = obs[np.argmax(np.abs(obs))]
     out = {
-        'fault_dc_gain': fault_estimate_dc_gain(model, L, K1, K2, tau1),
+        'fault_dc_gain': fault_dc_gain(model, L, K1, K2, tau1),
         'observer_eigs': obs,
         'observer_eigs_linearized': observer_error_eigenvalues(
             model, L, linearized=True),

@@ -16,25 +16,23 @@ This module re-exports their public names so that
 ``from ncsftc_control.design.lmi import design_lmi`` keeps working.  The paper's
 printed gains are diagnosed by
 :func:`ncsftc_control.studies.reproduce.paper_gains_diagnostics` and the CLI's
-design report is :func:`ncsftc_control.studies.reproduce.design_report`; both are
-reachable here too (imported on first use).
+design report is :func:`ncsftc_control.studies.reproduce.design_report`.
 """
 
-from ..model import pbh_observable
 from .checks import (
     controller_eigenvalues,
-    fault_estimate_dc_gain,
+    fault_dc_gain,
     gains_diagnostics,
     learning_loop_decay_rate,
     observer_error_eigenvalues,
 )
 from .lmi_controller import design_ftc_controller
-from .lmi_loop import LMIDesignInfo, design_lmi
+from .lmi_loop import LMIDesignInfo, default_gains, design_lmi
 from .lmi_observer import design_joint_observer, design_lipschitz_observer
 from .lmi_solve import LMIInfo, certify_decay_rate
 
 __all__ = ['LMIInfo', 'LMIDesignInfo', 'design_lipschitz_observer',
            'design_joint_observer', 'design_ftc_controller', 'design_lmi',
-           'fault_estimate_dc_gain', 'learning_loop_decay_rate',
+           'default_gains', 'fault_dc_gain', 'learning_loop_decay_rate',
            'observer_error_eigenvalues', 'controller_eigenvalues',
-           'gains_diagnostics', 'certify_decay_rate', 'pbh_observable']
+           'gains_diagnostics', 'certify_decay_rate']

@@ -110,7 +110,7 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
         Require the certified H-infinity level :math:`h \le` `hinf_bound`.
     S, Q : array_like, optional
         Exosystem of the reference; default
-        :func:`~ncsftc_control.design.default_exosystem`.
+        :func:`~ncsftc_control.design.placement.default_exosystem`.
     outputs : sequence of int, optional
         Outputs tracked by the feedforward (default all).
     solver : str, optional

@@ -33,14 +33,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._frames import describe_value, frame, html_summary, short_repr, summary_items
 from .._validation import as_matrix, as_scalar, reject_kwargs
 from ..errors import LMIInfeasibleError
 from ..model import check_model
 from .checks import (
-    fault_estimate_dc_gain,
+    fault_dc_gain,
     learning_loop_decay_rate,
     warn_extreme_gains,
 )
+from .gains import LEARNING_PERIOD, LoopGains
 from .lmi_controller import (
     CONTROLLER_ALPHA,
     CONTROLLER_GAIN_BOUND,
@@ -49,9 +51,8 @@ from .lmi_controller import (
 )
 from .lmi_observer import OBSERVER_GAIN_BOUND, design_joint_observer, design_lipschitz_observer
 from .lmi_solve import LMIInfo, _check_region, _trial_solves
-from .placement import LEARNING_PERIOD, LoopGains
 
-__all__ = ['design_lmi', 'LMIDesignInfo', 'observer_disk', 'OBSERVER_ALPHA',
+__all__ = ['design_lmi', 'default_gains', 'LMIDesignInfo', 'observer_disk', 'OBSERVER_ALPHA',
            'OBSERVER_HINF_BOUND', 'FASTEST_OBSERVER_RATE', 'BISECTION_STEPS']
 
 #: Observer decay rate (1/s) of :func:`design_lmi` by default.
@@ -99,6 +100,50 @@ class LMIDesignInfo:
     assumption_41: bool
     choices: dict = field(default_factory=dict)
     gain_findings: list = field(default_factory=list)
+
+    def rows(self):
+        """One record per part of the design: the observer and the controller.
+
+        Returns
+        -------
+        list of dict
+            ``part``, ``design``, ``how`` (how its rate was chosen, from
+            :attr:`choices`), ``solver``, ``status``, ``alpha``,
+            ``decay_rate``, ``hinf_level`` and ``solve_time`` of its
+            :class:`~ncsftc_control.design.lmi_solve.LMIInfo`.
+        """
+        out = []
+        for part, info in (('observer', self.observer), ('controller', self.controller)):
+            out.append({'part': part, 'design': info.design,
+                        'how': self.choices.get(f'{part}_how'), 'solver': info.solver,
+                        'status': info.status, 'alpha': info.alpha,
+                        'decay_rate': info.decay_rate, 'hinf_level': info.hinf_level,
+                        'solve_time': info.solve_time})
+        return out
+
+    def to_dataframe(self):
+        """The observer and controller designs as a DataFrame.
+
+        Returns
+        -------
+        pandas.DataFrame
+            The records of :meth:`rows`, one row per part.
+        """
+        return frame(self.rows())
+
+    def _summary(self):
+        items = summary_items(self, ('learning_decay_rate', 'fault_dc_gain', 'assumption_41'))
+        items += [('observer_alpha', describe_value(self.observer.alpha)),
+                  ('controller_alpha', describe_value(self.controller.alpha)),
+                  ('gain_findings', describe_value(len(self.gain_findings)))]
+        return items
+
+    def __repr__(self):
+        return short_repr('LMIDesignInfo', self._summary())
+
+    def _repr_html_(self):
+        return html_summary('LMIDesignInfo: certified LMI design', self._summary(),
+                            table=self.to_dataframe())
 
 
 def observer_disk(model, alpha=OBSERVER_ALPHA):
@@ -309,7 +354,7 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
         Bound on :math:`\|M\| = \|L_2 X\|` (controller).
     S, Q : array_like, optional
         Reference exosystem (default
-        :func:`~ncsftc_control.design.default_exosystem`).
+        :func:`~ncsftc_control.design.placement.default_exosystem`).
     D : array_like, shape (m, p), optional
         Output-error gain of eq. (28); zero by default.
     outputs : sequence of int, optional
@@ -376,12 +421,43 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
             f"the observer disk", lmi='learning_loop')
     info = LMIDesignInfo(observer=oinfo, controller=cinfo,
                          learning_decay_rate=rate,
-                         fault_dc_gain=fault_estimate_dc_gain(model, L, K1,
-                                                              K2, tau1),
+                         fault_dc_gain=fault_dc_gain(model, L, K1, K2, tau1),
                          assumption_41=bool(aug.assumption_41_holds()),
                          choices={**ochoice, **cchoice})
     gains = LoopGains(L=L, K1=K1, K2=K2, tau1=tau1, L2=L2, L3=L3, D=D,
                       feedforward=N, S=cinfo.extra['S'], Q=cinfo.extra['Q'],
                       method='lmi', info=info)
     info.gain_findings = warn_extreme_gains(model, gains, dt)
+    return gains
+
+
+#: Gains of :func:`default_gains`: ``(id(model), tau1) -> (model, gains)``.
+_GAIN_CACHE = {}
+
+
+def default_gains(model, tau1=LEARNING_PERIOD):
+    """Default loop gains: the certified LMI design, cached.
+
+    The gains are those of :func:`design_lmi` with its defaults; results
+    are cached per model object and `tau1` (a :class:`LoopGains` is
+    read-only, so the cached set cannot be changed by a caller).
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    tau1 : float, optional
+        Learning period (s).
+
+    Returns
+    -------
+    LoopGains
+        The gains (cached per model and learning period).
+
+    """
+    key = (id(model), float(tau1))
+    if key in _GAIN_CACHE and _GAIN_CACHE[key][0] is model:
+        return _GAIN_CACHE[key][1]
+    gains = design_lmi(model, tau1=tau1)
+    _GAIN_CACHE[key] = (model, gains)
     return gains

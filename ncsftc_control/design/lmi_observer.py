@@ -16,7 +16,8 @@ import numpy as np
 from .._validation import as_matrix, as_scalar, reject_kwargs
 from ..errors import LMIInfeasibleError
 from ..model import check_model
-from .checks import _eigs, pbh_detectable
+from .checks import _eigs, fault_dc_gain, pbh_detectable
+from .gains import LEARNING_PERIOD
 from .lmi_solve import (
     LMIInfo,
     _balancing,
@@ -29,7 +30,6 @@ from .lmi_solve import (
     _time_scale,
     lipschitz_structure,
 )
-from .placement import LEARNING_PERIOD, fault_dc_gain
 
 __all__ = ['design_joint_observer', 'design_lipschitz_observer',
            'JOINT_OBSERVER_ALPHA', 'JOINT_OBSERVER_REGION',

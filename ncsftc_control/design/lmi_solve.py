@@ -49,6 +49,7 @@ import cvxpy as cp
 import numpy as np
 from scipy.linalg import matrix_balance
 
+from .._frames import frame, html_summary, short_repr, summary_items
 from .._validation import as_matrix, as_scalar
 from ..errors import LMIInfeasibleError
 
@@ -131,6 +132,39 @@ class LMIInfo:
     X: object = None
     Gamma: object = None
     extra: dict = field(default_factory=dict)
+
+    #: Attributes shown by ``repr`` and the HTML table, in order.
+    _SUMMARY = ('design', 'status', 'solver', 'alpha', 'decay_rate', 'hinf_level',
+                'margin', 'scale', 'solve_time')
+
+    def rows(self):
+        """One record per LMI of the certificate: its numpy re-check.
+
+        Returns
+        -------
+        list of dict
+            ``lmi`` (name, as in :attr:`margins`) and ``value`` (largest
+            eigenvalue of a negative definite LMI, or smallest eigenvalue of
+            a positive definite variable, names ending ``'>0'``).
+        """
+        return [{'lmi': name, 'value': float(value)} for name, value in self.margins.items()]
+
+    def to_dataframe(self):
+        """The certificate's re-checked LMIs as a DataFrame.
+
+        Returns
+        -------
+        pandas.DataFrame
+            The records of :meth:`rows`, columns ``lmi`` and ``value``.
+        """
+        return frame(self.rows(), columns=['lmi', 'value'])
+
+    def __repr__(self):
+        return short_repr('LMIInfo', summary_items(self, self._SUMMARY))
+
+    def _repr_html_(self):
+        return html_summary(f'LMIInfo: {self.design}', summary_items(self, self._SUMMARY),
+                            table=self.to_dataframe())
 
 
 # ---------------------------------------------------------------------------

@@ -1,116 +1,54 @@
 # loop - the closed loop and its runs
-"""The closed loop and its runs: assembly with ``control.interconnect``, the
-block evaluator, simulation, metrics, batches and Monte Carlo studies.
+"""The closed loop and its runs, in data-flow order.
+
+* :mod:`~ncsftc_control.loop.closedloop`: the loop of plant, network,
+  observer and controller, assembled with ``control.interconnect``
+  (:func:`create_ncs_iosystem`);
+* :mod:`~ncsftc_control.loop.evaluator`: one evaluation of its blocks in
+  dependency order, for one run or a batch (the engines' single path);
+* :mod:`~ncsftc_control.loop.simulation`: one run (:func:`simulate` of any
+  loop, :func:`run_scenario` of a named scenario) and its metrics;
+* :mod:`~ncsftc_control.loop.metrics`: the metrics of a run (settling of the
+  fault estimate, final error, tracking RMS over windows, peak command);
+* :mod:`~ncsftc_control.loop.batch`: many runs of a sampled loop at once
+  (:func:`simulate_batch`);
+* :mod:`~ncsftc_control.loop.tasks`: independent tasks run here, in local
+  processes or on a dask cluster (:func:`~ncsftc_control.loop.tasks.run_tasks`);
+* :mod:`~ncsftc_control.loop.montecarlo`: Monte Carlo studies over seeds,
+  scenarios, networks and gains (:func:`grid`, :func:`run_monte_carlo`,
+  :class:`MonteCarloResult`).
 """
 
-from . import (  # noqa: F401
+from . import (  # noqa: F401 - the modules, as loop.batch, loop.metrics, ...
     batch,
     closedloop,
     evaluator,
     metrics,
     montecarlo,
     simulation,
+    tasks,
 )
-from .batch import (
-    BLOCKS,
-    SIGNALS,
-    BatchResult,
-    mark_batched,
-    run_seeds,
-    simulate_batch,
-    simulate_interconnect,
-)
-from .closedloop import (
-    INPUT_GROUPS,
-    LOOP_SIGNALS,
-    check_connections,
-    create_ncs_iosystem,
-    default_gains,
-    exposed_inputs,
-    loop_blocks,
-)
-from .evaluator import (
-    LoopEvaluator,
-)
-from .metrics import (
-    FINAL_WINDOW_FRACTION,
-    SETTLE_TOL,
-    change_sizes,
-    channel_change_times,
-    channel_settling_times,
-    default_final_window,
-    default_rms_windows,
-    fault_settling_times,
-    final_abs_error,
-    peak_abs,
-    rms_window_key,
-    settling_per_change,
-    tracking_rms,
-)
-from .montecarlo import (
-    Case,
-    MonteCarloResult,
-    connect_scheduler,
-    flatten_metrics,
-    grid,
-    plot_bands,
-    run_monte_carlo,
-    summarize,
-)
-from .simulation import (
-    SOLVER_DEFAULTS,
-    ScenarioResult,
-    compute_metrics,
-    exogenous_breaks,
-    run_scenario,
-    signal_block,
-    simulate,
-    time_vector,
-)
+from .batch import BatchResult, simulate_batch
+from .closedloop import create_ncs_iosystem
+from .metrics import fault_settling_times, final_abs_error, peak_abs, tracking_rms
+from .montecarlo import Case, MonteCarloResult, grid, plot_bands, run_monte_carlo
+from .simulation import ScenarioResult, compute_metrics, run_scenario, simulate
 
 __all__ = [
-    'BLOCKS',
-    'BatchResult',
-    'Case',
-    'FINAL_WINDOW_FRACTION',
-    'INPUT_GROUPS',
-    'LOOP_SIGNALS',
-    'LoopEvaluator',
-    'MonteCarloResult',
-    'SETTLE_TOL',
-    'SIGNALS',
-    'SOLVER_DEFAULTS',
-    'ScenarioResult',
-    'change_sizes',
-    'channel_change_times',
-    'channel_settling_times',
-    'check_connections',
-    'compute_metrics',
-    'connect_scheduler',
     'create_ncs_iosystem',
-    'default_final_window',
-    'default_gains',
-    'default_rms_windows',
-    'exogenous_breaks',
-    'exposed_inputs',
+    'simulate',
+    'run_scenario',
+    'ScenarioResult',
+    'compute_metrics',
     'fault_settling_times',
     'final_abs_error',
-    'flatten_metrics',
-    'grid',
-    'loop_blocks',
-    'mark_batched',
-    'peak_abs',
-    'plot_bands',
-    'rms_window_key',
-    'run_monte_carlo',
-    'run_scenario',
-    'run_seeds',
-    'settling_per_change',
-    'signal_block',
-    'simulate',
-    'simulate_batch',
-    'simulate_interconnect',
-    'summarize',
-    'time_vector',
     'tracking_rms',
+    'peak_abs',
+    'simulate_batch',
+    'BatchResult',
+    'grid',
+    'Case',
+    'run_monte_carlo',
+    'MonteCarloResult',
+    'plot_bands',
 ]

@@ -31,15 +31,19 @@ from dataclasses import dataclass, field
 import numpy as np
 from control import InputOutputSystem
 
+from .. import _compat
 from .._batching import mark_batched, stack_runs
-from .._validation import as_scalar, check_scenario, multiple_of
-from ..blocks.faults import _as_profiles, fault_change_times, scenario_exogenous
-from ..design.placement import LoopGains
+from .._frames import frame
+from .._validation import as_scalar, multiple_of
+from ..blocks.faults import _as_profiles, fault_change_times
+from ..blocks.scenarios import check_scenario, scenario_exogenous
+from ..design.gains import LoopGains
 from ..errors import SimulationDivergedError
 from ..model import check_model
 from ..network.spec import FilterSpec, NetworkSpec
 from .closedloop import create_ncs_iosystem
 from .evaluator import LoopEvaluator
+from .metrics import flatten_metrics
 from .simulation import compute_metrics, signal_block, simulate, time_vector
 
 __all__ = ['simulate_batch', 'simulate_interconnect', 'BatchResult',
@@ -149,7 +153,7 @@ def simulate_interconnect(model, *, gains=None, scenario='case2-disturbed',
     model : NCSModel
         The plant.
     gains : LoopGains, optional
-        Default :func:`~ncsftc_control.loop.closedloop.default_gains`.
+        Default :func:`~ncsftc_control.design.lmi_loop.default_gains`.
     scenario : str, optional
         One of :data:`~ncsftc_control.SCENARIOS`.
     seed, run : int, optional
@@ -250,6 +254,29 @@ class BatchResult:
         """Fraction of runs that did not diverge."""
         return float(np.mean(~self.diverged)) if self.diverged.size else float('nan')
 
+    def to_dataframe(self):
+        """Return the runs and their metrics as a DataFrame, one row per run.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``run``, ``seed`` (the scenario seed), ``diverged``,
+            ``diverged_at`` (NaN: none), ``simulated_s`` and, when the batch
+            computed them, the metrics of :attr:`metrics` flattened by
+            :func:`~ncsftc_control.loop.metrics.flatten_metrics` (a list
+            metric ``name`` becomes ``name[i]``; None becomes NaN).
+        """
+        rows = []
+        for j, run in enumerate(self.runs):
+            row = {'run': int(run), 'seed': int(self.scenario_seeds[j]),
+                   'diverged': bool(self.diverged[j]),
+                   'diverged_at': float(self.diverged_at[j]),
+                   'simulated_s': float(self.simulated_s[j])}
+            if self.metrics:
+                row.update(flatten_metrics(self.metrics[j]))
+            rows.append(row)
+        return frame(rows)
+
     def __getattr__(self, name):
         signals = self.__dict__.get('signals', {})
         if name in signals:
@@ -276,7 +303,7 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
         One of :data:`~ncsftc_control.SCENARIOS` (default
         ``'case2-disturbed'``).
     gains : LoopGains, optional
-        Default :func:`~ncsftc_control.loop.closedloop.default_gains`.
+        Default :func:`~ncsftc_control.design.lmi_loop.default_gains`.
     network : None, 'mean', FilterSpec or NetworkSpec, optional
         The mean-value filter (default: rate ``model.lam``) or a packet
         channel.
@@ -419,7 +446,7 @@ def _step_batch(clsys, T, R, bound):
     test, where a state is not finite; its state is then held at zero so it
     cannot overflow while the others run.
     """
-    clsys._update_params({'plant_divergence_bound': float(bound)})
+    _compat.update_params(clsys, {'plant_divergence_bound': float(bound)})
     ev = LoopEvaluator(clsys, runs=R)
     X = np.zeros((ev.nstates, R))
     rec = np.empty((T.size, clsys.noutputs, R))

@@ -20,53 +20,23 @@ import numpy as np
 from control import InputOutputSystem, interconnect, nlsys
 
 from .._batching import mark_batched
+from .._compat import copy_marks
 from .._validation import as_scalar, check_dt, reject_kwargs
 from ..blocks.controllers import create_ftc_iosystem
 from ..blocks.delay import create_delay_iosystem
-from ..blocks.faults import create_fault_iosystem, scenario_exogenous
+from ..blocks.faults import create_fault_iosystem
 from ..blocks.observers import create_learning_observer_iosystem
 from ..blocks.plant import create_plant_iosystem
 from ..blocks.reference import create_reference_iosystem
+from ..blocks.scenarios import scenario_exogenous
 from ..defaults import DEFAULT_TAU1
-from ..design.placement import LoopGains, default_exosystem, design_pole_placement
+from ..design.gains import LoopGains
+from ..design.lmi_loop import default_gains
+from ..design.placement import default_exosystem, design_pole_placement
 from ..model import check_model
 
-__all__ = ['create_ncs_iosystem', 'default_gains', 'loop_blocks',
+__all__ = ['create_ncs_iosystem', 'loop_blocks',
            'exposed_inputs', 'check_connections', 'INPUT_GROUPS', 'LOOP_SIGNALS']
-
-_GAIN_CACHE = {}
-
-
-def default_gains(model, tau1=DEFAULT_TAU1):
-    """Default loop gains: the LMI design if available, else pole placement.
-
-    The LMI design (:func:`ncsftc_control.design.lmi.design_lmi`) is used when
-    cvxpy is installed; results are cached per model object and `tau1`.
-
-    Parameters
-    ----------
-    model : NCSModel
-        The plant.
-    tau1 : float, optional
-        Learning period (s).
-
-    Returns
-    -------
-    LoopGains
-        The gains (cached per model and learning period).
-
-    """
-    key = (id(model), float(tau1))
-    if key in _GAIN_CACHE and _GAIN_CACHE[key][0] is model:
-        return _GAIN_CACHE[key][1]
-    try:
-        from ..design.lmi import design_lmi
-    except ImportError:  # pragma: no cover - cvxpy is a hard dependency
-        gains = design_pole_placement(model, tau1=tau1)
-    else:
-        gains = design_lmi(model, tau1=tau1)
-    _GAIN_CACHE[key] = (model, gains)
-    return gains
 
 
 def loop_blocks(model, gains, *, dt=0, tau1=None, compensation=True,
@@ -474,9 +444,7 @@ def _without_outputs(blk, external):
     for attr in ('fault_profiles', 'disturbance', 'noise', 'channel'):
         if hasattr(blk, attr):
             setattr(new, attr, getattr(blk, attr))
-    for attr, value in vars(blk).items():
-        if attr.startswith('_ncs_'):        # the batch marks (_batching)
-            setattr(new, attr, value)
+    copy_marks(blk, new)                    # the batch marks (_batching)
     new.set_outputs([f'{lab}_internal' if lab in external else lab
                      for lab in blk.output_labels])
     return new

@@ -14,6 +14,7 @@ inputs with a trailing runs axis); a block that does not (a user's own
 import numpy as np
 from control import InterconnectedSystem, NonlinearIOSystem, StateSpace
 
+from .. import _compat
 from .._batching import block_runs, declared_feedthrough, is_batched, state_norm_of
 from .._validation import as_scalar
 
@@ -124,10 +125,10 @@ class LoopEvaluator:
         for st in self._steps + self._dynamic:
             blk = st['blk']
             plain = type(blk) is NonlinearIOSystem
-            par = getattr(blk, '_current_params', blk.params)
+            par = _compat.current_params(blk)
             out = (_plain(blk.outfcn, par) if plain and blk.outfcn
-                   is not None else blk._out)
-            upd = _plain(blk.updfcn, par) if plain else blk._rhs
+                   is not None else _compat.out(blk))
+            upd = _plain(blk.updfcn, par) if plain else _compat.rhs(blk)
             if self.runs is not None:
                 if isinstance(blk, StateSpace):   # linear: columns at once
                     out, upd = _linear(blk)
@@ -345,16 +346,17 @@ def _feedthrough(blk):
         return [int(k) for k in np.flatnonzero(np.any(np.asarray(blk.D) != 0, axis=0))]
     rng = np.random.default_rng(0)
     found = set()
+    g = _compat.out(blk)
     try:
         for _ in range(2):
             x = rng.standard_normal(blk.nstates) * 0.1
             u0 = rng.standard_normal(blk.ninputs) * 0.1
             t = float(rng.uniform(0.1, 1.0))
-            y0 = np.asarray(blk._out(t, x, u0)).reshape(-1)
+            y0 = np.asarray(g(t, x, u0)).reshape(-1)
             for k in range(blk.ninputs):
                 u1 = u0.copy()
                 u1[k] += 0.5
-                if not np.array_equal(np.asarray(blk._out(t, x, u1)).reshape(-1), y0):
+                if not np.array_equal(np.asarray(g(t, x, u1)).reshape(-1), y0):
                     found.add(k)
     except Exception:      # noqa: BLE001 - a block that cannot be probed
         return list(range(blk.ninputs))

@@ -22,7 +22,7 @@ import numpy as np
 
 from .._validation import as_scalar
 
-__all__ = ['fault_settling_times', 'final_abs_error', 'tracking_rms',
+__all__ = ['flatten_metrics', 'fault_settling_times', 'final_abs_error', 'tracking_rms',
            'peak_abs', 'change_sizes', 'default_rms_windows',
            'default_final_window', 'rms_window_key', 'channel_change_times',
            'channel_settling_times', 'settling_per_change',
@@ -415,4 +415,29 @@ def settling_per_change(change_times, changes_per_channel, settle_per_channel):
             out.append(None)
         else:
             out.append(float(max(vals)))
+    return out
+
+
+def flatten_metrics(metrics):
+    """Flatten a metric dict: list entries become ``name[i]``; None -> nan.
+
+    Parameters
+    ----------
+    metrics : dict
+        Metric dict of a run (values: numbers, lists or None).
+
+    Returns
+    -------
+    dict of str to float
+        One number per scalar metric or list entry (nan for None).
+    """
+    out = {}
+    for key, val in metrics.items():
+        if key == 'diverged':
+            continue
+        if isinstance(val, (list, tuple)):
+            for i, v in enumerate(val):
+                out[f'{key}[{i}]'] = float('nan') if v is None else float(v)
+        else:
+            out[key] = float('nan') if val is None else float(val)
     return out

@@ -30,18 +30,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_scalar, check_scenario, check_scenarios, reject_kwargs
+from .._frames import describe_value, frame, html_summary, short_repr
+from .._validation import as_scalar, reject_kwargs
 from ..blocks.faults import fault_change_times
+from ..blocks.scenarios import check_scenario, check_scenarios, scenario_exogenous
 from ..defaults import DEFAULT_DT
+from ..design.lmi_loop import default_gains
 from ..model import NCSModel
 from ..network.spec import FilterSpec, NetworkSpec
 from .batch import simulate_batch
-from .closedloop import default_gains
-from .metrics import _check_window
+from .metrics import _check_window, flatten_metrics
 from .simulation import compute_metrics
+from .tasks import connect_scheduler, run_tasks  # noqa: F401 - its old path
 
 __all__ = ['Case', 'grid', 'run_monte_carlo', 'MonteCarloResult',
-           'summarize', 'flatten_metrics', 'plot_bands', 'connect_scheduler']
+           'summarize', 'plot_bands']
 
 
 @dataclass
@@ -120,31 +123,6 @@ def grid(scenarios=('case2-disturbed',), networks=None, gains=None,
     return cases
 
 
-def flatten_metrics(metrics):
-    """Flatten a metric dict: list entries become ``name[i]``; None -> nan.
-
-    Parameters
-    ----------
-    metrics : dict
-        Metric dict of a run (values: numbers, lists or None).
-
-    Returns
-    -------
-    dict of str to float
-        One number per scalar metric or list entry (nan for None).
-    """
-    out = {}
-    for key, val in metrics.items():
-        if key == 'diverged':
-            continue
-        if isinstance(val, (list, tuple)):
-            for i, v in enumerate(val):
-                out[f'{key}[{i}]'] = float('nan') if v is None else float(v)
-        else:
-            out[key] = float('nan') if val is None else float(val)
-    return out
-
-
 def summarize(values):
     """``mean``, ``p05``, ``p50``, ``p95`` and ``count`` of the finite values.
 
@@ -185,7 +163,6 @@ def _run_metrics(res, j, profiles, duration, windows):
 
 def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None):
     """Simulate one chunk of runs of a case (a picklable task)."""
-    from ..blocks.faults import scenario_exogenous
     model = case.model
     gains = default_gains(model) if case.gains is None else case.gains
     res = simulate_batch(model, runs=np.asarray(runs), seed=seed,
@@ -375,54 +352,60 @@ class MonteCarloResult:
             out.append(row)
         return out
 
+    def to_dataframe(self):
+        """Return the per-run rows as a DataFrame, one row per (case, run).
+
+        Returns
+        -------
+        pandas.DataFrame
+            The records of :meth:`rows`, columns in their order (a metric a
+            run does not have is NaN; ``diverged_at`` is NaN for a stable
+            run).
+        """
+        return frame(self.rows())
+
+    def summary_frame(self):
+        """Return the statistics of every case and metric as a DataFrame.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per case and metric: ``case``, ``metric``, ``mean``,
+            ``p05``, ``p50``, ``p95`` and ``count``, the numbers of
+            :meth:`summary` of the case (over its stable runs; the metric
+            ``diverged_at`` over its diverged runs).
+        """
+        rows = []
+        for c in self.cases:
+            for name, stats in self.summary(c.name)['metrics'].items():
+                rows.append({'case': c.name, 'metric': name, **stats})
+        return frame(rows, columns=_SUMMARY_COLUMNS)
+
+    def _items(self):
+        return [('cases', str(len(self.cases))), ('runs', str(self.runs)),
+                ('seed', str(self.seed)),
+                ('stable_fraction', describe_value(self.stable_fraction())),
+                ('failed', str(len(self.failed))), ('engine', self.engine),
+                ('wall_s', describe_value(self.wall_s, 4))]
+
+    def __repr__(self):
+        """Return a one-line summary: cases, runs, stable fraction, engine."""
+        return short_repr(type(self).__name__, self._items())
+
+    def _repr_html_(self):
+        return html_summary(f'{type(self).__name__}: {len(self.cases)} case(s) x '
+                            f'{self.runs} runs', self._items(),
+                            table=frame(self.table()))
+
+
+#: Columns of :meth:`MonteCarloResult.summary_frame`.
+_SUMMARY_COLUMNS = ('case', 'metric', 'mean', 'p05', 'p50', 'p95', 'count')
+
 
 def _window_end(key):
     # 'track_rms_60_100[0]' -> (100.0, 60.0): sort by end, then start
     t0, t1 = key[len('track_rms_'):].split('[')[0].split('_')
     return float(t1), float(t0)
-
-
-def connect_scheduler(scheduler, timeout=10.0):
-    """Connect a dask.distributed client to `scheduler`.
-
-    Parameters
-    ----------
-    scheduler : str or distributed.Client
-        Address such as ``'tcp://127.0.0.1:8786'``, or a client.
-    timeout : float, optional
-        Seconds to wait for the scheduler.
-
-    Returns
-    -------
-    distributed.Client
-        The connected client.
-
-    Raises
-    ------
-    ImportError
-        If dask.distributed is not installed (``pip install
-        ncsftc_control[dask]``).
-    ConnectionError
-        If the scheduler cannot be reached; the message names `scheduler`.
-    """
-    try:
-        from distributed import Client
-    except ImportError as exc:  # pragma: no cover - optional extra
-        raise ImportError("scheduler needs dask.distributed: pip install "
-                          "'ncsftc_control[dask]'") from exc
-    if isinstance(scheduler, Client):
-        return scheduler
-    if not isinstance(scheduler, str) or not scheduler:
-        raise TypeError("scheduler must be an address string such as "
-                        "'tcp://127.0.0.1:8786' or a distributed.Client; "
-                        f"received {scheduler!r}")
-    try:
-        return Client(scheduler, timeout=f"{float(timeout)}s",
-                      set_as_default=False)
-    except (OSError, TimeoutError) as exc:
-        raise ConnectionError(
-            f"scheduler: cannot reach the dask scheduler at {scheduler!r} "
-            f"within {timeout:g} s ({type(exc).__name__}: {exc})") from None
 
 
 def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
@@ -511,37 +494,18 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
              for ci in range(len(cases)) for s in range(0, runs, chunk_size)]
     bar = _progress(progress, runs * len(cases))
     t0 = time.perf_counter()
-    outputs, failed = {}, []
-    engine = 'local'
-    if scheduler is None:
-        for ti, (ci, rr) in enumerate(tasks):
-            outputs[ti] = _run_chunk(cases[ci], rr, seed, duration, dt,
-                                     keep_every, windows)
-            bar.update(len(rr))
-    else:
-        client = connect_scheduler(scheduler, timeout)
-        engine = str(getattr(client.scheduler, 'address', scheduler))
-        from distributed import as_completed
-        futs = {}
-        for ti, (ci, rr) in enumerate(tasks):
-            fut = client.submit(_run_chunk, cases[ci], rr, seed, duration, dt,
-                                keep_every, windows, retries=retries,
-                                pure=False,
-                                key=f"ncsftc-mc-{ti}-{time.time_ns()}")
-            futs[fut.key] = (ti, fut)
-        for fut in as_completed([f for _, f in futs.values()],
-                                loop=client.loop):
-            ti, _ = futs[fut.key]
-            ci, rr = tasks[ti]
-            try:
-                outputs[ti] = fut.result()
-            except Exception as exc:  # noqa: BLE001 - reported, not lost
-                failed.append({'case': cases[ci].name, 'runs': rr,
-                               'error': f"{type(exc).__name__}: {exc}"})
-            bar.update(len(rr))
-        if isinstance(scheduler, str):
-            client.close()
+    done = run_tasks(_run_chunk, [(cases[ci], rr, seed, duration, dt, keep_every,
+                                   windows) for ci, rr in tasks],
+                     scheduler=scheduler, timeout=timeout, retries=retries,
+                     on_error='raise' if scheduler is None else 'collect',
+                     progress=lambda ti: bar.update(len(tasks[ti][1])),
+                     key='ncsftc-mc')
     bar.close()
+    failed = [{'case': cases[tasks[f['task']][0]].name,
+               'runs': tasks[f['task']][1], 'error': f['error']}
+              for f in done.failures]
+    lost = {f['task'] for f in done.failures}
+    outputs = {ti: out for ti, out in enumerate(done.results) if ti not in lost}
     per_run, bands, sim_s = [], {}, 0.0
     for ti in sorted(outputs):
         ci, _ = tasks[ti]
@@ -558,7 +522,7 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
     return MonteCarloResult(cases=cases, runs=runs, seed=seed,
                             per_run=per_run, bands=bands, failed=failed,
                             wall_s=time.perf_counter() - t0,
-                            simulated_s=sim_s, engine=engine)
+                            simulated_s=sim_s, engine=done.engine)
 
 
 class _NoBar:

@@ -12,10 +12,13 @@ it and returns a :class:`ScenarioResult` with its metrics
 from dataclasses import dataclass, field
 
 import numpy as np
-from control import InterconnectedSystem, input_output_response
+from control import InputOutputSystem, InterconnectedSystem, TimeResponseData, input_output_response
+from scipy.optimize import OptimizeResult
 
-from .._validation import as_scalar, check_dt, check_params, check_scenario, check_time_vector
+from .. import _compat
+from .._validation import as_scalar, check_dt, check_params, check_time_vector
 from ..blocks.faults import fault_change_times
+from ..blocks.scenarios import check_scenario
 from ..defaults import DEFAULT_STEP
 from ..errors import SimulationDivergedError
 from ..model import check_model
@@ -209,7 +212,6 @@ def simulate(sys, T, U=0, X0=0, params=None, *, method=None, rtol=None,
 def _check_simulate_args(sys, T, U, X0, params, engine, method, rtol, atol,
                          max_step, breaks, solve_ivp_kwargs):
     # Every argument of simulate checked before any work.
-    from control import InputOutputSystem
     if not isinstance(sys, InputOutputSystem):
         raise TypeError("sys must be a python-control system; received "
                         f"{type(sys).__name__}")
@@ -269,7 +271,6 @@ def _state_vector(sys, X0):
 
 def _head(resp, k):
     # The first k samples of a response.
-    from control import TimeResponseData
     ninp = np.atleast_2d(resp.inputs).shape[0] if resp.inputs is not None \
         and np.size(resp.inputs) else 0
     return TimeResponseData(
@@ -320,7 +321,6 @@ def _input_array(sys, T, U):
 
 def _simulate_ct(sys, T, X0, U, params, ivp, breaks):
     # python-control on each piece, the state carried over.
-    from control import TimeResponseData
     edges = _pieces(sys, T, breaks)
     if len(edges) == 2:
         opts = ({k: v for k, v in ivp.items()} if sys.isctime() else None)
@@ -353,11 +353,10 @@ def _simulate_ct(sys, T, X0, U, params, ivp, breaks):
 
 
 def _simulate_fast(sys, T, X0, U, params, ivp, breaks):
-    from control.nlsys import _process_vector_argument
-    X0, _ = _process_vector_argument(X0, "X0", sys.nstates)
+    X0, _ = _compat.process_vector_argument(X0, "X0", sys.nstates)
     X0 = np.asarray(X0, dtype=float)
     Uf = _input_array(sys, T, U)
-    sys._update_params(params)
+    _compat.update_params(sys, params)
     ev = LoopEvaluator(sys)
     nu = sys.ninputs
 
@@ -427,8 +426,7 @@ def _solve_piece(rhs, a, b, x, t_eval, ivp):
     if the right-hand side raises :class:`SimulationDivergedError` the
     exception gets ``partial``, the states at the `t_eval` samples reached.
     """
-    from scipy.integrate._ivp.ivp import METHODS
-    from scipy.optimize import OptimizeResult
+    METHODS = _compat.ivp_methods()
     opts = dict(ivp)
     method = opts.pop('method', 'RK45')
     method = METHODS.get(method, method) if isinstance(method, str) else method
@@ -468,7 +466,6 @@ def _outputs_of(sys, ev, T, Xs, Uf, ufun, nu, params, success=True,
 
 
 def _response(sys, T, Y, Xs, Uf, params, success=True, message=None):
-    from control import TimeResponseData
     return TimeResponseData(
         T, Y, Xs, Uf, params=params, issiso=sys.issiso(),
         output_labels=sys.output_labels, input_labels=sys.input_labels,
@@ -659,7 +656,7 @@ def run_scenario(scenario='case1', *, model=None, duration=100.0, dt=0,
     Parameters
     ----------
     scenario : str, optional
-        One of :data:`~ncsftc_control.blocks.faults.SCENARIOS` (default
+        One of :data:`~ncsftc_control.blocks.scenarios.SCENARIOS` (default
         ``'case1'``).
     model : NCSModel
         The plant (required: there is no default model).

@@ -1,6 +1,19 @@
 # network - the real network
-"""The real network: delay distributions, packet loss, the packet channel
-block, network specs and general delay models.
+"""The real network between controller and actuator, in the order it is built:
+
+* :mod:`~ncsftc_control.network.distributions`: packet delay distributions
+  (:class:`Exponential`, :class:`Erlang`, :class:`Gamma`, :class:`Uniform`,
+  :class:`ConstantDelay`, :class:`LogNormal`, :class:`Empirical`);
+* :mod:`~ncsftc_control.network.loss`: packet loss (:class:`NoLoss`,
+  :class:`BernoulliLoss`, :class:`GilbertElliottLoss`);
+* :mod:`~ncsftc_control.network.channel`: the packet channel, one
+  realisation (:class:`NetworkChannel`) and its block
+  (:func:`create_network_iosystem`);
+* :mod:`~ncsftc_control.network.spec`: which network a loop runs over
+  (:class:`NetworkSpec`, the mean-value :class:`FilterSpec`, and
+  :func:`network_spec` by name);
+* :mod:`~ncsftc_control.network.delaymodels`: rational mean-value models of
+  a delay distribution (:func:`create_delay_model_iosystem`).
 """
 
 from . import (  # noqa: F401
@@ -11,15 +24,11 @@ from . import (  # noqa: F401
     spec,
 )
 from .channel import (
-    PROTOCOLS,
     NetworkChannel,
     create_network_iosystem,
 )
 from .delaymodels import (
-    FAMILIES,
-    augmented_matrices,
     create_delay_model_iosystem,
-    effective_delay_samples,
     fit_delay,
     fit_effective_delay,
     rational_approximation,
@@ -33,7 +42,6 @@ from .distributions import (
     Gamma,
     LogNormal,
     Uniform,
-    check_delays,
 )
 from .loss import (
     BernoulliLoss,
@@ -49,32 +57,17 @@ from .spec import (
 )
 
 __all__ = [
-    'BernoulliLoss',
-    'ConstantDelay',
-    'DelayDistribution',
-    'Empirical',
-    'Erlang',
-    'Exponential',
-    'FAMILIES',
-    'FilterSpec',
-    'Gamma',
-    'GilbertElliottLoss',
-    'LogNormal',
-    'NETWORKS',
-    'NetworkChannel',
-    'NetworkSpec',
-    'NoLoss',
-    'PROTOCOLS',
-    'Uniform',
-    'augmented_matrices',
-    'check_delays',
-    'create_delay_model_iosystem',
-    'create_network_iosystem',
-    'delay_distribution',
-    'effective_delay_samples',
-    'fit_delay',
-    'fit_effective_delay',
-    'network_spec',
+    # delay distributions
+    'DelayDistribution', 'Exponential', 'Erlang', 'Gamma', 'Uniform', 'ConstantDelay',
+    'LogNormal', 'Empirical',
+    # packet loss
+    'NoLoss', 'BernoulliLoss', 'GilbertElliottLoss',
+    # the packet channel
+    'NetworkChannel', 'create_network_iosystem',
+    # network specs
+    'NetworkSpec', 'FilterSpec', 'network_spec', 'delay_distribution', 'NETWORKS',
+    # mean-value delay models
+    'create_delay_model_iosystem', 'fit_delay', 'fit_effective_delay',
     'rational_approximation',
 ]
 

@@ -31,6 +31,7 @@ import numpy as np
 from control import nlsys
 
 from .._batching import mark_batched
+from .._compat import set_mark
 from .._validation import as_scalar, multiple_of, reject_kwargs
 from ..model import check_model
 from .distributions import DelayDistribution, Exponential, check_delays
@@ -40,6 +41,27 @@ __all__ = ['NetworkChannel', 'create_network_iosystem', 'PROTOCOLS']
 
 #: Actuator rules accepted by :func:`create_network_iosystem`.
 PROTOCOLS = ('newest', 'last')
+
+
+def _check_channel(delay, loss, protocol, h, max_age, *, delay_optional=False):
+    """Check what defines a packet channel; return ``(delay, loss, protocol, h, max_age)``.
+
+    The one check of :class:`NetworkChannel` and
+    :class:`~ncsftc_control.network.spec.NetworkSpec`: `delay` a
+    :class:`DelayDistribution` (or None with `delay_optional`), `protocol`
+    one of :data:`PROTOCOLS`, `loss` a loss model or probability, `h` > 0 and
+    `max_age` > 0 or None.
+    """
+    if not (delay is None and delay_optional) and not isinstance(delay, DelayDistribution):
+        raise TypeError("delay must be a DelayDistribution; received "
+                        f"{type(delay).__name__}")
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"protocol must be one of {list(PROTOCOLS)}; "
+                         f"received {protocol!r}")
+    loss = _as_loss(loss)
+    h = as_scalar(h, 'h', positive=True)
+    max_age = as_scalar(max_age, 'max_age', positive=True, allow_none=True)
+    return delay, loss, protocol, h, max_age
 
 
 class NetworkChannel:
@@ -71,23 +93,16 @@ class NetworkChannel:
     """
 
     def __init__(self, delay, loss, protocol, h, dt, seed, run, max_age=None):
-        if not isinstance(delay, DelayDistribution):
-            raise TypeError("delay must be a DelayDistribution; received "
-                            f"{type(delay).__name__}")
-        if protocol not in PROTOCOLS:
-            raise ValueError(f"protocol must be one of {list(PROTOCOLS)}; "
-                             f"received {protocol!r}")
-        self.delay = delay
-        self.loss = _as_loss(loss)
-        self.protocol = protocol
-        self.h = as_scalar(h, 'h', positive=True)
+        self.delay, self.loss, self.protocol, self.h, max_age = _check_channel(
+            delay, loss, protocol, h, max_age)
         self.dt = as_scalar(dt, 'dt', positive=True)
         self.N = multiple_of(self.h, self.dt, 'h', 'dt')
         self.seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
         self.run = as_scalar(run, 'run', integer=True, nonnegative=True)
         if max_age is None:
-            max_age = min(delay.quantile(1 - 1e-7), 60.0) + self.h
-        self.max_age = as_scalar(max_age, 'max_age', positive=True)
+            max_age = as_scalar(min(delay.quantile(1 - 1e-7), 60.0) + self.h,
+                                'max_age', positive=True)
+        self.max_age = max_age
         #: Ring-buffer length in packets.
         self.K = max(1, int(math.ceil(self.max_age / self.h - 1e-9)))
         self._sched = np.zeros(0, dtype=np.int64)
@@ -332,6 +347,6 @@ def create_network_iosystem(model, *, h=0.01, delay=None, loss=None,
                 inputs=inputs or [f'u[{k}]' for k in range(m)],
                 outputs=outputs or [f'z[{k}]' for k in range(m)],
                 states=states, name=name, dt=dt, params=dict(params or {}))
-    sys._ncs_param_schema = {}    # reads no run-time parameters
+    set_mark(sys, 'param_schema', {})    # reads no run-time parameters
     sys.channel = chans if batch else chan
     return mark_batched(sys, feedthrough=(), runs=R if batch else None)

@@ -1,4 +1,4 @@
-# network.py - network specs: which network a loop runs over, by name
+# spec.py - network specs: which network a loop runs over, by name
 r"""Network specs: the network a loop runs over, for every engine.
 
 A :class:`NetworkSpec` holds everything that defines a packet channel
@@ -13,10 +13,9 @@ For convenience this module also re-exports the delay distributions
 (:mod:`~ncsftc_control.network.loss`) and the channel.
 """
 
-
 from .._validation import as_scalar
 from ..blocks.delay import create_delay_iosystem
-from .channel import PROTOCOLS, NetworkChannel, create_network_iosystem
+from .channel import PROTOCOLS, NetworkChannel, _check_channel, create_network_iosystem
 from .distributions import (
     ConstantDelay,
     DelayDistribution,
@@ -28,7 +27,7 @@ from .distributions import (
     Uniform,
     check_delays,
 )
-from .loss import BernoulliLoss, GilbertElliottLoss, NoLoss, _as_loss
+from .loss import BernoulliLoss, GilbertElliottLoss, NoLoss
 
 __all__ = ['NetworkSpec', 'FilterSpec', 'network_spec', 'delay_distribution',
            'NETWORKS',
@@ -100,18 +99,8 @@ class NetworkSpec:
 
     def __init__(self, delay=None, loss=None, protocol='newest', h=0.01,
                  max_age=None):
-        if delay is not None and not isinstance(delay, DelayDistribution):
-            raise TypeError("delay must be a DelayDistribution; received "
-                            f"{type(delay).__name__}")
-        if protocol not in PROTOCOLS:
-            raise ValueError(f"protocol must be one of {list(PROTOCOLS)}; "
-                             f"received {protocol!r}")
-        self.delay = delay
-        self.loss = _as_loss(loss)
-        self.protocol = protocol
-        self.h = as_scalar(h, 'h', positive=True)
-        self.max_age = as_scalar(max_age, 'max_age', positive=True,
-                                 allow_none=True)
+        self.delay, self.loss, self.protocol, self.h, self.max_age = _check_channel(
+            delay, loss, protocol, h, max_age, delay_optional=True)
 
     def _delay(self, model):
         return Exponential(model.lam) if self.delay is None else self.delay
@@ -166,8 +155,6 @@ class NetworkSpec:
                 f"protocol={self.protocol!r}, h={self.h:g})")
 
 
-
-
 def network_spec(name, mean_delay=None, *, protocol='newest', loss=None,
                  h=0.01):
     """A named network: ``'mean'`` (a :class:`FilterSpec`) or a :class:`NetworkSpec`.
@@ -199,8 +186,6 @@ def network_spec(name, mean_delay=None, *, protocol='newest', loss=None,
         return FilterSpec(1.0 / mean_delay)
     return NetworkSpec(delay_distribution(name, mean_delay), loss=loss,
                        protocol=protocol, h=h)
-
-
 
 
 class FilterSpec:

@@ -1,26 +1,24 @@
-# studies - the paper's study
-"""The paper's study: reproduction of its figures and tables, plotting and
-the actuator study.
+# studies - the paper's study and the studies built on the loop
+"""The paper's study and the studies built on the loop, in data-flow order.
+
+* :mod:`~ncsftc_control.studies.reproduce`: the paper's Section 5, every
+  scenario under every configuration (``reproduce.reproduce`` runs them,
+  draws Figures 1-11, writes the tables and the JSON and checks the
+  targets; :func:`run_config` runs one);
+* :mod:`~ncsftc_control.studies.plotting`: the figure helpers it draws with;
+* :mod:`~ncsftc_control.studies.actuator_study`: the actuator study (limits,
+  loss of effectiveness, a stuck actuator; the hovercraft).
+
+The function ``reproduce`` is reached as ``studies.reproduce.reproduce``:
+the name ``studies.reproduce`` is its module.
 """
 
-from . import (  # noqa: F401
+from . import (  # noqa: F401 - the modules, as studies.reproduce, ...
     actuator_study,
     plotting,
     reproduce,
 )
-from .actuator_study import (
-    ACTUATOR_SCENARIOS,
-    FAULT_TIMES,
-    VARIANTS,
-    actuator_scenario_faults,
-    hovercraft_faults,
-    hovercraft_gains,
-    hovercraft_loop,
-    robot_limit_study,
-    run_actuator_scenario,
-    run_hovercraft_study,
-    simulate_loop,
-)
+from .actuator_study import run_actuator_scenario, run_hovercraft_study
 from .plotting import (
     draw_fault_estimate,
     draw_output,
@@ -30,54 +28,29 @@ from .plotting import (
 )
 from .reproduce import (
     CONFIGS,
-    FIGURES,
-    JSON_KEYS,
-    PAPER_DT,
-    PAPER_RMS_WINDOWS,
-    PAPER_TAU1,
-    baseline_blocks,
     check_targets,
     design_report,
     draw_figures,
-    markdown_table,
-    paper_gains_diagnostics,
-    paper_loop_gains,
     run_config,
+    runs_frame,
     runs_json,
-    targets_table,
+    targets_frame,
 )
 
 __all__ = [
-    'ACTUATOR_SCENARIOS',
     'CONFIGS',
-    'FAULT_TIMES',
-    'FIGURES',
-    'JSON_KEYS',
-    'PAPER_DT',
-    'PAPER_RMS_WINDOWS',
-    'PAPER_TAU1',
-    'VARIANTS',
-    'actuator_scenario_faults',
-    'baseline_blocks',
+    'run_config',
+    'runs_json',
+    'runs_frame',
     'check_targets',
-    'design_report',
-    'draw_fault_estimate',
+    'targets_frame',
     'draw_figures',
+    'design_report',
+    'new_figure',
+    'draw_fault_estimate',
     'draw_output',
     'draw_tracking_error',
-    'hovercraft_faults',
-    'hovercraft_gains',
-    'hovercraft_loop',
-    'markdown_table',
-    'new_figure',
-    'paper_gains_diagnostics',
-    'paper_loop_gains',
-    'robot_limit_study',
-    'run_actuator_scenario',
-    'run_config',
-    'run_hovercraft_study',
-    'runs_json',
     'save_figure',
-    'simulate_loop',
-    'targets_table',
+    'run_actuator_scenario',
+    'run_hovercraft_study',
 ]

@@ -12,7 +12,7 @@ The loop (all blocks sampled at ``dt``)::
 * the observer and the FTC law run on the generalised-force model
   (:func:`~ncsftc_control.actuators.vehicle.hovercraft_virtual`); the observer is fed
   the commanded generalised force :math:`T u`;
-* the actuator block (:func:`~ncsftc_control.actuators.create_actuator_iosystem`)
+* the actuator block (:func:`~ncsftc_control.blocks.actuator.create_actuator_iosystem`)
   limits what the network delivers and applies the actuator faults;
 * three ways from the law's :math:`\tau` to the thrusters (`variant`):
 
@@ -33,7 +33,7 @@ The loop (all blocks sampled at ``dt``)::
   loss would be compensated twice: by the allocation and by
   :math:`-L_3 \hat f`).  :math:`\hat k` comes from the recursive
   effectiveness estimator
-  (:func:`~ncsftc_control.actuators.create_effectiveness_estimator_iosystem`).
+  (:func:`~ncsftc_control.actuators.estimation.create_effectiveness_estimator_iosystem`).
 
 :func:`run_hovercraft_study` runs the variants and reports the tracking RMS
 in each fault window, the peak thrust, the saturated fraction and the time
@@ -50,22 +50,33 @@ from .._batching import mark_batched
 from .._validation import as_scalar
 from ..actuators.allocation import create_allocation_iosystem
 from ..actuators.estimation import (
+    create_effectiveness_estimator_iosystem,
+    create_isolating_estimator_iosystem,
+    estimate_effectiveness,
+)
+from ..actuators.vehicle import hovercraft, hovercraft_limits, hovercraft_virtual
+from ..blocks.actuator import (
     ActuatorFaultSet,
+    ActuatorLimits,
+    LockInPlace,
     LossOfEffectiveness,
     StuckAt,
     create_actuator_iosystem,
-    create_effectiveness_estimator_iosystem,
-    create_isolating_estimator_iosystem,
 )
-from ..actuators.vehicle import hovercraft, hovercraft_limits, hovercraft_virtual
 from ..blocks.controllers import create_ftc_iosystem
 from ..blocks.delay import create_delay_iosystem
-from ..blocks.faults import create_fault_iosystem, no_fault
+from ..blocks.faults import create_fault_iosystem, fault_change_times, no_fault
 from ..blocks.observers import create_learning_observer_iosystem
 from ..blocks.plant import create_plant_iosystem
 from ..blocks.reference import create_reference_iosystem
-from ..design.placement import design_pole_placement, sine_exosystem
+from ..blocks.scenarios import SCENARIOS, scenario_exogenous
+from ..design.gains import sine_exosystem
+from ..design.lmi_loop import default_gains
+from ..design.placement import design_pole_placement
+from ..loop.closedloop import create_ncs_iosystem
 from ..loop.evaluator import LoopEvaluator
+from ..loop.simulation import compute_metrics, simulate
+from ..robot import single_link_robot
 
 __all__ = ['hovercraft_gains', 'hovercraft_faults', 'hovercraft_loop',
            'simulate_loop', 'run_hovercraft_study', 'robot_limit_study', 'VARIANTS',
@@ -160,11 +171,12 @@ def hovercraft_loop(variant='qp', *, faults=None, limits=None, gains=None,
         Forgetting factor of the effectiveness estimator.
     effectiveness : {'estimated', 'isolated', 'true'}, optional
         Where :math:`\hat k` comes from: the recursive joint estimator
-        (default, :func:`~ncsftc_control.actuators.create_effectiveness_estimator_iosystem`),
+        (default,
+        :func:`~ncsftc_control.actuators.estimation.create_effectiveness_estimator_iosystem`),
         the isolating estimator
-        (:func:`~ncsftc_control.actuators.create_isolating_estimator_iosystem`), or
-        the true faults (a stuck or floating actuator counts as a total loss;
-        a perfect isolation, the best the allocation can do).
+        (:func:`~ncsftc_control.actuators.estimation.create_isolating_estimator_iosystem`),
+        or the true faults (a stuck or floating actuator counts as a total
+        loss; a perfect isolation, the best the allocation can do).
 
     Returns
     -------
@@ -386,9 +398,6 @@ def robot_limit_study(umax=1.0, duration=100.0, dt=0.01, gains=None):
         commanded :math:`|u|`.
 
     """
-    from ..actuators.estimation import ActuatorLimits
-    from ..loop.closedloop import create_ncs_iosystem
-    from ..robot import single_link_robot
     robot = single_link_robot()
     gains = design_pole_placement(robot) if gains is None else gains
     out = {}
@@ -437,7 +446,6 @@ def actuator_scenario_faults(model, scenario):
         The faults of the scenario.
 
     """
-    from ..actuators.estimation import LockInPlace
     if scenario == 'loe':
         return [LossOfEffectiveness(0, 20.0, 0.6)]
     if scenario == 'stuck':
@@ -462,9 +470,9 @@ def run_actuator_scenario(model, scenario, *, gains=None, umax=None, rate=None,
     model : NCSModel
         The plant.
     scenario : str
-        :data:`ACTUATOR_SCENARIOS` or :data:`~ncsftc_control.blocks.faults.SCENARIOS`.
+        :data:`ACTUATOR_SCENARIOS` or :data:`~ncsftc_control.blocks.scenarios.SCENARIOS`.
     gains : LoopGains, optional
-        Default :func:`~ncsftc_control.loop.closedloop.default_gains`.
+        Default :func:`~ncsftc_control.design.lmi_loop.default_gains`.
     umax, rate : float, optional
         Magnitude and rate limit of every input (default none).
     duration : float, optional
@@ -479,15 +487,12 @@ def run_actuator_scenario(model, scenario, *, gains=None, umax=None, rate=None,
     dict
         ``metrics`` (:func:`~ncsftc_control.loop.simulation.compute_metrics` plus
         ``saturated_fraction``, ``peak_ua`` and, for ``'loe'``/``'stuck'``,
-        ``effectiveness_estimate``: :func:`~ncsftc_control.actuators.estimate_effectiveness`
+        ``effectiveness_estimate``:
+        :func:`~ncsftc_control.actuators.estimation.estimate_effectiveness`
         over the last 20 s) and the signals ``t``, ``y``, ``yd``, ``fhat``,
         ``u``, ``ua``.
 
     """
-    from ..actuators.estimation import ActuatorLimits, estimate_effectiveness
-    from ..blocks.faults import SCENARIOS, fault_change_times, scenario_exogenous
-    from ..loop.closedloop import create_ncs_iosystem, default_gains
-    from ..loop.simulation import compute_metrics, simulate
     if scenario not in ACTUATOR_SCENARIOS + tuple(SCENARIOS):
         raise ValueError(f"scenario must be one of "
                          f"{list(ACTUATOR_SCENARIOS) + list(SCENARIOS)}; received "

@@ -1,12 +1,12 @@
 # reproduce.py - the paper's Section 5 experiments, Figures 1-11 and their metrics
 r"""Reproduce the paper's Section 5: every scenario under every configuration.
 
-Scenarios (:data:`~ncsftc_control.blocks.faults.SCENARIOS`): ``case1``, ``case2``,
+Scenarios (:data:`~ncsftc_control.blocks.scenarios.SCENARIOS`): ``case1``, ``case2``,
 ``case2-disturbed`` (Figure 3) and ``nofault``.  Configurations
 (:data:`CONFIGS`):
 
 ``ftc``
-    The designed gains (:func:`~ncsftc_control.loop.closedloop.default_gains`,
+    The designed gains (:func:`~ncsftc_control.design.lmi_loop.default_gains`,
     the certified LMI design), continuous time.
 ``noftc``
     The same loop with the fault compensation off (:math:`L_3 = 0`): the
@@ -44,21 +44,38 @@ import json
 import os
 import time
 import warnings
-from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
+from tqdm.auto import tqdm
 
-from .._validation import as_scalar, check_scenario, check_scenarios, finite_or_none, reject_kwargs
-from ..blocks.faults import SCENARIOS
+from .._frames import frame
+from .._validation import as_scalar, finite_or_none, reject_kwargs
+from ..blocks.controllers import create_pi_ftc_iosystem
+from ..blocks.observers import create_adaptive_observer_iosystem, create_learning_observer_iosystem
+from ..blocks.scenarios import SCENARIOS, check_scenario, check_scenarios
 from ..defaults import DEFAULT_STEP
-from ..design.placement import LoopGains, regulator_feedforward, sine_exosystem
+from ..design.baseline import design_adaptive_observer, design_pi_tracking
+from ..design.checks import gains_diagnostics
+from ..design.gains import LoopGains, sine_exosystem
+from ..design.lmi_loop import default_gains, design_lmi
+from ..design.placement import design_pole_placement, regulator_feedforward
+from ..loop.simulation import run_scenario
+from ..loop.tasks import run_tasks
+from ..model import check_model
 from ..robot import PAPER_GAINS, single_link_robot
+from .plotting import (
+    draw_fault_estimate,
+    draw_output,
+    draw_tracking_error,
+    new_figure,
+    save_figure,
+)
 
 __all__ = ['CONFIGS', 'PAPER_DT', 'PAPER_TAU1', 'PAPER_RMS_WINDOWS',
            'FIGURES', 'JSON_KEYS',
            'paper_loop_gains', 'baseline_blocks', 'run_config', 'reproduce',
-           'runs_json', 'markdown_table', 'check_targets', 'targets_table',
-           'draw_figures']
+           'runs_json', 'runs_frame', 'markdown_table', 'check_targets',
+           'targets_table', 'targets_frame', 'draw_figures']
 
 #: Loop configurations, in table order.
 CONFIGS = ('ftc', 'noftc', 'adaptive-pi', 'paper-gains')
@@ -159,7 +176,6 @@ def paper_gains_diagnostics(tau1=PAPER_TAU1):
         ``learning_decay_rate`` and ``fast_pair_damping``.
 
     """
-    from ..design.checks import gains_diagnostics
     return gains_diagnostics(
         single_link_robot(), PAPER_GAINS['L1']['value'],
         PAPER_GAINS['K1']['value'], PAPER_GAINS['K2']['value'],
@@ -192,8 +208,6 @@ def design_report(model=None, **kw):
         robot (``None`` otherwise).
 
     """
-    from ..design.lmi_loop import design_lmi
-    from ..model import check_model
     is_robot = model is None
     if model is None:
         model = single_link_robot()
@@ -263,9 +277,6 @@ def baseline_blocks(model=None, dt=0):
     controller : control.NonlinearIOSystem
         Drop-in replacement for the FTC law.
     """
-    from ..blocks.controllers import create_pi_ftc_iosystem
-    from ..blocks.observers import create_adaptive_observer_iosystem
-    from ..design.baseline import design_adaptive_observer, design_pi_tracking
     model = single_link_robot() if model is None else model
     ag = design_adaptive_observer(model)
     pg = design_pi_tracking(model)
@@ -284,7 +295,7 @@ def run_config(scenario, config, *, duration=100.0, seed=0, design='lmi',
     Parameters
     ----------
     scenario : str
-        One of :data:`~ncsftc_control.blocks.faults.SCENARIOS`.
+        One of :data:`~ncsftc_control.blocks.scenarios.SCENARIOS`.
     config : str
         One of :data:`CONFIGS`.
     duration : float, optional
@@ -292,7 +303,7 @@ def run_config(scenario, config, *, duration=100.0, seed=0, design='lmi',
     seed : int, optional
         Seed of the disturbance and noise.
     design : str, optional
-        ``'lmi'`` (default: :func:`~ncsftc_control.loop.closedloop.default_gains`)
+        ``'lmi'`` (default: :func:`~ncsftc_control.design.lmi_loop.default_gains`)
         or ``'pole placement'``: the designed gains of ``ftc`` and
         ``noftc``.
     **kwargs
@@ -305,10 +316,6 @@ def run_config(scenario, config, *, duration=100.0, seed=0, design='lmi',
         simulation's own resolution, over the paper's windows
         :data:`PAPER_RMS_WINDOWS`.
     """
-    from ..blocks.observers import create_learning_observer_iosystem
-    from ..design.placement import design_pole_placement
-    from ..loop.closedloop import default_gains
-    from ..loop.simulation import run_scenario
     reject_kwargs(kwargs)
     check_scenario(scenario)
     if config not in CONFIGS:
@@ -374,6 +381,57 @@ def runs_json(results):
             run[key] = bool(val) if key == 'diverged' else finite_or_none(val)
         runs.append(run)
     return {'runs': runs}
+
+
+def runs_frame(runs):
+    """Return the runs (the ``runs`` list of :func:`runs_json`) as a DataFrame.
+
+    Parameters
+    ----------
+    runs : list of dict or dict
+        The runs, or the whole document ``{"runs": [...]}``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per run: ``scenario``, ``config``, then the numbers of
+        :data:`JSON_KEYS` in order, a list entry ``name`` as the columns
+        ``name[0]``, ``name[1]``, ... (``fault_est_settle_s[k]``: the settling
+        time after the k-th fault change); ``null`` (None) becomes NaN.
+    """
+    if isinstance(runs, dict):
+        runs = runs['runs']
+    rows = []
+    for run in runs:
+        row = {}
+        for key in JSON_KEYS:
+            val = run[key]
+            if isinstance(val, (list, tuple)):
+                for i, v in enumerate(val):
+                    row[f'{key}[{i}]'] = float('nan') if v is None else float(v)
+            elif key in ('scenario', 'config', 'diverged'):
+                row[key] = val
+            else:
+                row[key] = float('nan') if val is None else float(val)
+        rows.append(row)
+    return frame(rows)
+
+
+def targets_frame(targets):
+    """Return the targets of :func:`check_targets` as a DataFrame.
+
+    Parameters
+    ----------
+    targets : list of dict
+        Targets with their measured values.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per target: ``target``, ``measured`` (text) and ``met``
+        (True, False, or None when the runs it needs are missing).
+    """
+    return frame(targets, columns=('target', 'measured', 'met'))
 
 
 def _fmt(val, spec='.3g', none='n/a'):
@@ -512,13 +570,6 @@ def draw_figures(results, out):
     list of str
         Paths written.
     """
-    from .plotting import (
-        draw_fault_estimate,
-        draw_output,
-        draw_tracking_error,
-        new_figure,
-        save_figure,
-    )
     os.makedirs(out, exist_ok=True)
     by = {(r.scenario, r.config): r for r in results}
     written = []
@@ -630,24 +681,17 @@ def reproduce(out, json_path=None, *, duration=100.0, scenarios=SCENARIOS,
     tasks = [(sc, cf, duration, seed, design)
              for cf in sorted(configs, key=lambda c: c != 'paper-gains')
              for sc in scenarios]
-    from tqdm.auto import tqdm
     bar = tqdm(total=len(tasks), desc='ncsftc reproduce', unit='run',
                disable=not progress)
-    done = {}
-    if jobs == 1:
-        for task in tasks:
-            done[task[:2]] = _task(task)
-            bar.set_postfix_str(f"{task[0]}/{task[1]}")
-            bar.update()
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futs = {pool.submit(_task, task): task for task in tasks}
-            for fut in as_completed(futs):
-                task = futs[fut]
-                done[task[:2]] = fut.result()
-                bar.set_postfix_str(f"{task[0]}/{task[1]}")
-                bar.update()
+
+    def advance(i):
+        bar.set_postfix_str(f"{tasks[i][0]}/{tasks[i][1]}")
+        bar.update()
+
+    outs = run_tasks(_task, [(task,) for task in tasks], jobs=jobs,
+                     progress=advance).results
     bar.close()
+    done = {task[:2]: res for task, res in zip(tasks, outs, strict=True)}
     order = [(sc, cf) for sc in scenarios for cf in configs]
     results = [done[key][0] for key in order]
     doc = runs_json(results)
