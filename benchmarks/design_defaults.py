@@ -1,7 +1,7 @@
 # design_defaults.py - what design_lmi's defaults choose on the test plants and random models
 """Print the settings ``design_lmi(model)`` chooses, the gain norms, the
 decay rates and the solve time, for the robot, the cart-pole, the two
-pendulums and the seeded random models of ``tests/test_lmi.py``.  Run by
+pendulums and the seeded random models of ``tests/design/test_lmi.py``.  Run by
 hand: ``python benchmarks/design_defaults.py``."""
 
 import os
@@ -12,6 +12,7 @@ import warnings
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'tests'))
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..', 'tests', 'design'))
 
 from plants import cart_pole, two_pendulums  # noqa: E402
 from test_lmi import _random_lipschitz  # noqa: E402

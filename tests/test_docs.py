@@ -3,7 +3,7 @@
 Expected values come from the repository itself: the commands from ``.ci/run``,
 the pages from ``docs/``, the design's numbers from ``docs/data/*.json`` and the
 reproduction's numbers from the table of ``docs/reproduction.md`` (which
-``tests/test_reproduce.py`` checks against the code's own runs).
+``tests/studies/test_reproduce.py`` checks against the code's own runs).
 """
 import json
 import os

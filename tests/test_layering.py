@@ -116,10 +116,11 @@ def test_no_package_import_inside_functions():
     assert bad == []
 
 
-def test_no_import_circle():
+def _cycles(edges):
+    """Return the circles of the directed graph `edges` ([(a, b), ...])."""
     graph = {}
-    for m, t, _, _ in EDGES:
-        graph.setdefault(m, set()).add(t)
+    for a, b in edges:
+        graph.setdefault(a, set()).add(b)
     state, cycles = {}, []
 
     def visit(node, stack):
@@ -134,7 +135,17 @@ def test_no_import_circle():
     for node in sorted(graph):
         if node not in state:
             visit(node, [node])
-    assert cycles == []
+    return cycles
+
+
+def test_no_import_circle():
+    assert _cycles([(m, t) for m, t, _, _ in EDGES]) == []
+
+
+def test_circle_finder_finds_known_circles():
+    # hand-made graphs: a -> b -> c -> a is one circle, a diamond has none
+    assert _cycles([('a', 'b'), ('b', 'c'), ('c', 'a')]) == [['a', 'b', 'c', 'a']]
+    assert _cycles([('a', 'b'), ('a', 'c'), ('b', 'd'), ('c', 'd')]) == []
 
 
 def test_no_module_over_800_lines():
@@ -161,6 +172,9 @@ def test_no_function_body_over_100_lines():
     ('from ..model import NCSModel', 'model'),
     ('from .faults import Step', 'blocks.faults'),
     ('from ..loop import batch', 'loop.batch'),
+    ('from ..loop.batch import simulate_batch', 'loop.batch'),
+    ('import ncsftc_control.loop.batch', 'loop.batch'),
+    ('from ncsftc_control.design import gains', 'design.gains'),
 ])
 def test_resolver_on_known_lines(src, target):
     # the walker itself: relative imports from blocks/plant.py resolve as Python does

@@ -19,7 +19,7 @@ from ncsftc_control.blocks.scenarios import scenario_exogenous
 from ncsftc_control.loop.batch import simulate_batch
 from ncsftc_control.network import Exponential, NetworkSpec
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[1]))  # tests/plants.py
 from plants import two_pendulums  # noqa: E402
 
 

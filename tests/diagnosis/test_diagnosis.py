@@ -54,7 +54,7 @@ from ncsftc_control.diagnosis.statistics import _block_quantile, rate_per_hour, 
 from ncsftc_control.diagnosis.thresholds import peak_to_peak_gain
 from ncsftc_control.loop.batch import simulate_batch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/plants.py
 from plants import two_pendulums  # noqa: E402
 
 TAU1 = 0.01

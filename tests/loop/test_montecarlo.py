@@ -252,7 +252,7 @@ def test_two_fault_plant_metrics_per_channel():
     # settling measured after its own changes (20 s and 25 s for case1 here)
     import sys
     from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).parent))
+    sys.path.insert(0, str(Path(__file__).parents[1]))  # tests/plants.py
     from plants import two_pendulums
     model = two_pendulums(lam=2.0)
     with __import__('warnings').catch_warnings():

@@ -55,7 +55,7 @@ from ncsftc_control.loop.metrics import (  # noqa: E402
 )
 from ncsftc_control.loop.simulation import compute_metrics  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[1]))  # tests/plants.py
 from plants import two_pendulums  # noqa: E402
 
 

@@ -25,7 +25,7 @@ from ncsftc_control.studies.reproduce import (
     runs_json,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope='module')

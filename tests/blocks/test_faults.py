@@ -85,7 +85,7 @@ from ncsftc_control.blocks.scenarios import (  # noqa: E402
     scenario_noise_std,
 )
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[1]))  # tests/plants.py
 from plants import two_pendulums  # noqa: E402
 
 
