@@ -362,7 +362,10 @@ class MonteCarloResult:
             run does not have is NaN; ``diverged_at`` is NaN for a stable
             run).
         """
-        return frame(self.rows())
+        df = frame(self.rows())
+        if 'diverged_at' in df:       # None (stable) as NaN, even when no run diverged
+            df['diverged_at'] = df['diverged_at'].astype(float)
+        return df
 
     def summary_frame(self):
         """Return the statistics of every case and metric as a DataFrame.

@@ -55,6 +55,9 @@ def test_montecarlo_frame_equals_rows(study):
     for i, row in enumerate(rows):
         for key in keys:
             assert _same(df.iloc[i][key], row.get(key)), (i, key)
+    # no run of this study diverges: the column is a float column of NaN
+    assert all(r['diverged_at'] is None for r in rows)
+    assert df['diverged_at'].dtype == float and df['diverged_at'].isna().all()
 
 
 def test_montecarlo_summary_frame_equals_the_json_and_numpy(study):
