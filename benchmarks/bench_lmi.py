@@ -17,10 +17,9 @@ from ncsftc_control.design.lmi import (
     design_joint_observer,
     design_lipschitz_observer,
     learning_loop_decay_rate,
-    pbh_observable,
 )
 from ncsftc_control.errors import LMIInfeasibleError
-from ncsftc_control.model import NCSModel
+from ncsftc_control.model import NCSModel, pbh_observable
 from ncsftc_control.robot import single_link_robot
 
 REPEATS = 3
