@@ -5,7 +5,8 @@ Every result object of the package (network analysis and design, Monte Carlo
 and diagnosis studies, LMI info) builds its ``to_dataframe()`` with
 :func:`frame`, its ``_repr_html_`` (the table Jupyter shows) with
 :func:`html_summary` and its ``repr`` with :func:`short_repr`, so all of them
-look alike and none prints a dump of arrays.
+look alike and none prints a dump of arrays. A result class gets both
+displays from :class:`SummaryDisplay` by defining ``_summary()``.
 """
 
 import html
@@ -14,7 +15,8 @@ import numbers
 import numpy as np
 import pandas as pd
 
-__all__ = ['frame', 'summary_items', 'html_summary', 'short_repr', 'describe_value']
+__all__ = ['frame', 'summary_items', 'html_summary', 'short_repr', 'describe_value',
+           'SummaryDisplay']
 
 
 def frame(rows, columns=None):
@@ -136,3 +138,31 @@ def short_repr(name, items):
         The text.
     """
     return f"{name}(" + ', '.join(f'{k}={v}' for k, v in items) + ')'
+
+
+class SummaryDisplay:
+    """Mixin: a one-line ``repr`` and a Jupyter table from ``_summary()``.
+
+    A result class defines ``_summary()`` (the ``[(name, text)]`` rows, as
+    from :func:`summary_items`); it may override ``_summary_title()`` (the
+    heading, by default the class name) and ``_summary_table()`` (the table
+    below it, by default ``to_dataframe()``). A dataclass using it is
+    declared with ``repr=False``, so that its generated ``repr`` does not
+    replace this one.
+    """
+
+    def _summary(self):
+        raise NotImplementedError
+
+    def _summary_title(self):
+        return type(self).__name__
+
+    def _summary_table(self):
+        return self.to_dataframe()
+
+    def __repr__(self):
+        return short_repr(type(self).__name__, self._summary())
+
+    def _repr_html_(self):
+        return html_summary(self._summary_title(), self._summary(),
+                            table=self._summary_table())

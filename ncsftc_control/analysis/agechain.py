@@ -124,7 +124,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .._frames import describe_value, frame, html_summary, summary_items
+from .._frames import SummaryDisplay, describe_value, frame, summary_items
 from .._validation import as_scalar, multiple_of
 from ..model import check_model
 from ..network.channel import PROTOCOLS
@@ -141,7 +141,7 @@ class ChainTooLargeError(ValueError):
 
 
 @dataclass(frozen=True, eq=False)
-class AgeChain:
+class AgeChain(SummaryDisplay):
     r"""The age of the applied packet as a finite Markov chain.
 
     State :math:`s_k` evolves with ``P``; the actuator applies the packet
@@ -256,9 +256,8 @@ class AgeChain:
         return ([('protocol', self.protocol), ('states', describe_value(self.nstates))]
                 + summary_items(self, ('K', 'N', 'h', 'dt', 'mean_age_s', 'tail_mass')))
 
-    def _repr_html_(self):
-        return html_summary('AgeChain: age of the applied packet', self._summary(),
-                            table=self.to_dataframe())
+    def _summary_title(self):
+        return 'AgeChain: age of the applied packet'
 
     def sample_path(self, nsteps, rng):
         """Simulate the chain from its stationary distribution.

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._frames import describe_value, frame, html_summary, short_repr, summary_items
+from .._frames import SummaryDisplay, describe_value, frame, summary_items
 from .._validation import as_scalar
 from ..blocks.faults import GaussianNoise, SinusoidalDisturbance
 from ..blocks.scenarios import check_scenario, scenario_exogenous
@@ -52,8 +52,8 @@ from .msanalysis import (
 __all__ = ['analyze_network', 'NetworkAnalysis', 'stationary_inputs']
 
 
-@dataclass
-class NetworkAnalysis:
+@dataclass(repr=False)
+class NetworkAnalysis(SummaryDisplay):
     r"""Result of :func:`analyze_network`.
 
     Attributes
@@ -171,12 +171,8 @@ class NetworkAnalysis:
                                       'protocol', 'h', 'wall_s'))
         return items
 
-    def __repr__(self):
-        return short_repr('NetworkAnalysis', self._summary())
-
-    def _repr_html_(self):
-        return html_summary('NetworkAnalysis: exact mean-square analysis',
-                            self._summary(), table=self.to_dataframe())
+    def _summary_title(self):
+        return 'NetworkAnalysis: exact mean-square analysis'
 
 
 def _reference_phasors(model, gains, jls):

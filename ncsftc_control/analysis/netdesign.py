@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize
 
-from .._frames import describe_value, frame, html_summary, short_repr
+from .._frames import SummaryDisplay, describe_value, frame
 from .._validation import as_scalar, reject_kwargs
 from ..design.checks import fault_dc_gain
 from ..design.gains import LoopGains
@@ -88,8 +88,8 @@ def effective_rate_model(model, rate):
     return out
 
 
-@dataclass
-class NetworkDesign:
+@dataclass(repr=False)
+class NetworkDesign(SummaryDisplay):
     """Result of :func:`design_for_network`.
 
     Attributes
@@ -158,12 +158,8 @@ class NetworkDesign:
                 ('evaluations', describe_value(len(self.history))),
                 ('wall_s', describe_value(self.wall_s))]
 
-    def __repr__(self):
-        return short_repr('NetworkDesign', self._summary())
-
-    def _repr_html_(self):
-        return html_summary('NetworkDesign: gains certified for the channel',
-                            self._summary(), table=self.to_dataframe())
+    def _summary_title(self):
+        return 'NetworkDesign: gains certified for the channel'
 
 
 class _Evaluator:

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._frames import describe_value, frame, html_summary, short_repr, summary_items
+from .._frames import SummaryDisplay, describe_value, frame, summary_items
 from .._validation import as_matrix, as_scalar, reject_kwargs
 from ..errors import LMIInfeasibleError
 from ..model import check_model
@@ -66,8 +66,8 @@ FASTEST_OBSERVER_RATE = 10.5
 BISECTION_STEPS = 6
 
 
-@dataclass
-class LMIDesignInfo:
+@dataclass(repr=False)
+class LMIDesignInfo(SummaryDisplay):
     """Information of a complete :func:`design_lmi` run.
 
     Attributes
@@ -138,12 +138,8 @@ class LMIDesignInfo:
                   ('gain_findings', describe_value(len(self.gain_findings)))]
         return items
 
-    def __repr__(self):
-        return short_repr('LMIDesignInfo', self._summary())
-
-    def _repr_html_(self):
-        return html_summary('LMIDesignInfo: certified LMI design', self._summary(),
-                            table=self.to_dataframe())
+    def _summary_title(self):
+        return 'LMIDesignInfo: certified LMI design'
 
 
 def observer_disk(model, alpha=OBSERVER_ALPHA):

@@ -49,7 +49,7 @@ import cvxpy as cp
 import numpy as np
 from scipy.linalg import matrix_balance
 
-from .._frames import frame, html_summary, short_repr, summary_items
+from .._frames import SummaryDisplay, frame, summary_items
 from .._validation import as_matrix, as_scalar
 from ..errors import LMIInfeasibleError
 
@@ -69,8 +69,8 @@ _TOL_KEYS = ('tol_feas', 'eps_abs', 'eps', 'feastol')
 _MARGIN_FACTOR = 1e4
 
 
-@dataclass
-class LMIInfo:
+@dataclass(repr=False)
+class LMIInfo(SummaryDisplay):
     r"""Result of one LMI design and its re-checked certificate.
 
     Attributes
@@ -159,12 +159,11 @@ class LMIInfo:
         """
         return frame(self.rows(), columns=['lmi', 'value'])
 
-    def __repr__(self):
-        return short_repr('LMIInfo', summary_items(self, self._SUMMARY))
+    def _summary(self):
+        return summary_items(self, self._SUMMARY)
 
-    def _repr_html_(self):
-        return html_summary(f'LMIInfo: {self.design}', summary_items(self, self._SUMMARY),
-                            table=self.to_dataframe())
+    def _summary_title(self):
+        return f'LMIInfo: {self.design}'
 
 
 # ---------------------------------------------------------------------------

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._frames import frame, html_summary, short_repr, summary_items
+from .._frames import SummaryDisplay, frame, summary_items
 from .._validation import as_scalar, reject_kwargs
 from .runs import _check_setup, _simulate_set
 from .statistics import _block_quantile
@@ -32,7 +32,7 @@ _SUMMARY = ('threshold', 'far_per_hour', 'method', 'runs', 'duration',
 
 
 @dataclass(repr=False)
-class ThresholdResult:
+class ThresholdResult(SummaryDisplay):
     """Thresholds for a target false-alarm rate (see :func:`calibrate_threshold`).
 
     Attributes
@@ -107,13 +107,11 @@ class ThresholdResult:
         return frame(self.rows(), ['residual', 'threshold', 'ci95_low',
                                    'ci95_high', 'method', 'tail_fit'])
 
-    def __repr__(self):
-        return short_repr('ThresholdResult', summary_items(self, _SUMMARY))
+    def _summary(self):
+        return summary_items(self, _SUMMARY)
 
-    def _repr_html_(self):
-        return html_summary(f'ThresholdResult: {self.far_per_hour:g} false '
-                            'alarms per hour', summary_items(self, _SUMMARY),
-                            self.to_dataframe())
+    def _summary_title(self):
+        return f'ThresholdResult: {self.far_per_hour:g} false alarms per hour'
 
 
 def calibrate_threshold(model, *, gains=None, far_per_hour=0.01,

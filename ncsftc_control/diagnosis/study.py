@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._frames import frame, html_summary, short_repr, summary_items
+from .._frames import SummaryDisplay, frame, summary_items
 from .._validation import as_scalar, reject_kwargs
 from .calibration import ThresholdResult
 from .runs import _check_setup, _simulate_set
@@ -44,7 +44,7 @@ _FAULT_COLUMNS = ('channel', 'size', 'runs', 'detection_probability',
 
 
 @dataclass(repr=False)
-class DiagnosisStudy:
+class DiagnosisStudy(SummaryDisplay):
     """Measured performance of a diagnoser (see :func:`diagnosis_study`).
 
     Attributes
@@ -191,15 +191,15 @@ class DiagnosisStudy:
         table.columns.name = 'decision'
         return table
 
-    def __repr__(self):
-        items = summary_items(self, _SUMMARY) + [('cases', str(len(self.faults)))]
-        return short_repr('DiagnosisStudy', items)
+    def _summary(self):
+        return summary_items(self, _SUMMARY) + [('cases', str(len(self.faults)))]
 
-    def _repr_html_(self):
-        items = summary_items(self, _SUMMARY) + [('cases', str(len(self.faults)))]
-        return html_summary(f'DiagnosisStudy: {self.fault_free_runs} fault-free '
-                            f'runs, {len(self.faults)} fault cases', items,
-                            self._fault_frame())
+    def _summary_title(self):
+        return (f'DiagnosisStudy: {self.fault_free_runs} fault-free runs, '
+                f'{len(self.faults)} fault cases')
+
+    def _summary_table(self):
+        return self._fault_frame()
 
 
 def _number(value):

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._frames import describe_value, frame, html_summary, short_repr
+from .._frames import SummaryDisplay, describe_value, frame
 from .._validation import as_scalar, reject_kwargs
 from ..blocks.faults import fault_change_times
 from ..blocks.scenarios import check_scenario, check_scenarios, scenario_exogenous
@@ -191,8 +191,8 @@ def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None):
             'simulated_s': float(np.sum(res.simulated_s))}
 
 
-@dataclass
-class MonteCarloResult:
+@dataclass(repr=False)
+class MonteCarloResult(SummaryDisplay):
     """Results of :func:`run_monte_carlo`.
 
     Attributes
@@ -384,21 +384,18 @@ class MonteCarloResult:
                 rows.append({'case': c.name, 'metric': name, **stats})
         return frame(rows, columns=_SUMMARY_COLUMNS)
 
-    def _items(self):
+    def _summary(self):
         return [('cases', str(len(self.cases))), ('runs', str(self.runs)),
                 ('seed', str(self.seed)),
                 ('stable_fraction', describe_value(self.stable_fraction())),
                 ('failed', str(len(self.failed))), ('engine', self.engine),
                 ('wall_s', describe_value(self.wall_s, 4))]
 
-    def __repr__(self):
-        """Return a one-line summary: cases, runs, stable fraction, engine."""
-        return short_repr(type(self).__name__, self._items())
+    def _summary_title(self):
+        return f'{type(self).__name__}: {len(self.cases)} case(s) x {self.runs} runs'
 
-    def _repr_html_(self):
-        return html_summary(f'{type(self).__name__}: {len(self.cases)} case(s) x '
-                            f'{self.runs} runs', self._items(),
-                            table=frame(self.table()))
+    def _summary_table(self):
+        return frame(self.table())
 
 
 #: Columns of :meth:`MonteCarloResult.summary_frame`.
