@@ -94,18 +94,22 @@ def _error_text(exc):
     return f"{type(exc).__name__}: {exc}"
 
 
+def _settle(results, failures, i, get, collect):
+    """Store ``get()`` as task `i`'s result; with `collect`, list an error instead."""
+    if not collect:
+        results[i] = get()
+        return
+    try:
+        results[i] = get()
+    except Exception as exc:  # noqa: BLE001 - reported, not lost
+        failures.append({'task': i, 'error': _error_text(exc)})
+
+
 def _run_here(fn, arglists, collect, progress):
     """Every task in this process, in order."""
-    results, failures = [], []
+    results, failures = [None] * len(arglists), []
     for i, args in enumerate(arglists):
-        if collect:
-            try:
-                results.append(fn(*args))
-            except Exception as exc:  # noqa: BLE001 - reported, not lost
-                results.append(None)
-                failures.append({'task': i, 'error': _error_text(exc)})
-        else:
-            results.append(fn(*args))
+        _settle(results, failures, i, lambda args=args: fn(*args), collect)
         if progress is not None:
             progress(i)
     return results, failures
@@ -118,13 +122,7 @@ def _run_pool(fn, arglists, jobs, collect, progress):
         futs = {pool.submit(fn, *args): i for i, args in enumerate(arglists)}
         for fut in as_completed(futs):
             i = futs[fut]
-            if collect:
-                try:
-                    results[i] = fut.result()
-                except Exception as exc:  # noqa: BLE001 - reported, not lost
-                    failures.append({'task': i, 'error': _error_text(exc)})
-            else:
-                results[i] = fut.result()
+            _settle(results, failures, i, fut.result, collect)
             if progress is not None:
                 progress(i)
     return results, failures
@@ -141,10 +139,7 @@ def _run_dask(client, fn, arglists, retries, collect, progress, key):
     for fut in dask_completed(futs, loop=client.loop):
         i = index[fut.key]
         if collect:
-            try:
-                results[i] = fut.result()
-            except Exception as exc:  # noqa: BLE001 - reported, not lost
-                failures.append({'task': i, 'error': _error_text(exc)})
+            _settle(results, failures, i, fut.result, collect)
         elif fut.status == 'error':
             break
         if progress is not None:

@@ -43,6 +43,16 @@ def test_in_process_errors_raise_or_collect():
                              'integer division or modulo by zero'}]
 
 
+@pytest.mark.parametrize('jobs', [None, 2])
+def test_several_failures_listed_in_task_order(jobs):
+    # three failing tasks (indices 1, 2, 4 by construction), whatever the
+    # order in which the pool finishes them
+    args = [(4, 2), (1, 0), (2, 0), (9, 3), (3, 0)]
+    res = run_tasks(operator.floordiv, args, jobs=jobs, on_error='collect')
+    assert res.results == _expected(args)
+    assert [f['task'] for f in res.failures] == [1, 2, 4]
+
+
 def test_process_pool_gives_the_same_results():
     seen = []
     res = run_tasks(operator.floordiv, ARGS, jobs=2, on_error='collect',
