@@ -67,6 +67,10 @@ _TOL_KEYS = ('tol_feas', 'eps_abs', 'eps', 'feastol')
 #: Strictness margin of every LMI, as a multiple of the solver tolerance:
 #: each LMI is imposed as  F << -margin I  and re-checked at margin / 2.
 _MARGIN_FACTOR = 1e4
+#: When a solve's status is optimal but its numpy re-check fails, the solve
+#: is repeated once with the margin multiplied by this factor (see
+#: :func:`_solve_once`).
+_RETRY_FACTOR = 100.0
 
 
 @dataclass(repr=False)
@@ -261,27 +265,52 @@ def _solver_settings(name, options, user_chose, first):
     return opts, max(1e-6, _MARGIN_FACTOR * tol)
 
 
-def _solve_once(build, certify, name, opts, margin):
-    """Build, solve and re-check once; return ``(result, failed, note)``."""
+def _attempt(build, certify, name, opts, margin):
+    """One build, solve and re-check at ``margin``: ``(result, failed, text)``
+    with ``failed`` None when the solver returned no usable solution.
+    """
     t0 = time.perf_counter()
     prob, var = build(margin, ())
     try:
         prob.solve(solver=name, **opts)
     except cp.error.SolverError as exc:
-        return None, [], f"{name}: solver error ({exc})"
+        return None, None, f"solver error ({exc})"
     elapsed = time.perf_counter() - t0
     status = prob.status
     if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-        return None, [], f"{name}: status {status}"
+        return None, None, f"status {status}"
     values = {key: (v.value if hasattr(v, 'value') else v)
               for key, v in var.items()}
     if any(v is None or not np.all(np.isfinite(v)) for v in values.values()):
-        return None, [], f"{name}: status {status} without finite values"
+        return None, None, f"status {status} without finite values"
     margins, failed, payload = certify(values, margin / 2)
     if failed:
-        return None, failed, (f"{name}: status {status} but the certificate "
-                              f"does not re-check for {', '.join(failed)}")
+        return None, failed, (f"status {status} but the certificate does not "
+                              f"re-check for {', '.join(failed)}")
     return (payload, margins, margin / 2, name, status, elapsed), [], None
+
+
+def _solve_once(build, certify, name, opts, margin):
+    """Solve and re-check with one solver; return ``(result, failed, note)``.
+
+    An objective pushes the solution onto its active constraints, where the
+    solver's own tolerance (relative to the size of the solution) may exceed
+    the absolute margin of the re-check.  When the status is optimal but
+    the re-check fails, the problem is solved once more with the margin
+    multiplied by ``_RETRY_FACTOR``, which moves the solution inside by
+    more than that noise; that result is re-checked at its own margin / 2,
+    a stronger certificate than the first one.  A problem the solver finds
+    infeasible is not retried.
+    """
+    result, failed, text = _attempt(build, certify, name, opts, margin)
+    if result is not None or failed is None:
+        return result, failed or [], None if result is not None else f"{name}: {text}"
+    note = f"{name}: {text}"
+    result, failed2, text2 = _attempt(build, certify, name, opts,
+                                      margin * _RETRY_FACTOR)
+    if result is not None:
+        return result, [], None
+    return None, failed2 or failed, f"{note}; at {_RETRY_FACTOR:g}x margin: {text2}"
 
 
 def _culprit(build, knobs, solver):

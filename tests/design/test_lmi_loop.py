@@ -140,7 +140,10 @@ def test_observer_disk_follows_the_network_and_plant_poles():
 
 
 @pytest.mark.parametrize('seed,n,m,p,l,gamma,fixed', [
-    (2, 4, 2, 2, 1, 0.2, 'controller'),
+    # seed 1 with gamma = 1: the controller's rate 1.5 is infeasible by a
+    # wide gap (bisection finds about 1.2); seed 2 with gamma = 0.2, used
+    # before, is feasible at 1.5 once the solve is retried at a larger margin
+    (1, 4, 2, 2, 1, 1.0, 'controller'),
     (4, 6, 3, 3, 2, 0.2, 'observer')])
 def test_auto_defaults_succeed_where_fixed_defaults_fail(seed, n, m, p, l,
                                                          gamma, fixed):
