@@ -22,9 +22,12 @@ with :math:`\bar A = [[A, B], [0, -\lambda I_m]]`,
 :math:`\bar C = [C, 0]` and :math:`\bar g = [g; 0]`.
 """
 
+import copy
+import types
+
 import numpy as np
 
-from ._plantfit import fit_iosystem
+from ._plantfit import fit_iosystem, probe_columns, warn_columns
 from ._validation import as_matrix, as_scalar, as_vector, reject_kwargs
 
 __all__ = ['NCSModel', 'AugmentedModel', 'pbh_observable', 'check_model']
@@ -63,6 +66,17 @@ class NCSModel:
     ----------
     n, m, p, l : int
         Numbers of states, inputs, outputs and faults.
+    truth : callable or None
+        The true plant, ``truth(t, x, u) -> xdot`` in deviation coordinates
+        (states (n,) or (n, R), inputs (m,) or (m, R)), when it is not the
+        model itself: set by :meth:`from_iosystem`, run by the plant block
+        (:func:`~ncsftc_control.blocks.plant.create_plant_iosystem`) by
+        default.  None for a model written by hand.
+    sys : control.InputOutputSystem or None
+        The imported python-control plant (:meth:`from_iosystem`).
+    info : mapping
+        Read-only reports of :meth:`from_iosystem` (``'lipschitz'``,
+        ``'operating_point'``, ``'input_matrix'``); empty otherwise.
 
     Examples
     --------
@@ -106,6 +120,9 @@ class NCSModel:
         self._g_columns = None      # does g accept an (n, R) batch? (probed once)
         self._g_jacobian = g_jacobian
         self.name = name
+        self.truth = None
+        self.sys = None
+        self.info = types.MappingProxyType({})
         if g is not None:
             val = np.asarray(g(0.0, np.zeros(n)), dtype=float)
             if val.shape != (n,):
@@ -117,17 +134,48 @@ class NCSModel:
 
     @classmethod
     def from_iosystem(cls, sys, E, *, lam=1.0, xeq=None, ueq=None, region=1.0,
-                      samples=256, seed=0, name=None, **kwargs):
+                      samples=256, seed=0, name=None, input_matrix='constant',
+                      input_region=1.0, **kwargs):
         r"""Build the model from a python-control plant (``ct.nlsys`` or ``ct.ss``).
 
         The plant :math:`\dot x = F(t, x, u)`, :math:`y = h(x)` is written as
         eq. (1) in deviation coordinates about the equilibrium
         :math:`(x_{eq}, u_{eq})`: :math:`A, B, C` are its linearisation
-        (central differences of ``sys.dynamics`` and ``sys.output`` with the
+        (central differences of the dynamics and ``sys.output`` with the
         step :math:`2^{-20}`; the matrices themselves for ``ct.ss``), and
         :math:`g(t, x) = F(t, x_{eq} + x, u_{eq}) - A x` is the remainder.
-        Eq. (1) needs the input to enter affinely with a constant `B` and
-        the output to be linear; both are checked at the sample points.
+        The output must be linear (checked at the sample points).
+
+        The input: with ``input_matrix='constant'`` (default) eq. (1) holds
+        exactly, so the input must enter affinely with a constant `B`:
+        :math:`B(x) = \partial F / \partial u (x_{eq} + x, u_{eq})` must equal
+        :math:`B_0 = B(0)` at every sample point and
+        :math:`F(x, u_{eq} + u) - F(x, u_{eq}) - B(x) u` vanish on the input
+        box :math:`|u_k| \le` `input_region`.  With
+        ``input_matrix='operating-point'`` a plant whose input enters as
+        :math:`B(x) u` (or nonlinearly) is accepted: the model takes
+        :math:`B = B_0`, and ``model.info['input_matrix']`` reports how far
+        the frozen model is from the plant over the box
+        (``max_deviation`` :math:`= \max \|B(x) - B_0\|_2` over the sample
+        points, its ``argmax``, ``relative`` to :math:`\|B_0\|_2`, and the
+        largest non-affine ``remainder`` over the input box).  In both modes
+        the plant itself is kept: ``model.truth(t, x, u)`` is
+        :math:`F(t, x_{eq} + x, u_{eq} + u)` and ``model.sys`` is `sys`; the
+        loops, batches and Monte Carlo runs of the model integrate the truth
+        (:func:`~ncsftc_control.blocks.plant.create_plant_iosystem`,
+        ``dynamics='truth'``), while the designs and the analyses use the
+        model.  The certificates of a design hold for the model; for the
+        plant they hold where the plant is the model (see the documentation
+        page "Bringing your own plant").
+
+        Batches: the update function of `sys` is called as python-control
+        calls it (``sys.params`` merged) but without reshaping, so a function
+        written with numpy operations on the rows (``x[0]``, ``u[0]``)
+        evaluates a batch of R runs, states (n, R), in one call.  This is
+        checked once, on the first batch, against column-by-column
+        evaluation (to 1e-12); a function that does not broadcast is called
+        once per run, with a one-time ``UserWarning`` stating the measured
+        cost.
 
         The Lipschitz constant of `g` over the box
         :math:`|x_i| \le r_i` (`region`) is estimated as the largest spectral
@@ -137,7 +185,7 @@ class NCSModel:
         box, so the estimate is a lower bound, exact when the supremum is at a
         sampled point (a vertex, for the pendulum-type terms
         :math:`\sin\theta - \theta`).  It is reported in
-        ``model.lipschitz_estimate``.
+        ``model.lipschitz_estimate``.  The input report uses the same points.
 
         Parameters
         ----------
@@ -152,28 +200,42 @@ class NCSModel:
             Equilibrium (default 0): :math:`F(0, x_{eq}, u_{eq}) = 0`.
         region : float or array_like, shape (n,), optional
             Half-widths :math:`r_i` of the box around `xeq` over which the
-            Lipschitz constant is estimated (default 1).
+            Lipschitz constant and the input report are estimated (default 1).
         samples : int, optional
             Number of random sample points (default 256).
         seed : int, optional
             Seed of the sample points.
         name : str, optional
             Model name; default ``sys.name``.
+        input_matrix : {'constant', 'operating-point'}, optional
+            ``'constant'`` (default): the input must enter as a constant
+            `B`; ``'operating-point'``: `B` is taken at the operating point
+            and the mismatch reported (see above).
+        input_region : float or array_like, shape (m,), optional
+            Half-widths of the input box :math:`|u_k - u_{eq,k}|` over which
+            the non-affine remainder is measured (default 1).
         **kwargs
             Unrecognised keywords raise ``TypeError`` (as in python-control).
 
         Returns
         -------
         NCSModel
-            With ``lipschitz_estimate`` (dict: ``gamma``, ``region``,
-            ``points``, ``argmax``, ``method``) and ``operating_point``
-            (dict: ``xeq``, ``ueq``, ``yeq``).
+            With ``truth`` and ``sys`` (above), ``lipschitz_estimate`` (dict:
+            ``gamma``, ``region``, ``points``, ``argmax``, ``method``),
+            ``operating_point`` (dict: ``xeq``, ``ueq``, ``yeq``) and
+            ``info``, a read-only mapping of ``'lipschitz'``,
+            ``'operating_point'`` and ``'input_matrix'`` (dict: ``mode``,
+            ``B0``, ``max_deviation``, ``argmax``, ``relative``,
+            ``input_region``, ``remainder``, ``remainder_argmax``,
+            ``points``, ``method``).
 
         Raises
         ------
         ValueError
             If `sys` is not continuous, ``(xeq, ueq)`` is not an equilibrium,
-            the input does not enter affinely or the output is not linear.
+            the output is not linear, `input_matrix` is not one of the modes,
+            or (``input_matrix='constant'``) the input does not enter
+            affinely with a constant matrix.
 
         Examples
         --------
@@ -189,16 +251,84 @@ class NCSModel:
         >>> round(model.gamma, 4)     # 1 - cos(0.5)
         0.1224
 
+        A torque through a cos(theta) lever arm, u cos(x0), enters as B(x) u:
+
+        >>> def f2(t, x, u, params):
+        ...     return np.array([x[1], -np.sin(x[0]) + np.cos(x[0]) * u[0]])
+        >>> lever = ct.nlsys(f2, None, inputs=1, states=2, outputs=2)
+        >>> model = nc.NCSModel.from_iosystem(
+        ...     lever, E=[[0], [1]], region=0.5, input_matrix='operating-point')
+        >>> round(model.info['input_matrix']['max_deviation'], 4)  # 1 - cos(0.5)
+        0.1224
+
         """
         reject_kwargs(kwargs)
         parts = fit_iosystem(sys, E, xeq=xeq, ueq=ueq, region=region,
-                             samples=samples, seed=seed)
+                             samples=samples, seed=seed, name=name,
+                             input_matrix=input_matrix,
+                             input_region=input_region)
         model = cls(parts['A'], parts['B'], parts['C'], parts['E'],
                     g=parts['g'], gamma=parts['gamma'], lam=lam,
-                    name=sys.name if name is None else name)
+                    name=parts['name'])
         model.lipschitz_estimate = parts['lipschitz']
         model.operating_point = parts['operating_point']
+        model.truth = parts['truth']
+        model.sys = sys
+        model.info = types.MappingProxyType({
+            'lipschitz': model.lipschitz_estimate,
+            'operating_point': model.operating_point,
+            'input_matrix': parts['input_matrix']})
         return model
+
+    def with_lam(self, lam):
+        r"""Return a copy of the model with the network rate `lam`.
+
+        Everything else is carried over: ``A, B, C, E``, `g` and its
+        Jacobian, ``gamma``, ``name`` and every attribute set on the model
+        (``sensor_noise_std``, ``lipschitz_estimate``, ``operating_point``,
+        ``info``, ``truth``, ``sys``, ...).  None of these depends on the
+        rate; the copy shares them with the model (the reports are read, not
+        edited).
+
+        Parameters
+        ----------
+        lam : float
+            The new rate :math:`\lambda > 0` (1/s).
+
+        Returns
+        -------
+        NCSModel
+            The copy.
+
+        Raises
+        ------
+        ValueError
+            If `lam` is not a positive finite number.
+
+        Examples
+        --------
+        >>> import ncsftc_control as nc
+        >>> model = nc.single_link_robot()
+        >>> fast = model.with_lam(50.0)
+        >>> (fast.lam, fast.gamma == model.gamma, fast.name == model.name)
+        (50.0, True, True)
+
+        """
+        lam = as_scalar(lam, 'lam', positive=True)
+        out = copy.copy(self)
+        out.lam = lam
+        return out
+
+    def __getstate__(self):
+        # the read-only info view does not pickle: store its dict
+        state = self.__dict__.copy()
+        state['info'] = dict(self.info)
+        return state
+
+    def __setstate__(self, state):
+        state = dict(state)
+        state['info'] = types.MappingProxyType(state.get('info', {}))
+        self.__dict__.update(state)
 
     # Sizes
     @property
@@ -246,7 +376,7 @@ class NCSModel:
         if x.ndim == 1:
             return np.asarray(self._g(t, x), dtype=float)
         if self._g_columns is None:
-            self._g_columns = _accepts_columns(self._g, self.n)
+            self._g_columns = _accepts_columns(self._g, self.n, self.name)
         if self._g_columns:
             return np.asarray(self._g(t, x), dtype=float)
         out = np.empty(x.shape)
@@ -518,18 +648,18 @@ def pbh_observable(A, C, tol=1e-9):
     return True
 
 
-def _accepts_columns(g, n):
-    """True if ``g(t, X)`` on an (n, R) array equals g column by column."""
-    rng = np.random.default_rng(0)
-    X = rng.standard_normal((n, 3))
-    try:
-        with np.errstate(all='ignore'):
-            trial = np.asarray(g(0.37, X), dtype=float)
-            ref = np.stack([np.asarray(g(0.37, X[:, r]), dtype=float)
-                            for r in range(3)], axis=1)
-    except Exception:  # noqa: BLE001 - any failure means "one column at a time"
-        return False
-    return trial.shape == (n, 3) and np.array_equal(trial, ref)
+def _accepts_columns(g, n, name):
+    """True if ``g(t, X)`` on an (n, R) array equals g column by column.
+
+    Agreement to 1e-12 of the values' size on three seeded columns; if it
+    does not hold, a ``UserWarning`` names the model and the measured cost.
+    """
+    X = np.random.default_rng(0).standard_normal((n, 3))
+    ok, seconds = probe_columns(lambda X: g(0.37, X),
+                                lambda r: g(0.37, X[:, r]), (X,), 3)
+    if not ok:
+        warn_columns('g(t, x)', name, seconds)
+    return ok
 
 
 def check_model(model, name='model'):

@@ -278,3 +278,88 @@ def test_from_iosystem_linear_and_errors():
         nc.NCSModel.from_iosystem(_pendulums_nlsys(), E=np.zeros((3, 1)))
     with pytest.raises(TypeError, match='sys must be a python-control system'):
         nc.NCSModel.from_iosystem(np.eye(2), E=np.eye(2))
+
+
+# -- NCSModel.with_lam --------------------------------------------------------
+
+def test_with_lam_carries_everything():
+    import control as ct
+
+    # a lever arm: torque u cos(x0), B(x) = [0, cos x0] (operating-point mode)
+    def f(t, x, u, params):
+        return np.array([x[1], -np.sin(x[0]) - 0.5 * x[1] + np.cos(x[0]) * u[0]])
+    sys = ct.nlsys(f, None, inputs=1, states=2, outputs=2, name='lever')
+    model = nc.NCSModel.from_iosystem(sys, E=[[0], [1]], lam=2.0, region=0.5,
+                                      input_matrix='operating-point')
+    model.sensor_noise_std = (1e-3, 2e-3)
+    fast = model.with_lam(5.0)
+    assert (fast.lam, model.lam) == (5.0, 2.0)
+    for key in ('A', 'B', 'C', 'E'):
+        np.testing.assert_array_equal(getattr(fast, key), getattr(model, key))
+    assert (fast.gamma, fast.name, fast.sensor_noise_std) == \
+        (model.gamma, 'lever', (1e-3, 2e-3))
+    for key in ('lipschitz_estimate', 'operating_point', 'truth', 'sys'):
+        assert getattr(fast, key) is getattr(model, key)
+    for key in ('lipschitz', 'operating_point', 'input_matrix'):
+        assert fast.info[key] is model.info[key]
+    # the remainder g = -sin x0 + x0 and the truth f are the user's equations
+    x, u = np.array([0.3, -0.2]), np.array([0.7])
+    np.testing.assert_allclose(fast.g(0, x), [0, -np.sin(0.3) + 0.3], atol=1e-12)
+    np.testing.assert_allclose(fast.truth(0, x, u), f(0, x, u, None), atol=1e-12)
+    # max ||B(x) - B0|| = 1 - cos(0.5), at the box's vertices
+    assert fast.info['input_matrix']['max_deviation'] == pytest.approx(1 - np.cos(0.5),
+                                                                       rel=1e-7)
+    # the augmented model of eq. (9) with the new rate: -lam I and lam I blocks
+    np.testing.assert_array_equal(fast.augmented().A[2:, 2:], [[-5.0]])
+    np.testing.assert_array_equal(fast.augmented().B[2:], [[5.0]])
+    # a hand-written model keeps its analytic Jacobian and its attributes
+    robot = nc.single_link_robot()
+    slow = robot.with_lam(0.5)
+    x4 = np.array([0.1, 0.2, 1.3, -0.4])
+    np.testing.assert_array_equal(slow.g_jacobian(0, x4), robot.g_jacobian(0, x4))
+    assert slow._g_jacobian is robot._g_jacobian and slow.truth is None
+    assert slow.sensor_noise_std == robot.sensor_noise_std
+    with pytest.raises(ValueError, match='lam must be > 0; received 0'):
+        robot.with_lam(0)
+
+
+# -- batches of states: broadcasting g or column by column --------------------
+
+def test_g_broadcast_detection_and_one_time_warning():
+    import warnings
+
+    A, B = [[0, 1], [-2, -3]], [[0], [1]]
+
+    def g_rows(t, x):            # broadcasts: rows of x
+        return np.array([np.zeros_like(x[0]), -0.1 * np.sin(x[0])])
+
+    def g_close(t, x):           # broadcasts, off by 1e-14 relative on batches
+        out = g_rows(t, x)
+        return out * (1 + 1e-14) if np.ndim(x) == 2 else out
+
+    def g_off(t, x):             # a batch result off by 1e-9: not accepted
+        out = g_rows(t, x)
+        return out * (1 + 1e-9) if np.ndim(x) == 2 else out
+
+    def g_scalar(t, x):          # one state only
+        return np.array([0.0, -0.1 * np.sin(float(x[0]))])
+
+    X = np.random.default_rng(5).standard_normal((2, 4))
+    # reference: -0.1 sin(x0) in the second row, written here
+    want = np.vstack([np.zeros(4), -0.1 * np.sin(X[0])])
+    for g in (g_rows, g_close):
+        model = nc.NCSModel(A, B, [[1, 0]], B, g=g, gamma=0.1, name=g.__name__)
+        with warnings.catch_warnings():
+            warnings.simplefilter('error')
+            np.testing.assert_allclose(model.g(0, X), want, rtol=0, atol=1e-13)
+        assert model._g_columns is True
+    for g in (g_off, g_scalar):
+        model = nc.NCSModel(A, B, [[1, 0]], B, g=g, gamma=0.1, name=g.__name__)
+        with pytest.warns(UserWarning, match=rf"g\(t, x\) of model '{g.__name__}' "
+                                             r"does not broadcast.*us per call"):
+            got = model.g(0, X)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)   # column by column
+        with warnings.catch_warnings():
+            warnings.simplefilter('error')       # warned once per model
+            model.g(0, X)
+        assert model._g_columns is False

@@ -1,6 +1,12 @@
 # plant.py - the nonlinear networked plant (1) as a python-control block
 r"""The nonlinear plant of eq. (1) as a python-control block.
 
+For a model imported from a python-control plant
+(:meth:`~ncsftc_control.model.NCSModel.from_iosystem`) the block integrates
+the plant itself, :math:`\dot x = F(t, x_{eq} + x, u_{eq} + z) + E f (+ d)`
+(``model.truth``), by default; ``dynamics='model'`` integrates the model
+(1) instead.
+
 The block's input is the signal the actuator actually applies, ``z[k]``
 (the output of the network block: the mean-value delay filter or a random
 channel), and the fault ``f[j]``.  Optionally a process disturbance
@@ -34,8 +40,13 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
                           divergence_bound=1e6, limits=None,
                           actuator_faults=None, inputs=None, outputs=None,
                           states=None, name=None, dt=0, params=None,
-                          **kwargs):
+                          dynamics=None, **kwargs):
     r"""Create the plant :math:`\dot x = Ax + g(t,x) + B z + E f (+ d)`.
+
+    For a model with a true plant (``model.truth``, set by
+    :meth:`~ncsftc_control.model.NCSModel.from_iosystem`) the block
+    integrates :math:`\dot x = \mathrm{truth}(t, x, z) + E f (+ d)` by
+    default: the loop runs the user's plant, the designs use the model.
 
     Parameters
     ----------
@@ -70,6 +81,10 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
         integrates the dynamics over one ``dt`` by RK4 with inputs held.
     params : dict, optional
         Default parameter values.
+    dynamics : {'truth', 'model'}, optional
+        What the block integrates: ``'truth'`` the model's true plant
+        (``model.truth``; the default when the model has one), ``'model'``
+        the model (1) (the default, and the only choice, otherwise).
     **kwargs
         Unrecognised keywords raise ``TypeError`` (as in python-control).
 
@@ -89,6 +104,7 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
     reject_kwargs(kwargs)
     check_model(model)
     dt = check_dt(dt, block='plant')
+    truth = _truth_of(model, dynamics)
     bound0 = as_scalar(divergence_bound, 'divergence_bound', positive=True)
     stage = None
     if limits is not None or actuator_faults is not None:
@@ -101,16 +117,21 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
     i_v = m + l + nd
     # x' = A x + [B E I] [z; f; d] + g: one product with the input matrix
     BE = np.hstack([model.B, model.E] + ([np.eye(n)] if nd else []))
+    EI = BE[:, m:]                # the truth: x' = truth(t, x, z) + [E I] [f; d]
     CC = np.vstack([C, C])        # [y; ym] = [C; C] x (+ [0; v])
     plant_name = model.name if name is None else name
 
     # Every function below takes one state (n,) or a batch of runs as the
     # columns of an (n, R) array, with inputs (ninputs,) or (ninputs, R).
-    def deriv(t, x, u):
-        xdot = A @ x + BE @ u[:i_v]
-        if g is not None:
-            xdot += g(t, x)
-        return xdot
+    if truth is None:
+        def deriv(t, x, u):
+            xdot = A @ x + BE @ u[:i_v]
+            if g is not None:
+                xdot += g(t, x)
+            return xdot
+    else:
+        def deriv(t, x, u):
+            return truth(t, x, u[:m]) + EI @ u[m:i_v]
 
     bound_of = bind_params(lambda params: params.get('plant_divergence_bound',
                                                      bound0))
@@ -166,6 +187,21 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
                 states=states, name=plant_name, dt=dt, params=defaults)
     declare_params(sys, schema)
     return mark_batched(sys, feedthrough=ft, state_norm=state_norm)
+
+
+def _truth_of(model, dynamics):
+    """The true plant the block integrates, or None for the model (1)."""
+    truth = getattr(model, 'truth', None)
+    if dynamics is None:
+        return truth
+    if dynamics not in ('truth', 'model'):
+        raise ValueError("dynamics must be 'truth' or 'model'; received "
+                         f"{dynamics!r}")
+    if dynamics == 'truth' and truth is None:
+        raise ValueError(
+            f"dynamics='truth' needs a model with a true plant (model.truth, "
+            f"set by NCSModel.from_iosystem); model {model.name!r} has none")
+    return truth if dynamics == 'truth' else None
 
 
 def _with_actuators(stage, updfcn, outfcn, n, m):
