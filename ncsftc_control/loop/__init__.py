@@ -9,14 +9,15 @@
 * :mod:`~ncsftc_control.loop.simulation`: one run (:func:`simulate` of any
   loop, :func:`run_scenario` of a named scenario) and its metrics;
 * :mod:`~ncsftc_control.loop.metrics`: the metrics of a run (settling of the
-  fault estimate, final error, tracking RMS over windows, peak command);
+  fault estimate, final error, tracking RMS over windows, peak command) and
+  whether it tracks (:func:`~ncsftc_control.loop.metrics.tracks`);
 * :mod:`~ncsftc_control.loop.batch`: many runs of a sampled loop at once
   (:func:`simulate_batch`);
 * :mod:`~ncsftc_control.loop.tasks`: independent tasks run here, in local
   processes or on a dask cluster (:func:`~ncsftc_control.loop.tasks.run_tasks`);
 * :mod:`~ncsftc_control.loop.montecarlo`: Monte Carlo studies over seeds,
   scenarios, networks and gains (:func:`grid`, :func:`run_monte_carlo`,
-  :class:`MonteCarloResult`).
+  :class:`MonteCarloResult`: stable and tracking fractions).
 """
 
 from . import (  # noqa: F401 - the modules, as loop.batch, loop.metrics, ...

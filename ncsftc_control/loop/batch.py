@@ -36,14 +36,20 @@ from .._batching import mark_batched, stack_runs
 from .._frames import frame
 from .._validation import as_scalar, multiple_of
 from ..blocks.faults import _as_profiles, fault_change_times
-from ..blocks.scenarios import check_scenario, scenario_exogenous
+from ..blocks.scenarios import check_scenario, output_ranges, scenario_exogenous
 from ..design.gains import LoopGains
 from ..errors import SimulationDivergedError
 from ..model import check_model
 from ..network.spec import FilterSpec, NetworkSpec
 from .closedloop import create_ncs_iosystem
 from .evaluator import LoopEvaluator
-from .metrics import flatten_metrics
+from .metrics import (
+    check_tracking_tol,
+    flatten_metrics,
+    run_tracking,
+    steady_rms_key,
+    tracks,
+)
 from .simulation import compute_metrics, signal_block, simulate, time_vector
 
 __all__ = ['simulate_batch', 'simulate_interconnect', 'BatchResult',
@@ -235,6 +241,13 @@ class BatchResult:
         (empty if not requested).
     wall_s : float
         Wall time of the batch.
+    tracking : ndarray of bool, shape (R,) or None
+        True for each run whose steady tracking RMS is within its tolerance
+        (:func:`~ncsftc_control.loop.metrics.run_tracking`; None without
+        metrics).
+    tracking_tol : ndarray, shape (R, p) or None
+        The tolerance per run and output (NaN for a diverged run under the
+        default tolerance).
     """
 
     t: np.ndarray
@@ -248,11 +261,50 @@ class BatchResult:
     signals: dict = field(default_factory=dict)
     metrics: list = field(default_factory=list)
     wall_s: float = 0.0
+    tracking: np.ndarray = None
+    tracking_tol: np.ndarray = None
 
     @property
     def stable_fraction(self):
         """Fraction of runs that did not diverge."""
         return float(np.mean(~self.diverged)) if self.diverged.size else float('nan')
+
+    @property
+    def tracking_fraction(self):
+        """Fraction of runs that track, with the batch's tolerance (:meth:`tracks`)."""
+        return float(np.mean(self.tracks()))
+
+    def tracks(self, tracking_tol=None):
+        """Whether each run tracks: not diverged, steady tracking RMS within tolerance.
+
+        Parameters
+        ----------
+        tracking_tol : float or array_like, optional
+            Absolute tolerance on the RMS of ``y_i - yd_i`` over the steady
+            window (the latest-ending ``track_rms_{t0}_{t1}`` of
+            :attr:`metrics`): a scalar or one value per output, finite and
+            > 0.  Default: the tolerance of :func:`simulate_batch`
+            (:attr:`tracking`).
+
+        Returns
+        -------
+        ndarray of bool, shape (R,)
+            One decision per run (:func:`~ncsftc_control.loop.metrics.tracks`).
+
+        Raises
+        ------
+        ValueError
+            If the batch has no metrics, or `tracking_tol` is not valid.
+        """
+        if not self.metrics:
+            raise ValueError("tracking needs the runs' metrics: run "
+                             "simulate_batch(..., metrics=True)")
+        if tracking_tol is None:
+            return np.array(self.tracking, dtype=bool)
+        rms = [m[steady_rms_key(m)] for m in self.metrics]
+        tol = check_tracking_tol(tracking_tol, len(rms[0]))
+        return np.array([tracks(r, tol, d) for r, d in
+                         zip(rms, self.diverged, strict=True)], dtype=bool)
 
     def to_dataframe(self):
         """Return the runs and their metrics as a DataFrame, one row per run.
@@ -264,7 +316,8 @@ class BatchResult:
             ``diverged_at`` (NaN: none), ``simulated_s`` and, when the batch
             computed them, the metrics of :attr:`metrics` flattened by
             :func:`~ncsftc_control.loop.metrics.flatten_metrics` (a list
-            metric ``name`` becomes ``name[i]``; None becomes NaN).
+            metric ``name`` becomes ``name[i]``; None becomes NaN), then
+            ``tracking`` and ``tracking_tol[i]``.
         """
         rows = []
         for j, run in enumerate(self.runs):
@@ -274,6 +327,9 @@ class BatchResult:
                    'simulated_s': float(self.simulated_s[j])}
             if self.metrics:
                 row.update(flatten_metrics(self.metrics[j]))
+                row['tracking'] = bool(self.tracking[j])
+                row.update({f'tracking_tol[{i}]': float(v)
+                            for i, v in enumerate(self.tracking_tol[j])})
             rows.append(row)
         return frame(rows)
 
@@ -288,7 +344,8 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
                    gains=None, network=None, duration=100.0, dt=0.01,
                    compensation=True, divergence_bound=1e6,
                    store=('y', 'fhat', 'u'), metrics=True, chunk_size=256,
-                   progress=None, fault=None, windows=None, **blocks):
+                   progress=None, fault=None, windows=None, tracking_tol=None,
+                   **blocks):
     r"""Simulate many runs of a sampled loop at once.
 
     Parameters
@@ -330,6 +387,12 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
         RMS windows of the metrics (default: derived from `duration` and the
         fault's change times, as :func:`~ncsftc_control.loop.simulation.compute_metrics`
         does; a diverged run keeps the windows of the full run).
+    tracking_tol : float or array_like, optional
+        Absolute tolerance on each run's steady tracking RMS (a scalar, or
+        one value per output, finite and > 0) for :attr:`BatchResult.tracking`;
+        default :func:`~ncsftc_control.loop.metrics.default_tracking_tol`
+        (10 % of each reference's amplitude over the steady window, at least
+        1 % of the output's range over the unit box of states).
     **blocks : InputOutputSystem, optional
         Replacements of the loop's ``plant``, ``delay``, ``observer``,
         ``controller``, ``reference`` or ``exogenous`` block, as in
@@ -352,6 +415,12 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
     ...                      gains=nc.design_pole_placement(robot))
     >>> res.y.shape
     (2, 2, 101)
+
+    Both runs are stable, but after 1 s their transient has not decayed: over
+    the steady window 0.5-1 s they do not track yet.
+
+    >>> res.stable_fraction, res.tracking_fraction
+    (1.0, 0.0)
     """
     t_start = time.perf_counter()
     model, gains, network, dt = _check_common(model, gains, scenario,
@@ -379,6 +448,12 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
         raise TypeError("compensation must be True or False; received "
                         f"{compensation!r}")
     bound = as_scalar(divergence_bound, 'divergence_bound', positive=True)
+    if tracking_tol is not None:
+        check_tracking_tol(tracking_tol, model.p)
+    if metrics and windows is not None and len(windows) == 0:
+        raise ValueError("windows must hold at least one (t0, t1) (the "
+                         "latest-ending is the steady window of the tracking "
+                         "decision); received an empty sequence")
     T = time_vector(duration, dt)
     R = runs.size
     res = BatchResult(t=T, runs=runs, seed=seed,
@@ -416,23 +491,43 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
         for name in store:
             res.signals[name][sel] = out[name]
         if metrics:
-            for j in range(rec.shape[0]):
-                k = kdiv[j]
-                if k >= 0:
-                    nk = int(np.sum(T < T[k])) if np.any(T < T[k]) else 2
-                else:
-                    nk = T.size
-                sig = {s: out[s][j][:, :nk] for s in ('y', 'yd', 'f', 'fhat',
-                                                      'u')}
-                res.metrics.append(compute_metrics(
-                    T[:nk], sig['y'], sig['yd'], sig['f'], sig['fhat'],
-                    sig['u'], changes, k >= 0, windows=windows,
-                    duration=float(T[-1] - T[0]),
-                    changes_per_channel=per_channel))
+            _chunk_metrics(res, T, out, kdiv, changes, per_channel, windows,
+                           output_ranges(model), tracking_tol)
         if progress is not None:
             progress(sel.stop - sel.start)
+    if metrics:
+        res.tracking = np.array(res.tracking, dtype=bool)
+        res.tracking_tol = np.array(res.tracking_tol, dtype=float)
     res.wall_s = time.perf_counter() - t_start
     return res
+
+
+def _chunk_metrics(res, T, out, kdiv, changes, per_channel, windows, ranges,
+                   tracking_tol):
+    """Append the metrics and tracking decision of each run of a chunk to `res`.
+
+    A diverged run is measured on the samples before its divergence step.
+    The decisions are collected in ``res.tracking`` and
+    ``res.tracking_tol`` as lists (:func:`simulate_batch` makes them arrays).
+    """
+    if res.tracking is None:
+        res.tracking, res.tracking_tol = [], []
+    for j in range(kdiv.size):
+        k = kdiv[j]
+        if k >= 0:
+            nk = int(np.sum(T < T[k])) if np.any(T < T[k]) else 2
+        else:
+            nk = T.size
+        sig = {s: out[s][j][:, :nk] for s in ('y', 'yd', 'f', 'fhat', 'u')}
+        metrics = compute_metrics(
+            T[:nk], sig['y'], sig['yd'], sig['f'], sig['fhat'], sig['u'],
+            changes, k >= 0, windows=windows, duration=float(T[-1] - T[0]),
+            changes_per_channel=per_channel)
+        res.metrics.append(metrics)
+        decision = run_tracking(metrics, T[:nk], sig['yd'], ranges, k >= 0,
+                                tracking_tol)
+        res.tracking.append(decision['tracking'])
+        res.tracking_tol.append(decision['tracking_tol'])
 
 
 def _step_batch(clsys, T, R, bound):

@@ -16,23 +16,44 @@ times, never on one plant:
 * **Final-error window** (:func:`default_final_window`): the last 5 % of
   the run's length.
 * **Settling band**: 5 % of each change's size (``tol=0.05``).
+
+Steady tracking
+---------------
+A run *tracks* when, over its steady window (the latest-ending RMS window,
+:func:`steady_rms_key`), the RMS of ``y_i - yd_i`` of every output is at
+most that output's tolerance (:func:`tracks`); a diverged run never tracks.
+The default tolerance (:func:`default_tracking_tol`) of output ``i`` is
+:data:`TRACK_TOL_FRACTION` of the largest ``|yd_i|`` over the window (the
+reference's amplitude; for a constant set-point, its magnitude), at least
+:data:`TRACK_TOL_FLOOR` of the output's range over the unit box of states
+(the floor of a zero reference).
 """
 
 import numpy as np
 
-from .._validation import as_scalar
+from .._validation import as_scalar, as_vector
 
 __all__ = ['flatten_metrics', 'fault_settling_times', 'final_abs_error', 'tracking_rms',
            'peak_abs', 'change_sizes', 'default_rms_windows',
            'default_final_window', 'rms_window_key', 'channel_change_times',
            'channel_settling_times', 'settling_per_change',
-           'FINAL_WINDOW_FRACTION', 'SETTLE_TOL']
+           'FINAL_WINDOW_FRACTION', 'SETTLE_TOL', 'steady_rms_key',
+           'rms_key_window', 'reference_amplitudes', 'default_tracking_tol',
+           'check_tracking_tol', 'tracks', 'run_tracking',
+           'TRACK_TOL_FRACTION', 'TRACK_TOL_FLOOR']
 
 #: Fraction of the run's length over which the final error is averaged.
 FINAL_WINDOW_FRACTION = 0.05
 
 #: Settling band, relative to the size of each fault change.
 SETTLE_TOL = 0.05
+
+#: Default tracking tolerance, relative to each output's reference amplitude.
+TRACK_TOL_FRACTION = 0.1
+
+#: Floor of the default tracking tolerance, relative to each output's range
+#: over the unit box of states (the tolerance of a zero reference).
+TRACK_TOL_FLOOR = 0.01
 
 
 def _check_t(t, name='t'):
@@ -441,3 +462,268 @@ def flatten_metrics(metrics):
         else:
             out[key] = float('nan') if val is None else float(val)
     return out
+
+
+def rms_key_window(key):
+    """Window ``(t0, t1)`` of a tracking-RMS metric key.
+
+    Parameters
+    ----------
+    key : str
+        ``'track_rms_{t0:g}_{t1:g}'`` (:func:`rms_window_key`), with or
+        without a flattened ``[i]``.
+
+    Returns
+    -------
+    tuple of float
+        ``(t0, t1)``.
+
+    Raises
+    ------
+    ValueError
+        If `key` is not a tracking-RMS key.
+
+    Examples
+    --------
+    >>> from ncsftc_control.loop.metrics import rms_key_window
+    >>> rms_key_window('track_rms_22.5_25[1]')
+    (22.5, 25.0)
+    """
+    base = str(key).split('[')[0]
+    parts = base[len('track_rms_'):].split('_')
+    if not base.startswith('track_rms_') or len(parts) != 2:
+        raise ValueError("key must be a tracking-RMS key 'track_rms_{t0}_{t1}'; "
+                         f"received {key!r}")
+    try:
+        return float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ValueError("key must be a tracking-RMS key 'track_rms_{t0}_{t1}'; "
+                         f"received {key!r}") from None
+
+
+def steady_rms_key(keys):
+    """The steady tracking-RMS key among metric keys: the latest-ending window.
+
+    Windows are ordered by their end, then by their start (of two windows
+    ending together, the later-starting one).
+
+    Parameters
+    ----------
+    keys : iterable of str
+        Metric keys (a run's metric dict or a flattened row).
+
+    Returns
+    -------
+    str or None
+        ``'track_rms_{t0:g}_{t1:g}'`` (without ``[i]``); None if no key is a
+        tracking RMS.
+
+    Examples
+    --------
+    >>> from ncsftc_control.loop.metrics import steady_rms_key
+    >>> steady_rms_key(['peak_u', 'track_rms_60_100[0]', 'track_rms_5_20[0]'])
+    'track_rms_60_100'
+    """
+    bases = sorted({str(k).split('[')[0] for k in keys
+                    if str(k).startswith('track_rms_')})
+    if not bases:
+        return None
+    return max(bases, key=lambda k: rms_key_window(k)[::-1])
+
+
+def reference_amplitudes(t, yd, window):
+    """Amplitude of each reference over a window: the largest ``|yd_i|``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times (s), increasing.
+    yd : ndarray, shape (p, N) or (N,)
+        References.
+    window : tuple of float
+        ``(t0, t1)``, samples with ``t0 <= t <= t1``.
+
+    Returns
+    -------
+    list of float or None
+        One amplitude per output (None if the window holds no sample; NaN
+        if a reference sample in it is NaN).
+    """
+    t = _check_t(t)
+    yd = _as_signals(yd, t.size, 'yd')
+    t0, t1 = _check_window(window)
+    sel = (t >= t0) & (t <= t1)
+    if not sel.any():
+        return [None] * yd.shape[0]
+    return [float(v) for v in np.max(np.abs(yd[:, sel]), axis=1)]
+
+
+def default_tracking_tol(amplitudes, ranges, fraction=TRACK_TOL_FRACTION,
+                         floor=TRACK_TOL_FLOOR):
+    r"""Default tracking tolerance per output, from the reference's amplitude.
+
+    .. math:: \mathrm{tol}_i = \max(\mathrm{fraction} \cdot A_i,\;
+              \mathrm{floor} \cdot r_i)
+
+    with :math:`A_i` the amplitude of reference ``i`` over the steady window
+    (:func:`reference_amplitudes`) and :math:`r_i` the range of output ``i``
+    over the unit box of states,
+    :func:`~ncsftc_control.blocks.scenarios.output_ranges` (the floor, so a
+    zero reference gets a tolerance too).
+
+    Parameters
+    ----------
+    amplitudes : sequence of float or None
+        :math:`A_i` (None: unknown, the tolerance is NaN).
+    ranges : array_like, shape (p,)
+        :math:`r_i`.
+    fraction : float, optional
+        Default :data:`TRACK_TOL_FRACTION` (0.1).
+    floor : float, optional
+        Default :data:`TRACK_TOL_FLOOR` (0.01).
+
+    Returns
+    -------
+    ndarray, shape (p,)
+        One tolerance per output.
+
+    Examples
+    --------
+    >>> from ncsftc_control.loop.metrics import default_tracking_tol
+    >>> default_tracking_tol([1.0, 0.0], [1.0, 2.0])
+    array([0.1 , 0.02])
+    """
+    amp = np.array([np.nan if a is None else a for a in amplitudes], dtype=float)
+    ranges = np.asarray(ranges, dtype=float)
+    if ranges.shape != amp.shape:
+        raise ValueError(f"ranges must have shape {amp.shape} (one per output); "
+                         f"received {ranges.shape}")
+    fraction = as_scalar(fraction, 'fraction', positive=True)
+    floor = as_scalar(floor, 'floor', nonnegative=True)
+    return np.maximum(fraction * amp, floor * ranges)
+
+
+def check_tracking_tol(tracking_tol, p, name='tracking_tol'):
+    """Return a tracking tolerance as one absolute value per output.
+
+    Parameters
+    ----------
+    tracking_tol : float or array_like, shape (p,)
+        A scalar (every output) or one value per output, finite and > 0, in
+        the outputs' units.
+    p : int
+        Number of outputs.
+    name : str, optional
+        Argument name used in the error messages.
+
+    Returns
+    -------
+    ndarray, shape (p,)
+        The tolerances.
+
+    Raises
+    ------
+    TypeError
+        If `tracking_tol` is not a real number or vector.
+    ValueError
+        If it is not finite and > 0, or not of length `p`.
+    """
+    if np.ndim(tracking_tol) == 0:
+        if isinstance(tracking_tol, np.generic):
+            tracking_tol = tracking_tol.item()
+        return np.full(p, as_scalar(tracking_tol, name, positive=True))
+    if np.ndim(tracking_tol) != 1:
+        raise ValueError(f"{name} must be a scalar or a 1-D sequence of {p} "
+                         f"values (one per output); received shape "
+                         f"{np.shape(tracking_tol)}")
+    tol = as_vector(tracking_tol, name)
+    if tol.size != p:
+        raise ValueError(f"{name} must be a scalar or give {p} values (one per "
+                         f"output); received {tol.size}")
+    if not np.all(tol > 0):
+        raise ValueError(f"{name} must be > 0; received {tol.tolist()}")
+    return tol
+
+
+def tracks(rms, tolerance, diverged=False):
+    """Whether a run tracks: every output's steady RMS within its tolerance.
+
+    Parameters
+    ----------
+    rms : sequence of float or None
+        Steady tracking RMS per output (None or NaN: not measured).
+    tolerance : array_like, shape (p,)
+        Tolerance per output (NaN: never met).
+    diverged : bool, optional
+        A diverged run never tracks.
+
+    Returns
+    -------
+    bool
+        True iff the run did not diverge and ``rms[i] <= tolerance[i]`` for
+        every output (a run exactly at its tolerance tracks; a NaN RMS or
+        tolerance does not).
+
+    Examples
+    --------
+    >>> from ncsftc_control.loop.metrics import tracks
+    >>> tracks([0.01, 0.1], [0.1, 0.1]), tracks([0.01, 0.2], [0.1, 0.1])
+    (True, False)
+    """
+    if diverged:
+        return False
+    rms = np.array([np.nan if v is None else v for v in rms], dtype=float)
+    tol = np.asarray(tolerance, dtype=float)
+    if tol.shape != rms.shape:
+        raise ValueError(f"tolerance must have shape {rms.shape} (one per "
+                         f"output); received {tol.shape}")
+    return bool(np.all(rms <= tol))
+
+
+def run_tracking(metrics, t, yd, ranges, diverged, tracking_tol=None):
+    """The tracking decision of one run, from its metric dict.
+
+    Parameters
+    ----------
+    metrics : dict
+        The run's :func:`~ncsftc_control.loop.simulation.compute_metrics`
+        (its ``track_rms_*`` lists; the steady one is :func:`steady_rms_key`).
+    t : ndarray, shape (N,)
+        The run's times (s).
+    yd : ndarray, shape (p, N)
+        Its references.
+    ranges : array_like, shape (p,)
+        The outputs' ranges over the unit box of states (the floor of
+        :func:`default_tracking_tol`).
+    diverged : bool
+        Whether the run diverged (it then never tracks; with the default
+        tolerance, its tolerance is NaN: not judged).
+    tracking_tol : float or array_like, optional
+        Absolute tolerance (:func:`check_tracking_tol`); default
+        :func:`default_tracking_tol` of the references over the window.
+
+    Returns
+    -------
+    dict
+        ``tracking`` (bool) and ``tracking_tol`` (list of float, one per
+        output).
+
+    Raises
+    ------
+    ValueError
+        If `metrics` holds no tracking RMS.
+    """
+    key = steady_rms_key(metrics)
+    if key is None:
+        raise ValueError("metrics must hold a tracking RMS ('track_rms_{t0}_{t1}'); "
+                         f"received the keys {sorted(metrics)}")
+    rms = list(metrics[key])
+    if tracking_tol is not None:
+        tol = check_tracking_tol(tracking_tol, len(rms))
+    elif diverged:
+        tol = np.full(len(rms), np.nan)
+    else:
+        tol = default_tracking_tol(
+            reference_amplitudes(t, yd, rms_key_window(key)), ranges)
+    return {'tracking': tracks(rms, tol, diverged),
+            'tracking_tol': [float(v) for v in tol]}

@@ -14,7 +14,9 @@ are :func:`~ncsftc_control.loop.simulation.compute_metrics` of its trajectories
 and the fault change times).
 
 For each case :meth:`MonteCarloResult.summary` reports the stable fraction
-(:math:`1 -` fraction diverged), the statistics ``mean``, ``p05``,
+(:math:`1 -` fraction diverged), the tracking fraction (the runs whose
+steady tracking RMS is within a tolerance, :func:`~ncsftc_control.loop.metrics.tracks`:
+a stable loop that does not track is never counted as working), the statistics ``mean``, ``p05``,
 ``p50``, ``p95`` of every metric over the **stable** runs only (a study
 whose runs all diverged has no metric statistics: they are NaN with count
 0), the diverged runs separately (their count, fraction and divergence
@@ -33,13 +35,26 @@ import numpy as np
 from .._frames import SummaryDisplay, describe_value, frame
 from .._validation import as_scalar, reject_kwargs
 from ..blocks.faults import fault_change_times
-from ..blocks.scenarios import check_scenario, check_scenarios, scenario_exogenous
+from ..blocks.scenarios import (
+    check_scenario,
+    check_scenarios,
+    output_ranges,
+    scenario_exogenous,
+)
 from ..defaults import DEFAULT_DT
 from ..design.lmi_loop import default_gains
 from ..model import NCSModel
 from ..network.spec import FilterSpec, NetworkSpec
 from .batch import simulate_batch
-from .metrics import _check_window, flatten_metrics
+from .metrics import (
+    _check_window,
+    check_tracking_tol,
+    flatten_metrics,
+    rms_key_window,
+    run_tracking,
+    steady_rms_key,
+    tracks,
+)
 from .simulation import compute_metrics
 from .tasks import connect_scheduler, run_tasks  # noqa: F401 - its old path
 
@@ -161,7 +176,16 @@ def _run_metrics(res, j, profiles, duration, windows):
                                                 for p in profiles])
 
 
-def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None):
+def _tracking_columns(decision):
+    """The per-run columns of a :func:`run_tracking` decision."""
+    out = {'tracking': decision['tracking']}
+    out.update({f'tracking_tol[{i}]': v
+                for i, v in enumerate(decision['tracking_tol'])})
+    return out
+
+
+def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None,
+               tracking_tol=None):
     """Simulate one chunk of runs of a case (a picklable task)."""
     model = case.model
     gains = default_gains(model) if case.gains is None else case.gains
@@ -172,6 +196,7 @@ def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None):
                          store=('y', 'yd', 'f', 'fhat', 'u'), metrics=False,
                          chunk_size=max(1, len(runs)))
     profiles = scenario_exogenous(model, case.scenario, seed)['fault']
+    ranges = output_ranges(model)
     per_run = []
     for j, r in enumerate(res.runs):
         row = {'case': case.name, 'run': int(r),
@@ -181,8 +206,11 @@ def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None):
                                else float(res.diverged_at[j])),
                'simulated_s': float(res.simulated_s[j])}
         row.update(case.params)
-        row.update(flatten_metrics(_run_metrics(res, j, profiles, duration,
-                                                windows)))
+        metrics = _run_metrics(res, j, profiles, duration, windows)
+        row.update(flatten_metrics(metrics))
+        row.update(_tracking_columns(run_tracking(
+            metrics, res.t, res.yd[j], ranges, bool(res.diverged[j]),
+            tracking_tol)))
         per_run.append(row)
     sl = slice(None, None, keep_every)
     err = res.y[:, 0, sl] - res.yd[:, 0, sl]
@@ -203,8 +231,11 @@ class MonteCarloResult(SummaryDisplay):
         Number of runs per case, and the base seed of the study.
     per_run : list of dict
         One row per (case, run): ``case``, ``run``, ``seed``, ``diverged``,
-        ``diverged_at``, ``simulated_s``, the case's params and the
-        flattened metrics.
+        ``diverged_at``, ``simulated_s``, the case's params, the
+        flattened metrics, ``tracking`` (the run's steady tracking RMS is
+        within its tolerance, :func:`~ncsftc_control.loop.metrics.tracks`)
+        and ``tracking_tol[i]`` (the tolerance of output ``i``; NaN for a
+        diverged run under the default tolerance).
     bands : dict
         Case name -> ``t``, and arrays (runs, samples) ``track_err`` and
         ``fhat`` (decimated; nan after a run diverges).
@@ -216,6 +247,9 @@ class MonteCarloResult(SummaryDisplay):
         Total simulated time over all runs (s).
     engine : str
         ``'local'`` or the scheduler address.
+    tracking_tol : float or list of float or None
+        The tolerance given to :func:`run_monte_carlo` (None: the default,
+        :func:`~ncsftc_control.loop.metrics.default_tracking_tol`).
     """
 
     cases: list
@@ -227,6 +261,7 @@ class MonteCarloResult(SummaryDisplay):
     wall_s: float = 0.0
     simulated_s: float = 0.0
     engine: str = 'local'
+    tracking_tol: object = None
 
     def rows(self, case=None):
         """Per-run rows, optionally of one case (by name).
@@ -269,22 +304,91 @@ class MonteCarloResult(SummaryDisplay):
             Metric names in a stable order.
         """
         skip = {'case', 'run', 'seed', 'diverged', 'diverged_at',
-                'simulated_s'}
+                'simulated_s', 'tracking'}
         skip |= {k for c in self.cases for k in c.params}
         names = []
         for r in self.per_run:
             for k in r:
-                if k not in skip and k not in names:
+                if k not in skip and k not in names \
+                        and not k.startswith('tracking_tol['):
                     names.append(k)
         return names
 
-    def summary(self, case=None):
+    def tracking(self, case=None, tracking_tol=None):
+        """Per-run tracking decisions (of one case, or all) and their tolerances.
+
+        Parameters
+        ----------
+        case : str, optional
+            Case name.
+        tracking_tol : float or array_like, optional
+            Absolute tolerance on the steady tracking RMS: a scalar (every
+            output) or one value per output, finite and > 0.  Default: the
+            tolerance each run was judged with in :func:`run_monte_carlo`
+            (its ``tracking`` and ``tracking_tol[i]`` columns).
+
+        Returns
+        -------
+        decisions : list of bool
+            One per row of :meth:`rows`: the run did not diverge and the RMS
+            of every output over the steady window (the latest-ending
+            ``track_rms_{t0}_{t1}``) is at most its tolerance.
+        tolerances : list of list of float
+            The tolerance per output of each row.
+
+        Raises
+        ------
+        ValueError
+            If `tracking_tol` is not finite and > 0, or not a scalar or one
+            value per output of the cases' models.
+        """
+        rows = self.rows(case)
+        if tracking_tol is None:
+            out = [(bool(r['tracking']), _row_list(r, 'tracking_tol'))
+                   for r in rows]
+        else:
+            for c in self.cases:
+                if case is None or c.name == case:
+                    check_tracking_tol(tracking_tol, c.model.p)
+            out = []
+            for r in rows:
+                rms = _row_list(r, steady_rms_key(r))
+                tol = check_tracking_tol(tracking_tol, len(rms))
+                out.append((tracks(rms, tol, r['diverged']), tol.tolist()))
+        return [d for d, _ in out], [t for _, t in out]
+
+    def tracking_fraction(self, case=None, tracking_tol=None):
+        """Fraction of runs (of one case, or all) that track.
+
+        Parameters
+        ----------
+        case : str, optional
+            Case name.
+        tracking_tol : float or array_like, optional
+            Absolute tolerance, as in :meth:`tracking` (default: the one the
+            runs were judged with).
+
+        Returns
+        -------
+        float
+            Fraction of the runs whose steady tracking RMS is within the
+            tolerance (diverged runs never track); NaN without runs.
+        """
+        decisions, _ = self.tracking(case, tracking_tol)
+        return float(np.mean(decisions)) if decisions else float('nan')
+
+    def summary(self, case=None, tracking_tol=None):
         """Summarise a case: every metric over its stable runs, the diverged runs apart.
 
         Parameters
         ----------
         case : str, optional
             Default: all runs together.
+        tracking_tol : float or array_like, optional
+            Absolute tolerance on the steady tracking RMS (a scalar, or one
+            value per output); default: the one the runs were judged with in
+            :func:`run_monte_carlo` (its `tracking_tol`, by default
+            :func:`~ncsftc_control.loop.metrics.default_tracking_tol`).
 
         Returns
         -------
@@ -295,6 +399,20 @@ class MonteCarloResult(SummaryDisplay):
                 Fraction of the runs that did not diverge.
             ``stable_runs``, ``diverged_runs``
                 Their counts.
+            ``tracking_fraction``
+                Fraction of the runs that track (:meth:`tracking`): did not
+                diverge, and the RMS of every output over the steady window
+                is at most its tolerance.  At most ``stable_fraction``.
+            ``tracking_runs``
+                Their count.
+            ``tracking_tol``
+                The tolerance per output (list of float) the stable runs were
+                judged with; a dict case name -> list if the cases of the
+                summary differ; None if no run is stable and no tolerance was
+                given (the default needs a stable run's reference).
+            ``tracking_window``
+                The steady window ``[t0, t1]`` (s) (a dict case name -> window
+                if the cases differ; None without runs).
             ``diverged_fraction``
                 ``diverged_runs / runs``.
             ``diverged_at_s``
@@ -313,11 +431,22 @@ class MonteCarloResult(SummaryDisplay):
         times = sorted(float(r['diverged_at']) for r in rows if r['diverged']
                        and r['diverged_at'] is not None)
         n_div = len(rows) - len(stable)
+        decisions, tols = self.tracking(case, tracking_tol)
         out = {'runs': len(rows), 'stable_fraction': self.stable_fraction(case),
                'stable_runs': len(stable), 'diverged_runs': n_div,
                'diverged_fraction': (n_div / len(rows) if rows
                                      else float('nan')),
-               'diverged_at_s': times, 'metrics': {}}
+               'diverged_at_s': times,
+               'tracking_fraction': (float(np.mean(decisions)) if rows
+                                     else float('nan')),
+               'tracking_runs': int(sum(decisions)),
+               'tracking_tol': _per_case(
+                   (r['case'], t) for r, t in zip(rows, tols, strict=True)
+                   if not r['diverged']),
+               'tracking_window': _per_case(
+                   (r['case'], list(rms_key_window(steady_rms_key(r))))
+                   for r in rows),
+               'metrics': {}}
         for name in self.metric_names():
             out['metrics'][name] = summarize([r.get(name, np.nan)
                                               for r in stable])
@@ -325,7 +454,7 @@ class MonteCarloResult(SummaryDisplay):
         return out
 
     def table(self):
-        """One summary line per case: name, stable fraction, median tracking RMS.
+        """One summary line per case: name, stable and tracking fractions, median RMS.
 
         The RMS is that of the first output over the last RMS window (the
         latest-ending ``track_rms_{t0}_{t1}``), over the stable runs.
@@ -334,7 +463,8 @@ class MonteCarloResult(SummaryDisplay):
         -------
         list of dict
             Keys ``case``, ``runs``, ``stable_fraction``, ``stable_runs``,
-            ``diverged_runs``, ``'<rms key>[0] p50'`` and the case's params.
+            ``diverged_runs``, ``tracking_fraction``, ``tracking_runs``,
+            ``'<rms key>[0] p50'`` and the case's params.
         """
         rms_keys = [k for k in self.metric_names()
                     if k.startswith('track_rms_') and k.endswith('[0]')]
@@ -345,7 +475,9 @@ class MonteCarloResult(SummaryDisplay):
             row = {'case': c.name, 'runs': s['runs'],
                    'stable_fraction': s['stable_fraction'],
                    'stable_runs': s['stable_runs'],
-                   'diverged_runs': s['diverged_runs']}
+                   'diverged_runs': s['diverged_runs'],
+                   'tracking_fraction': s['tracking_fraction'],
+                   'tracking_runs': s['tracking_runs']}
             if key is not None:
                 row[f'{key} p50'] = s['metrics'].get(key, {}).get('p50')
             row.update(c.params)
@@ -388,6 +520,7 @@ class MonteCarloResult(SummaryDisplay):
         return [('cases', str(len(self.cases))), ('runs', str(self.runs)),
                 ('seed', str(self.seed)),
                 ('stable_fraction', describe_value(self.stable_fraction())),
+                ('tracking_fraction', describe_value(self.tracking_fraction())),
                 ('failed', str(len(self.failed))), ('engine', self.engine),
                 ('wall_s', describe_value(self.wall_s, 4))]
 
@@ -404,14 +537,32 @@ _SUMMARY_COLUMNS = ('case', 'metric', 'mean', 'p05', 'p50', 'p95', 'count')
 
 def _window_end(key):
     # 'track_rms_60_100[0]' -> (100.0, 60.0): sort by end, then start
-    t0, t1 = key[len('track_rms_'):].split('[')[0].split('_')
-    return float(t1), float(t0)
+    return rms_key_window(key)[::-1]
+
+
+def _row_list(row, key):
+    """The flattened entries ``key[0]``, ``key[1]``, ... of a row, as a list."""
+    out = []
+    while f'{key}[{len(out)}]' in row:
+        out.append(row[f'{key}[{len(out)}]'])
+    return out
+
+
+def _per_case(pairs):
+    """One value if every case has the same (the first of each case), else a dict by case."""
+    by_case = {}
+    for name, value in pairs:
+        by_case.setdefault(name, value)
+    values = list(by_case.values())
+    if not values:
+        return None
+    return values[0] if all(v == values[0] for v in values) else by_case
 
 
 def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
                     dt=DEFAULT_DT, scheduler=None, progress=True,
                     chunk_size=100, keep_every=10, retries=2, timeout=5.0,
-                    windows=None, **kwargs):
+                    windows=None, tracking_tol=None, **kwargs):
     """Run every case for `runs` seeds; locally or on a dask cluster.
 
     Parameters
@@ -445,6 +596,16 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
         RMS windows of every run's metrics (s); default derived from
         `duration` and the fault change times
         (:func:`~ncsftc_control.loop.metrics.default_rms_windows`).
+    tracking_tol : float or array_like, optional
+        Absolute tolerance on each run's steady tracking RMS (the RMS of
+        ``y_i - yd_i`` over the latest-ending window): a scalar (every
+        output) or one value per output, finite and > 0.  Default, per
+        output: 10 % of the reference's amplitude over the window (the
+        largest ``|yd_i|``), at least 1 % of the output's range over the
+        unit box of states
+        (:func:`~ncsftc_control.loop.metrics.default_tracking_tol`).  A run
+        tracks when every output is within its tolerance and it did not
+        diverge; :meth:`MonteCarloResult.summary` reports the fraction.
     **kwargs
         Unrecognised keywords raise ``TypeError`` (as in python-control).
 
@@ -457,6 +618,9 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
     ------
     TypeError
         If `cases` is missing, or a case has no model.
+    ValueError
+        If `tracking_tol` is not finite and > 0, or not a scalar or one
+        value per output of every case's model.
     """
     reject_kwargs(kwargs)
     if cases is None:
@@ -479,6 +643,9 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
                             f"{type(c.network).__name__}")
     if len({c.name for c in cases}) != len(cases):
         raise ValueError("cases must have distinct names")
+    if tracking_tol is not None:
+        for c in cases:
+            check_tracking_tol(tracking_tol, c.model.p)
     runs = as_scalar(runs, 'runs', integer=True, positive=True)
     seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
     duration = as_scalar(duration, 'duration', positive=True)
@@ -490,12 +657,16 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
     if windows is not None:
         windows = [_check_window(w, f'windows[{k}]')
                    for k, w in enumerate(windows)]
+        if not windows:
+            raise ValueError("windows must hold at least one (t0, t1) (the "
+                             "latest-ending is the steady window of the "
+                             "tracking decision); received []")
     tasks = [(ci, list(range(s, min(runs, s + chunk_size))))
              for ci in range(len(cases)) for s in range(0, runs, chunk_size)]
     bar = _progress(progress, runs * len(cases))
     t0 = time.perf_counter()
     done = run_tasks(_run_chunk, [(cases[ci], rr, seed, duration, dt, keep_every,
-                                   windows) for ci, rr in tasks],
+                                   windows, tracking_tol) for ci, rr in tasks],
                      scheduler=scheduler, timeout=timeout, retries=retries,
                      on_error='raise' if scheduler is None else 'collect',
                      progress=lambda ti: bar.update(len(tasks[ti][1])),
@@ -522,7 +693,8 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
     return MonteCarloResult(cases=cases, runs=runs, seed=seed,
                             per_run=per_run, bands=bands, failed=failed,
                             wall_s=time.perf_counter() - t0,
-                            simulated_s=sim_s, engine=done.engine)
+                            simulated_s=sim_s, engine=done.engine,
+                            tracking_tol=tracking_tol)
 
 
 class _NoBar:
