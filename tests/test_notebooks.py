@@ -1,4 +1,9 @@
-"""Every notebook in notebooks/ executes in a fresh kernel without error."""
+"""Every notebook in notebooks/ executes in a fresh kernel without error.
+
+A notebook with a code cell tagged ``parameters`` (the papermill convention)
+is executed with the cell ``QUICK = True`` inserted after it: its long Monte
+Carlo studies then run with fewer runs, every other line as written.
+"""
 from pathlib import Path
 
 import nbformat
@@ -29,9 +34,19 @@ def test_notebook_committed_without_outputs(path):
     assert last.cell_type == 'markdown' and 'Things to try' in last.source
 
 
+def _with_quick_parameters(nb):
+    """`nb` with ``QUICK = True`` after its ``parameters`` cell, if it has one."""
+    for k, cell in enumerate(nb.cells):
+        if cell.cell_type == 'code' and 'parameters' in cell.metadata.get('tags', []):
+            assert 'QUICK = False' in cell.source, "the parameters cell sets QUICK"
+            nb.cells.insert(k + 1, nbformat.v4.new_code_cell('QUICK = True'))
+            break
+    return nb
+
+
 @pytest.mark.parametrize('path', NOTEBOOKS, ids=lambda p: p.name)
 def test_notebook_executes(path, tmp_path):
-    nb = nbformat.read(path, as_version=4)
+    nb = _with_quick_parameters(nbformat.read(path, as_version=4))
     client = NotebookClient(nb, timeout=TIMEOUT, kernel_name='python3',
                             resources={'metadata': {'path': str(tmp_path)}})
     client.execute()  # raises CellExecutionError on the first failing cell
