@@ -16,23 +16,25 @@ from ..analysis.agechain import ChainTooLargeError
 from ..analysis.netanalysis import analyze_network
 from ..analysis.netdesign import design_for_network, design_to_dict
 from ..blocks.scenarios import SCENARIOS
-from ..design.lmi_loop import default_gains
 from ..diagnosis.evaluation import FilterEvaluator
 from ..diagnosis.report import diagnosis_report, plot_detection_time, plot_roc
 from ..diagnosis.runs import Diagnoser
 from ..loop.montecarlo import Case, run_monte_carlo
 from ..network.spec import network_spec
-from ..robot import single_link_robot
 from ..studies.reproduce import CONFIGS, design_report, reproduce
 from ._common import (
+    _base_model,
     _check_file,
     _check_folder,
     _check_timebase,
     _close,
     _connect,
+    _default_gains,
     _loop_gains,
     _model_and_gains,
+    _model_label,
     _tau1_of,
+    _tracked_outputs,
     _usage_error,
     _UsageError,
     _write_json,
@@ -58,7 +60,7 @@ def _cmd_diagnose(args):
     if args.duration <= args.window:
         raise _UsageError("argument --duration: expected a multiple of --dt longer "
                      f"than --window; received {args.duration}")
-    model = single_link_robot()
+    model = _base_model(args)
     net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
     _check_timebase(args.dt, _tau1_of(args, None), args.duration, net)
     dg = Diagnoser(FilterEvaluator(), hold=args.hold,
@@ -75,6 +77,7 @@ def _cmd_diagnose(args):
         _close(client)
     report['mean_delay_s'] = args.mean_delay
     report['protocol'] = args.protocol if args.network != 'mean' else None
+    report['model'] = _model_label(args)
     with _Outputs() as out:
         if args.out:
             import matplotlib
@@ -99,8 +102,12 @@ def _cmd_diagnose(args):
 
 def _cmd_design(args):
     _check_file(args.json, '--json')
+    model = _base_model(args)
+    outputs = _tracked_outputs(args, model)
+    kw = {} if outputs is None else {'outputs': outputs}
     if args.network is None:
-        report = design_report()
+        report = (design_report() if args.model is None
+                  else design_report(model, **kw))
     else:
         if args.network == 'mean':
             return _usage_error('design', "argument --network: a certified "
@@ -113,10 +120,9 @@ def _cmd_design(args):
         say = None if args.no_progress else (
             lambda msg: print(msg, file=sys.stderr, flush=True))
         try:
-            des = design_for_network(single_link_robot(), net,
-                                     scenario=args.scenario,
-                                     rho_max=args.rho_max,
-                                     maxfev=args.maxfev, progress=say)
+            des = design_for_network(model, net, scenario=args.scenario,
+                                     rho_max=args.rho_max, maxfev=args.maxfev,
+                                     progress=say, **kw)
         except Exception as exc:  # noqa: BLE001 - reported as one line
             print(f"ncsftc design: failed: {exc}", file=sys.stderr)
             return 1
@@ -125,6 +131,7 @@ def _cmd_design(args):
                        'protocol': args.protocol, 'scenario': args.scenario,
                        'rho_max': args.rho_max, 'start': des.start,
                        'design_wall_s': des.wall_s})
+    report['model'] = _model_label(args)
     _write_json(args.json, report)
     print(json.dumps(report, indent=2, default=_json_default))
     return 0
@@ -141,7 +148,7 @@ def _cmd_analyze(args):
     model, gains = loaded
     net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
     if gains is None:
-        gains = default_gains(model)
+        gains = _default_gains(args, model)
     try:
         res = analyze_network(model, gains, net, scenario=args.scenario,
                               variant=args.variant)
@@ -165,7 +172,8 @@ def _cmd_analyze(args):
                                        'stable_fraction': mc.stable_fraction()}})
     report.update({'network': args.network, 'mean_delay_s': args.mean_delay,
                    'protocol': args.protocol, 'scenario': args.scenario,
-                   'gains': args.gains or 'default'})
+                   'gains': args.gains or 'default',
+                   'model': _model_label(args)})
     report.setdefault('exact', True)
     _write_json(args.json, report)
     print(json.dumps({k: report[k] for k in (

@@ -6,20 +6,26 @@ printed by :func:`~ncsftc_control.cli.main` as one line with exit status 2.
 """
 
 import argparse
+import importlib
+import importlib.util
 import inspect
 import json
 import os
 import re
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 
 from .._outputs import StagedOutputs as _Outputs
 from .._validation import multiple_of
 from ..analysis.netdesign import design_from_dict
-from ..design.lmi_loop import default_gains
+from ..design.lmi_loop import default_gains, design_lmi
+from ..design.placement import default_exosystem, regulator_feedforward
 from ..loop.tasks import connect_scheduler
+from ..model import NCSModel
 from ..robot import single_link_robot
+from ..studies.reproduce import PAPER_RMS_WINDOWS
 
 __all__ = []
 
@@ -157,22 +163,31 @@ def _loop_gains(args, model, gains):
                          f"tau1={gains.tau1:g}; received {tau1:g} (omit "
                          "--tau1 or design for it)")
         return gains
-    return default_gains(model) if tau1 is None else default_gains(model, tau1)
+    return _default_gains(args, model, tau1)
+
+
+def _default_gains(args, model, tau1=None):
+    """The default LMI design of `model` for its tracked outputs (cached for all)."""
+    outputs = _tracked_outputs(args, model)
+    if outputs is None:
+        return default_gains(model) if tau1 is None else default_gains(model, tau1)
+    kw = {} if tau1 is None else {'tau1': tau1}
+    return design_lmi(model, outputs=outputs, **kw)
 
 
 def _model_and_gains(args):
-    """The robot and the gains of ``--gains FILE`` (None: default), or a str error."""
-    model = single_link_robot()
+    """The model and the gains of ``--gains FILE`` (None: default), or a str error."""
+    model = _base_model(args)
     if not getattr(args, 'gains', None):
         return model, None
-    loaded = _load_design(args.gains, model)
+    loaded = _load_design(args.gains, model, _model_label(args))
     if isinstance(loaded, str):
         return loaded
     gains, model = loaded
     return model, gains
 
 
-def _load_design(path, model):
+def _load_design(path, model, label='robot'):
     """(gains, model) from a design JSON (``ncsftc design --json``), or a str error."""
     try:
         with open(path, encoding='utf-8') as fh:
@@ -182,7 +197,164 @@ def _load_design(path, model):
     try:
         return design_from_dict(data, model)
     except (ValueError, TypeError) as exc:
-        return f"argument --gains: {path!r} is not a design for this model: {exc}"
+        return (f"argument --gains: expected a design for the model {label} "
+                f"(n={model.n}, m={model.m}, p={model.p}, l={model.l}); "
+                f"{path!r} is not one: {exc}")
+
+
+# ---------------------------------------------------------------------------
+# --model MODULE:FUNCTION or FILE.py:FUNCTION
+
+@dataclass(frozen=True)
+class _ModelArg:
+    """The value of ``--model``: its text and the model its callable returned."""
+
+    spec: str
+    model: NCSModel
+
+
+_MODEL_FORMS = ("MODULE:FUNCTION (an importable module) or FILE.py:FUNCTION "
+                "(a Python file)")
+
+
+def _model_arg(text):
+    """The argparse type of ``--model``: resolve, call and check the callable."""
+    func = _model_callable(text)
+    try:
+        model = func()
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - one line, exit 2
+        raise argparse.ArgumentTypeError(
+            f"expected {text} to return an NCSModel; calling it raised "
+            f"{type(exc).__name__}: {_one_line(exc)}") from None
+    if not isinstance(model, NCSModel):
+        shown = _one_line(repr(model))
+        shown = shown if len(shown) <= 60 else shown[:57] + '...'
+        raise argparse.ArgumentTypeError(
+            f"expected {text} to return an NCSModel; received "
+            f"{type(model).__name__} {shown}")
+    return _ModelArg(text, model)
+
+
+def _model_callable(text):
+    # MODULE:FUNCTION or FILE.py:FUNCTION -> the callable, or ArgumentTypeError
+    where, colon, name = text.strip().rpartition(':')
+    if not (where and name):
+        why = ('no colon' if not colon else
+               'nothing after the colon' if where else 'nothing before the colon')
+        raise argparse.ArgumentTypeError(
+            f"expected {_MODEL_FORMS}; received {text!r} ({why})")
+    is_file = where.endswith('.py') or '/' in where or os.sep in where
+    module = _model_file(where, text) if is_file else _model_module(where, text)
+    obj = module
+    for part in name.split('.'):
+        if not hasattr(obj, part):
+            raise argparse.ArgumentTypeError(
+                f"expected {text} to name a callable in {where}; {where} has "
+                f"no attribute {name!r}")
+        obj = getattr(obj, part)
+    if not callable(obj):
+        raise argparse.ArgumentTypeError(
+            f"expected {text} to name a callable returning an NCSModel; "
+            f"received {type(obj).__name__} {name}")
+    return obj
+
+
+def _model_module(where, text):
+    # import MODULE with the current folder first on sys.path (as python -m)
+    cwd = os.getcwd()
+    added = cwd not in sys.path
+    if added:
+        sys.path.insert(0, cwd)
+    try:
+        return importlib.import_module(where)
+    except ModuleNotFoundError as exc:
+        if exc.name and (where == exc.name or where.startswith(exc.name + '.')):
+            raise argparse.ArgumentTypeError(
+                f"expected {_MODEL_FORMS}; received {text!r}: no module named "
+                f"{exc.name!r} (looked in {cwd} and on sys.path)") from None
+        raise _import_failed(text, exc) from None
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - one line, exit 2
+        raise _import_failed(text, exc) from None
+    finally:
+        if added and cwd in sys.path:
+            sys.path.remove(cwd)
+
+
+def _model_file(where, text):
+    # load FILE.py (relative to the current folder) as a module of its own
+    path = os.path.abspath(where)
+    if not os.path.isfile(path):
+        raise argparse.ArgumentTypeError(
+            f"expected {_MODEL_FORMS}; received {text!r}: no file {where!r}"
+            f"{'' if os.path.isabs(where) else f' in {os.getcwd()}'}")
+    stem = re.sub(r'\W', '_', os.path.splitext(os.path.basename(path))[0])
+    name = f"_ncsftc_model_{stem}_{abs(hash(path)):x}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise argparse.ArgumentTypeError(
+            f"expected {_MODEL_FORMS}; received {text!r}: {where!r} cannot "
+            "be loaded as Python source")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - one line, exit 2
+        del sys.modules[name]
+        raise _import_failed(text, exc) from None
+    return module
+
+
+def _import_failed(text, exc):
+    return argparse.ArgumentTypeError(
+        f"expected {text} to be importable; importing it raised "
+        f"{type(exc).__name__}: {_one_line(exc)}")
+
+
+def _base_model(args):
+    """The model of ``--model`` (default: the robot)."""
+    choice = getattr(args, 'model', None)
+    return single_link_robot() if choice is None else choice.model
+
+
+def _model_label(args):
+    """The text of ``--model``, or ``'robot'`` for the default."""
+    choice = getattr(args, 'model', None)
+    return 'robot' if choice is None else choice.spec
+
+
+def _rms_windows(args):
+    """Tracking-RMS windows: the paper's for the robot, else the model's own.
+
+    A model may declare ``rms_windows`` (a sequence of ``(t0, t1)``); None
+    derives them from each run (:func:`~ncsftc_control.loop.default_rms_windows`).
+    """
+    if getattr(args, 'model', None) is None:
+        return PAPER_RMS_WINDOWS
+    return getattr(args.model.model, 'rms_windows', None)
+
+
+def _tracked_outputs(args, model):
+    """Outputs the default design tracks: None (all) for the robot.
+
+    A model may declare ``tracked_outputs``; otherwise all its outputs when
+    the regulator equations of the default reference have a solution for
+    them, else the longest leading set ``[0, ..., k-1]`` that has one (None
+    if none has: the design then reports it).
+    """
+    if getattr(args, 'model', None) is None:
+        return None
+    declared = getattr(model, 'tracked_outputs', None)
+    if declared is not None:
+        return list(declared)
+    S, Q = default_exosystem(model)
+    L2 = np.zeros((model.m, model.n + model.m))
+    for k in range(model.p, 0, -1):
+        try:
+            regulator_feedforward(model, L2, S, Q, outputs=list(range(k)))
+        except ValueError:
+            continue
+        return None if k == model.p else list(range(k))
+    return None
 
 
 def _positive_float(text):

@@ -15,12 +15,10 @@ from ..analysis.netanalysis import analyze_network
 from ..blocks.actuator import ActuatorLimits
 from ..blocks.observers import create_learning_observer_iosystem
 from ..blocks.plant import create_plant_iosystem
-from ..design.lmi_loop import default_gains
 from ..loop.batch import simulate_batch
 from ..loop.montecarlo import Case, plot_bands, run_monte_carlo
 from ..network.spec import NetworkSpec, network_spec
 from ..studies.actuator_study import actuator_scenario_faults
-from ..studies.reproduce import PAPER_RMS_WINDOWS
 from ._common import (
     _check_file,
     _check_folder,
@@ -29,6 +27,8 @@ from ._common import (
     _connect,
     _loop_gains,
     _model_and_gains,
+    _model_label,
+    _rms_windows,
     _tau1_of,
     _UsageError,
     _write_json,
@@ -49,6 +49,22 @@ def _network_rho(model, gains, net):
     return res.rho, None
 
 
+def _tracking_tol(args, model):
+    """``--tracking-tol``: None, one value, or one per output of `model`."""
+    tol = args.tracking_tol
+    if tol is None:
+        return None
+    if args.scenario in ('loe', 'stuck') or args.limits is not None:
+        raise _UsageError("argument --tracking-tol: the actuator runs (--scenario "
+                          "loe/stuck, --limits) report no tracking_fraction; "
+                          f"received {' '.join(f'{v:g}' for v in tol)}")
+    if len(tol) not in (1, model.p):
+        raise _UsageError(f"argument --tracking-tol: expected one value or "
+                          f"{model.p} (one per output of the model); received "
+                          f"{len(tol)}")
+    return tol[0] if len(tol) == 1 else list(tol)
+
+
 def _cmd_montecarlo(args):
     _check_folder(args.out, '--out')
     _check_file(args.json, '--json', created=[args.out])
@@ -58,6 +74,7 @@ def _cmd_montecarlo(args):
     model, gains = loaded
     net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
     _check_timebase(args.dt, _tau1_of(args, gains), args.duration, net)
+    tol = _tracking_tol(args, model)
     if args.scenario in ('loe', 'stuck') or args.limits is not None:
         return _cmd_montecarlo_actuators(args, model, _loop_gains(args, model, gains),
                                          net)
@@ -71,7 +88,8 @@ def _cmd_montecarlo(args):
                               duration=args.duration, dt=args.dt,
                               scheduler=client,
                               progress=not args.no_progress,
-                              windows=PAPER_RMS_WINDOWS)
+                              windows=_rms_windows(args),
+                              tracking_tol=tol)
     finally:
         _close(client)
     summary = res.summary(case.name)
@@ -80,7 +98,8 @@ def _cmd_montecarlo(args):
     per_run = [{k: v for k, v in row.items()
                 if k not in ('case', 'scenario', 'network', 'gains')}
                for row in res.per_run]
-    report = {'runs': args.runs, 'seed': args.seed, 'scenario': args.scenario,
+    report = {'model': _model_label(args),
+              'runs': args.runs, 'seed': args.seed, 'scenario': args.scenario,
               'network': args.network, 'mean_delay_s': args.mean_delay,
               'protocol': args.protocol if args.network != 'mean' else None,
               'duration_s': args.duration, 'dt': args.dt, 'tau1': gains.tau1,
@@ -89,6 +108,8 @@ def _cmd_montecarlo(args):
               'stable_fraction': summary['stable_fraction'],
               'stable_runs': summary['stable_runs'],
               'diverged_runs': summary['diverged_runs'],
+              **{k: summary[k] for k in ('tracking_fraction', 'tracking_runs',
+                                         'tracking_tol', 'tracking_window')},
               'metrics': metrics, 'failed': res.failed, 'per_run': per_run}
     rho, why = _network_rho(model, gains, net)
     report['rho'] = rho
@@ -115,7 +136,8 @@ def _cmd_montecarlo(args):
                     track_err=b['track_err'], fhat=b['fhat'])
     print(json.dumps({k: report[k] for k in ('runs', 'seed', 'scenario',
                                              'network', 'wall_s',
-                                             'stable_fraction', 'rho')},
+                                             'stable_fraction',
+                                             'tracking_fraction', 'rho')},
                      indent=2))
     return 0 if not res.failed else 1
 
@@ -123,7 +145,6 @@ def _cmd_montecarlo(args):
 def _cmd_montecarlo_actuators(args, model, gains, net):
     # montecarlo --scenario loe|stuck and/or --limits UMAX: the batch engine
     # with the plant's actuator limits and faults and the observer on ua
-    gains = default_gains(model) if gains is None else gains
     faults = actuator_scenario_faults(model, args.scenario)
     limits = (None if args.limits is None
               else ActuatorLimits(model.m, umax=args.limits))
@@ -148,6 +169,7 @@ def _cmd_montecarlo_actuators(args, model, gains, net):
                           **{f'p{q:02d}': float(np.percentile(ok, q))
                              for q in (5, 50, 95)}} if ok.size else None)
     report = finite_or_none({
+        'model': _model_label(args),
         'runs': args.runs, 'seed': args.seed, 'scenario': args.scenario,
         'limits': args.limits, 'network': args.network,
         'mean_delay_s': args.mean_delay, 'duration_s': args.duration,

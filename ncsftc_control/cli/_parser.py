@@ -8,6 +8,7 @@ from ..network.spec import NETWORKS
 from ..studies.reproduce import CONFIGS
 from ._commands import _cmd_analyze, _cmd_design, _cmd_diagnose, _cmd_reproduce
 from ._common import (
+    _model_arg,
     _nonneg_int,
     _Parser,
     _positive_float,
@@ -34,7 +35,8 @@ def build_parser():
     parser = _Parser(
         prog='ncsftc',
         description='Integrated fault diagnosis and fault-tolerant control '
-                    'of a networked single-link robot (python-control).')
+                    'of a networked plant (default: the single-link robot; '
+                    '--model for your own), with python-control.')
     parser.add_argument('--version', action='version',
                         version=f'ncsftc_control {__version__}')
     sub = parser.add_subparsers(dest='command', required=True)
@@ -47,9 +49,19 @@ def build_parser():
     return parser
 
 
+def _add_model(parser):
+    """Add ``--model MODULE:FUNCTION`` to a command's `parser`."""
+    parser.add_argument(
+        '--model', type=_model_arg, default=None,
+        metavar='MODULE:FUNCTION',
+        help='the plant: a callable returning an NCSModel, MODULE:FUNCTION '
+             '(imported with the current folder on the path) or '
+             'FILE.py:FUNCTION (default: the single-link robot)')
+
+
 def _add_simulate(sub):
     """Add the ``simulate`` command and its options to `sub`."""
-    sim = sub.add_parser('simulate', help="run the robot's loop on a scenario")
+    sim = sub.add_parser('simulate', help="run the loop (the robot, or --model) on a scenario")
     sim.add_argument('--scenario', choices=SCENARIOS + ('loe', 'stuck'),
                      default='case1',
                      help="loe: 60 %% loss of effectiveness from 20 s; stuck: "
@@ -80,13 +92,14 @@ def _add_simulate(sub):
                           "packet channel with that delay (mean 1 s)")
     sim.add_argument('--gains', metavar='FILE',
                      help='gains from a design JSON (ncsftc design --json)')
+    _add_model(sim)
     sim.set_defaults(func=_cmd_simulate)
 
 
 def _add_design(sub):
     """Add the ``design`` command and its options to `sub`."""
-    des = sub.add_parser('design', help='design the gains for the robot by LMIs, '
-                                        'or certified for a packet channel')
+    des = sub.add_parser('design', help='design the gains (the robot, or --model) by '
+                                        'LMIs, or certified for a packet channel')
     des.add_argument('--json', metavar='F', help='write the design to F')
     des.add_argument('--network', choices=NETWORKS, default=None,
                      help='design certified for this packet channel (mean '
@@ -102,6 +115,7 @@ def _add_design(sub):
     des.add_argument('--maxfev', type=_nonneg_int, default=40,
                      help='cost evaluations of the gain optimisation (default 40)')
     des.add_argument('--no-progress', action='store_true')
+    _add_model(des)
     des.set_defaults(func=_cmd_design)
 
 
@@ -123,6 +137,7 @@ def _add_analyze(sub):
                      help="Monte Carlo runs when the exact chain is out of reach")
     ana.add_argument('--fallback-duration', type=_positive_float, default=30.0)
     ana.add_argument('--json', metavar='F', required=True)
+    _add_model(ana)
     ana.set_defaults(func=_cmd_analyze)
 
 
@@ -183,9 +198,15 @@ def _add_montecarlo(sub):
                     help='learning period (s); default that of the design')
     mc.add_argument('--gains', metavar='FILE',
                     help='gains from a design JSON (ncsftc design --json)')
+    mc.add_argument('--tracking-tol', type=_positive_float, nargs='+',
+                    default=None, metavar='TOL',
+                    help='tolerance on the steady tracking RMS of a run that '
+                         'tracks: one value (every output) or one per output '
+                         "(default 10 %% of each reference's amplitude)")
     mc.add_argument('--json', metavar='F', required=True)
     mc.add_argument('--out', metavar='DIR', help='write band plots to DIR')
     mc.add_argument('--no-progress', action='store_true')
+    _add_model(mc)
     mc.set_defaults(func=_cmd_montecarlo)
 
 
@@ -221,4 +242,5 @@ def _add_diagnose(sub):
     dg.add_argument('--json', metavar='F', required=True)
     dg.add_argument('--out', metavar='DIR',
                     help='write roc.png and detection_time.png to DIR')
+    _add_model(dg)
     dg.set_defaults(func=_cmd_diagnose)

@@ -15,12 +15,13 @@ from ..loop.batch import simulate_batch, simulate_interconnect
 from ..loop.simulation import compute_metrics, run_scenario
 from ..network.spec import network_spec
 from ..studies.actuator_study import run_actuator_scenario
-from ..studies.reproduce import PAPER_RMS_WINDOWS
 from ._common import (
     _check_file,
     _check_timebase,
     _loop_gains,
     _model_and_gains,
+    _model_label,
+    _rms_windows,
     _tau1_of,
     _UsageError,
 )
@@ -34,22 +35,23 @@ def _cmd_simulate(args):
     loaded = _model_and_gains(args)
     if isinstance(loaded, str):
         raise _UsageError(loaded)
-    args.model, args.gains_obj = loaded
+    args.plant, args.gains_obj = loaded
     engine = (getattr(args, 'engine', 'interconnect') != 'interconnect'
               or getattr(args, 'network', 'mean') != 'mean')
     net = network_spec(args.network) if engine else None
     dt = 0.01 if engine and args.dt == 0 else args.dt
     _check_timebase(dt, _tau1_of(args, args.gains_obj), args.duration, net)
-    args.gains_obj = _loop_gains(args, args.model, args.gains_obj)
+    args.gains_obj = _loop_gains(args, args.plant, args.gains_obj)
     if args.scenario in ('loe', 'stuck') or args.limits is not None:
         return _cmd_simulate_actuators(args)
     if engine:
         return _cmd_simulate_engine(args)
     res = run_scenario(args.scenario, duration=args.duration, dt=args.dt,
-                       seed=args.seed, model=args.model, gains=args.gains_obj,
-                       windows=PAPER_RMS_WINDOWS)
+                       seed=args.seed, model=args.plant, gains=args.gains_obj,
+                       windows=_rms_windows(args))
     metrics = dict(res.metrics)
-    metrics.update({'scenario': args.scenario, 'duration_s': args.duration,
+    metrics.update({'model': _model_label(args),
+                    'scenario': args.scenario, 'duration_s': args.duration,
                     'seed': args.seed, 'dt': args.dt,
                     'tau1': args.gains_obj.tau1,
                     'diverged_at': res.diverged_at})
@@ -70,11 +72,12 @@ def _cmd_simulate_actuators(args):
                           "interconnect engine on the mean-value filter; "
                           f"received --engine {args.engine} --network "
                           f"{args.network}")
-    res = run_actuator_scenario(args.model, args.scenario, gains=args.gains_obj,
+    res = run_actuator_scenario(args.plant, args.scenario, gains=args.gains_obj,
                                 umax=args.limits, duration=args.duration,
                                 dt=args.dt, seed=args.seed)
     metrics = dict(res['metrics'])
-    metrics.update({'scenario': args.scenario, 'duration_s': args.duration,
+    metrics.update({'model': _model_label(args),
+                    'scenario': args.scenario, 'duration_s': args.duration,
                     'seed': args.seed, 'dt': args.dt, 'limits': args.limits})
     with _Outputs() as out:
         out.json(args.json, metrics)
@@ -88,7 +91,7 @@ def _cmd_simulate_actuators(args):
 def _cmd_simulate_engine(args):
     # simulate --engine batch and/or --network NAME: one run of the sampled
     # loop, by the batched engine or through interconnect.
-    model = args.model
+    model = args.plant
     changes = fault_change_times(
         scenario_exogenous(model, args.scenario, args.seed)['fault'])
     gains = args.gains_obj
@@ -111,7 +114,7 @@ def _cmd_simulate_engine(args):
         out['t'] = res.t[:nk]
         metrics = compute_metrics(out['t'], out['y'], out['yd'], out['f'],
                                   out['fhat'], out['u'], changes, diverged,
-                                  windows=PAPER_RMS_WINDOWS,
+                                  windows=_rms_windows(args),
                                   duration=args.duration)
         diverged_at = float(res.diverged_at[0]) if diverged else None
     else:
@@ -121,9 +124,10 @@ def _cmd_simulate_engine(args):
         diverged, diverged_at = out['diverged'], out['diverged_at']
         metrics = compute_metrics(out['t'], out['y'], out['yd'], out['f'],
                                   out['fhat'], out['u'], changes, diverged,
-                                  windows=PAPER_RMS_WINDOWS,
+                                  windows=_rms_windows(args),
                                   duration=args.duration)
-    metrics.update({'scenario': args.scenario, 'duration_s': args.duration,
+    metrics.update({'model': _model_label(args),
+                    'scenario': args.scenario, 'duration_s': args.duration,
                     'seed': args.seed, 'dt': dt, 'tau1': gains.tau1,
                     'engine': args.engine, 'network': args.network,
                     'diverged_at': diverged_at})
