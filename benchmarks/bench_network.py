@@ -13,7 +13,13 @@ Run by hand: ``python benchmarks/bench_network.py [--design FILE] [--json OUT]``
   effective-rate pole placement (median tracking RMS, stable fraction,
   fault-estimate settling), beside the predicted stationary RMS;
 * the two-pendulum plant of ``tests/plants.py`` on Exp(2): design, 200 runs;
-* scaling of one analysis with K (mean delay) and the state size.
+* scaling of one analysis with K (mean delay) and the state size;
+* ``--any-loop RUNS``: only the analysis on loops nobody tuned it for
+  (seeded random plants up to n = 6, m = l = 2, among them one with rho
+  0.99976, the cart-pole with a sine and with a constant set-point, the two
+  pendulums): rho, certificate, the cost's solver, and every output's
+  predicted RMS beside a Monte Carlo of the linear loop and of the
+  nonlinear loop over the same channel.
 """
 
 import argparse
@@ -76,8 +82,14 @@ def main(argv=None):
     parser.add_argument('--pendulum-runs', type=int, default=200)
     parser.add_argument('--design', help='read the robot design from this JSON')
     parser.add_argument('--json')
+    parser.add_argument('--any-loop', type=int, default=0, metavar='RUNS')
     args = parser.parse_args(argv)
     warnings.simplefilter('ignore')
+    if args.any_loop:
+        out = any_loop(args.any_loop)
+        if args.json:
+            Path(args.json).write_text(json.dumps(out, indent=2, default=float))
+        return out
     out = {}
     robot = nc.single_link_robot()
     net = NetworkSpec(Exponential(1.0))
@@ -149,6 +161,56 @@ def main(argv=None):
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2, default=float))
     return out
+
+
+def _stationary_mc(model, gains, net, runs, linear):
+    """RMS of y - yd in the stationary windows (8-20 s, and 8 s after the last fault step)."""
+    from ncsftc_control.analysis.jumpsystem import linear_copy
+    from ncsftc_control.loop.batch import simulate_batch
+    b = simulate_batch(linear_copy(model) if linear else model, runs=runs, seed=0,
+                       scenario='case2-disturbed', gains=gains, network=net,
+                       duration=50.0, store=('y', 'yd'), metrics=False)
+    T = b.t
+    e = b.signals['y'] - b.signals['yd']
+    win = ((T >= 8) & (T < 20)) | (T >= 28 + 5 * (model.l - 1))
+    ok = ~np.asarray(b.diverged)
+    ms = np.mean(e[ok][:, :, win] ** 2, axis=2)
+    return {'stable_fraction': b.stable_fraction,
+            'rms': np.sqrt(ms.mean(axis=0)).tolist()}
+
+
+def any_loop(runs):
+    """The analysis on random plants, the cart-pole and the pendulums (see the docstring)."""
+    sys.path.insert(0, str(Path(__file__).parents[1] / 'tests'))
+    sys.path.insert(0, str(Path(__file__).parents[1] / 'tests' / 'analysis'))
+    from plants import cart_pole, two_pendulums
+    from test_analysis_any_loop import FAST, random_plant
+    cases = [(f'random seed {sd} n={n} m={m} p={p} l={ll}', random_plant(sd, n, m, p, ll),
+              FAST, {'outputs': [0]})
+             for sd, n, m, p, ll in [(0, 2, 1, 1, 1), (1, 3, 2, 2, 2), (1, 6, 2, 3, 2),
+                                     (0, 6, 2, 3, 2), (2, 6, 2, 3, 2)]]
+    e10 = NetworkSpec(Exponential(10.0))
+    cases += [('cart-pole, sine', cart_pole(), e10, {'outputs': [0]}),
+              ('cart-pole, set-point 0.5 m', cart_pole(), e10,
+               {'outputs': [0], 'S': np.zeros((2, 2)), 'Q': [[0.0, 0.5], [0.0, 0.0]]}),
+              ('two pendulums', two_pendulums(lam=10.0), FAST, {})]
+    rows = []
+    for label, model, net, kw in cases:
+        chain = age_chain(net, model=model, tail=1e-6)
+        dmodel = effective_rate_model(model, 1 / chain.mean_age_s)
+        gains = nc.design_lmi(dmodel, **kw)
+        res = analyze_network(dmodel, gains, net, tail=1e-6, lyapunov=False)
+        row = {'case': label, 'rho': res.rho, 'certified': res.certificate['ok'],
+               'certificate': res.certificate.get('reason'), 'cost_ok': res.cost_ok,
+               'cost_method': res.info.get('cost_method'), 'wall_s': res.wall_s,
+               'predicted_rms': res.predicted_tracking_rms}
+        if res.cost_ok:
+            row['linear_mc'] = _stationary_mc(dmodel, gains, net, runs, True)
+            if dmodel._g is not None:
+                row['nonlinear_mc'] = _stationary_mc(dmodel, gains, net, runs, False)
+        rows.append(row)
+        print(row, flush=True)
+    return {'any_loop': rows}
 
 
 if __name__ == '__main__':

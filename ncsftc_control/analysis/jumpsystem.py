@@ -340,6 +340,10 @@ class JumpLinearSystem:
         Gsel = np.take_along_axis(G, rows[:, None, :], axis=2)
         Y[:, :nn, :nl] = np.matmul(G[:, :, :nl], self.Al.T) + np.matmul(Gsel, self.Bz.T)
         Y[:, :nn, nl:nn] = np.matmul(G[:, :, :nl], self.Cu.T)
+        # symmetric by construction: G R^T is symmetric only up to rounding,
+        # and the rounding's antisymmetric part, fed back, can grow faster
+        # than T's own modes (the formula is not T off the symmetric matrices)
+        _symmetrize_block(Y, nn)
         # new rows against the shifted taps, and the shifted taps themselves
         Y[:, :nn, nn:] = G[:, :, nl:nx - m]
         Y[:, nn:, :nn] = np.swapaxes(Y[:, :nn, nn:], 1, 2)
@@ -394,10 +398,14 @@ class JumpLinearSystem:
         C_l = np.matmul(VNN[:, :, :nl], self.Al) + np.matmul(VNN[:, :, nl:], self.Cu)
         C_t = np.matmul(VNN[:, :, :nl], self.Bz)                # (S, nn, m)
         # left-multiply by R^T: rows loop = Al^T (.)_l + Cu^T (.)_t1; rows tap d = Bz^T (.)_l
+        # R^T V_NN R computed as a symmetric matrix (lower blocks the
+        # transposes of the upper ones), as in :meth:`congruence`
         ll = np.matmul(self.Al.T, C_l[:, :nl]) + np.matmul(self.Cu.T, C_l[:, nl:])
+        ll = (ll + np.swapaxes(ll, 1, 2)) / 2
         lt = np.matmul(self.Al.T, C_t[:, :nl]) + np.matmul(self.Cu.T, C_t[:, nl:])
-        tl = np.matmul(self.Bz.T, C_l[:, :nl])
+        tl = np.swapaxes(lt, 1, 2)
         tt = np.matmul(self.Bz.T, C_t[:, :nl])
+        tt = (tt + np.swapaxes(tt, 1, 2)) / 2
         Out[:, :nl, :nl] += ll
         Out[ar[:, :, None], np.arange(nl)[None, :, None], rows[:, None, :]] += lt
         Out[ar[:, :, None], rows[:, :, None], np.arange(nl)[None, None, :]] += tl
@@ -449,6 +457,13 @@ class JumpLinearSystem:
         xl = Xs[:, :nl]
         return {'X': Xs, 'z': z, 'u': xl @ self.Cu.T + W @ self.Du.T,
                 'e': xl @ self.Ce.T + W @ self.De.T, 'fhat': xl @ self.Cf.T}
+
+
+def _symmetrize_block(Y, nn):
+    """Replace the leading (nn, nn) block of each slice by its symmetric part."""
+    blk = Y[:, :nn, :nn]
+    blk += np.swapaxes(blk, 1, 2).copy()
+    blk *= 0.5
 
 
 def _exogenous_labels(model, q):

@@ -45,10 +45,16 @@ register of past inputs), never on the dense :math:`A_s`.
 """
 
 import numpy as np
-from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
+from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator, eigs
+
+from ._momentsolve import _dense_operator, _fixed_point, _krylov_solve, _stationary_residual
 
 __all__ = ['MomentOperator', 'spectral_radius', 'lyapunov_certificate',
-           'stationary_moments', 'top_lyapunov_exponent']
+           'stationary_moments', 'top_lyapunov_exponent', 'DENSE_MAX']
+
+#: Largest operator (``S * nx**2`` unknowns) solved or diagonalised densely
+#: when the iterative methods fail.
+DENSE_MAX = 2500
 
 
 def _renewal_form(P, rtol=1e-13):
@@ -217,7 +223,7 @@ class MomentOperator:
         return self.jls.congruence_transpose(Vb, self.age, out=out)
 
 
-def spectral_radius(op, *, pi=None, lift=25, warm=150, tol=1e-6, maxiter=400,
+def spectral_radius(op, *, pi=None, lift=25, warm=150, tol=1e-10, maxiter=400,
                     ncv=16, k=1, v0=None):
     r"""Perron root :math:`\rho(\mathcal T)` of a second-moment operator.
 
@@ -239,7 +245,9 @@ def spectral_radius(op, *, pi=None, lift=25, warm=150, tol=1e-6, maxiter=400,
     warm : int, optional
         Power-iteration steps of the warm start.
     tol : float, optional
-        Relative tolerance of ARPACK.
+        Relative tolerance of ARPACK (on the Ritz residual: with the
+        clustered top of the spectrum, 1e-6 left rho off by 3e-6 relative
+        on a random loop; 1e-10 gives about 1e-9).
     maxiter : int, optional
         ARPACK restarts.
     ncv : int, optional
@@ -285,13 +293,17 @@ def spectral_radius(op, *, pi=None, lift=25, warm=150, tol=1e-6, maxiter=400,
     lin = LinearOperator((S * nx * nx,) * 2, matvec=matvec, dtype=float)
     try:
         vals, vecs = eigs(lin, k=k, which='LR', v0=Q.ravel(), tol=tol,
-                          maxiter=maxiter, ncv=ncv)
+                          maxiter=maxiter, ncv=min(ncv, S * nx * nx - 1))
         method = f'arnoldi on T^{lift}'
-    except ArpackNoConvergence as exc:
-        if exc.eigenvalues.size == 0:
-            raise
-        vals, vecs = exc.eigenvalues, exc.eigenvectors
-        method = f'arnoldi on T^{lift} (not converged)'
+    except (ArpackNoConvergence, ArpackError, ValueError) as exc:
+        vals = getattr(exc, 'eigenvalues', np.empty(0))
+        if vals.size:
+            vecs = exc.eigenvectors
+            method = f'arnoldi on T^{lift} (not converged)'
+        elif S * nx * nx <= DENSE_MAX:
+            return _dense_spectral_radius(op, start)
+        else:
+            return _power_spectral_radius(op, Q, start, maxiter * ncv)
     top = int(np.argmax(vals.real))
     lam, vecs = vals[top], vecs[:, top:top + 1]
     rho = float(abs(lam)) ** (1.0 / lift)
@@ -302,14 +314,44 @@ def spectral_radius(op, *, pi=None, lift=25, warm=150, tol=1e-6, maxiter=400,
                  'power_estimate': float(np.exp(log_growth / max(warm, 1)))}
 
 
-def lyapunov_certificate(op, *, check_every=25, maxiter=20000, target=0.5):
+def _dense_spectral_radius(op, start):
+    """The Perron root by dense eigenvalues (small operators)."""
+    S, nx = op.S, op.nx
+    vals, vecs = np.linalg.eig(_dense_operator(op))
+    top = int(np.argmax(np.abs(vals)))
+    vec = vecs[:, top].real.reshape(S, nx, nx)
+    vec = vec / np.sign(np.trace(vec.sum(axis=0)) or 1.0)
+    return float(abs(vals[top])), {'eigvec': vec, 'method': 'dense eigenvalues',
+                                   'applications': op.applications - start,
+                                   'power_estimate': None}
+
+
+def _power_spectral_radius(op, Q, start, steps):
+    """The Perron root by the normalised power iteration (ARPACK failed)."""
+    logs = np.empty(steps)
+    spare = np.empty_like(Q)
+    for k in range(steps):
+        Q, spare = op(Q, out=spare), Q
+        nrm = np.abs(Q).max()
+        logs[k] = np.log(nrm)
+        Q /= nrm
+    rho = float(np.exp(logs[steps // 2:].mean()))
+    return rho, {'eigvec': Q, 'method': f'power iteration ({steps} steps)',
+                 'applications': op.applications - start, 'power_estimate': rho}
+
+
+def lyapunov_certificate(op, *, check_every=25, maxiter=20000, target=0.5,
+                         solve=True, tol=1e-10):
     r"""Coupled Lyapunov certificate :math:`V_i \succ 0`, :math:`V_i - \mathcal T^*(V)_i \succ 0`.
 
     Builds :math:`V = \sum_{k<N} \mathcal T^{*k}(I)`, for which
     :math:`V - \mathcal T^*(V) = I - \mathcal T^{*N}(I)`, and stops at the
-    first checked `N` with :math:`\mathcal T^{*N}(I) \preceq (1 - target) I`;
-    the inequalities are then re-checked on the computed :math:`V` by
-    eigenvalues, so the verdict does not rest on the iteration.
+    first checked `N` with :math:`\mathcal T^{*N}(I) \preceq (1 - target) I`.
+    When that series is slow (:math:`\rho` near 1) or its check fails, the
+    limit itself, the solution of :math:`V - \mathcal T^*(V) = I`, is
+    computed by a Krylov solve (GMRES, BiCGSTAB; a dense solve for small
+    operators).  Either way the inequalities are re-checked on the computed
+    :math:`V` by eigenvalues, so the verdict does not rest on the iteration.
 
     Parameters
     ----------
@@ -319,25 +361,57 @@ def lyapunov_certificate(op, *, check_every=25, maxiter=20000, target=0.5):
     check_every : int, optional
         Iterations between checks.
     maxiter : int, optional
-        Give up (no certificate) after this many iterations.
+        Largest number of series iterations (then the direct solve).
     target : float, optional
         Required :math:`\lambda_{min}(I - \mathcal T^{*N}(I))`.
+    solve : bool, optional
+        Fall back on the direct solve when the series gives no certificate.
+    tol : float, optional
+        Relative residual of the direct solve.
 
     Returns
     -------
     dict
-        ``ok`` (bool), ``min_margin`` (the smallest eigenvalue of
+        ``ok`` (bool), ``reason`` (why not, or how it was obtained),
+        ``method`` (``'series'``, ``'krylov'`` or ``'dense'``),
+        ``min_margin`` (the smallest eigenvalue of
         :math:`V_i - \mathcal T^*(V)_i` over the modes, divided by
         :math:`\max_i \lambda_{max}(V_i)`), ``min_eig_V`` (likewise for
         :math:`V_i`), ``iterations``, ``V`` (stacked, or None).
 
     """
+    V, it, why = _certificate_series(op, check_every, maxiter, target)
+    out = _check_certificate(op, V, it, 'series')
+    if out['ok'] or not solve:
+        out['reason'] = why if out['ok'] else f"{why}; {out['reason']}"
+        return out
+    S, nx = op.S, op.nx
+    eye = np.broadcast_to(np.eye(nx), (S, nx, nx)).copy()
+    if S * nx * nx <= DENSE_MAX:
+        Tt = _dense_operator(op).T
+        Vs = np.linalg.solve(np.eye(Tt.shape[0]) - Tt, eye.ravel()).reshape(S, nx, nx)
+        Vs, method = (Vs + np.swapaxes(Vs, 1, 2)) / 2, 'dense'
+    else:
+        start = V if V is not None and np.all(np.isfinite(V)) else eye
+        Vs, _ = _krylov_solve(op.adjoint, eye, start, tol, max(maxiter, 2000))
+        method = 'krylov'
+    alt = _check_certificate(op, Vs, it, method)
+    if alt['ok']:
+        alt['reason'] = f"{why}; solved V - T*(V) = I ({method})"
+        return alt
+    alt['reason'] = f"{why}; the {method} solve of V - T*(V) = I: {alt['reason']}"
+    return alt
+
+
+def _certificate_series(op, check_every, maxiter, target):
+    """The partial sum of the series, the iterations, and why it stopped."""
     S, nx = op.S, op.nx
     eye = np.broadcast_to(np.eye(nx), (S, nx, nx))
     V = eye.copy()
     Tk = eye.copy()
     it = 0
     spare = np.empty_like(Tk)
+    why = f'the series reached maxiter={maxiter}'
     while it < maxiter:
         Tk, spare = op.adjoint(Tk, out=spare), Tk
         V += Tk
@@ -346,21 +420,30 @@ def lyapunov_certificate(op, *, check_every=25, maxiter=20000, target=0.5):
             # Tk is positive semidefinite: its trace bounds its top eigenvalue
             top = np.trace(Tk, axis1=1, axis2=2).max()
             if not np.isfinite(top) or top > 1e12:
+                why = f'the series grew to {top:.3g} after {it} iterations'
                 break
             if top <= 1.0 - target:
+                why = f'the series converged in {it} iterations'
                 break
-    finite = bool(np.all(np.isfinite(V)))
-    if not finite:
-        return {'ok': False, 'min_margin': None, 'min_eig_V': None,
-                'iterations': it, 'V': None}
+    return V, it, why
+
+
+def _check_certificate(op, V, it, method):
+    """Re-check the coupled inequalities on `V` by eigenvalues."""
+    if V is None or not np.all(np.isfinite(V)):
+        return {'ok': False, 'reason': 'V is not finite', 'method': method,
+                'min_margin': None, 'min_eig_V': None, 'iterations': it, 'V': None}
     scale = np.linalg.eigvalsh(V)[:, -1].max()
     gap = V - op.adjoint(V)
     gap = (gap + np.swapaxes(gap, 1, 2)) / 2
     margin = float(np.linalg.eigvalsh(gap)[:, 0].min() / scale)
     veig = float(np.linalg.eigvalsh(V)[:, 0].min() / scale)
-    ok = margin > 1e-9 and veig > 1e-9
-    return {'ok': bool(ok), 'min_margin': margin, 'min_eig_V': veig,
-            'iterations': it, 'V': V if ok else None}
+    ok = bool(margin > 1e-9 and veig > 1e-9)
+    reason = ('certified' if ok else
+              f'the re-check failed: min_margin {margin:.3g}, min_eig_V '
+              f'{veig:.3g} (both must exceed 1e-9)')
+    return {'ok': ok, 'reason': reason, 'method': method, 'min_margin': margin,
+            'min_eig_V': veig, 'iterations': it, 'V': V if ok else None}
 
 
 def _first_moment_matrix(op):
@@ -436,7 +519,7 @@ def _mean_phasors(op, jls, pi, omega, What, M=None):
         lhs = (c * sparse.identity(S * nx, format='csc') - M).astype(complex)
         q = spsolve(lhs.tocsc(), rhs.astype(complex)).reshape(S, nx)
     resid = np.abs(c * q.ravel() - M @ q.ravel() - rhs).max()
-    if not np.isfinite(resid) or resid > 1e-8 * max(1.0, np.abs(rhs).max()):
+    if not np.isfinite(resid) or resid > 1e-8 * max(np.abs(rhs).max(), np.abs(q).max()):
         raise ArithmeticError(f"the mean phasors at omega={omega:g} are "
                               f"singular (residual {resid:.3g}): the loop's "
                               "first moment is not stable")
@@ -444,9 +527,35 @@ def _mean_phasors(op, jls, pi, omega, What, M=None):
 
 
 def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
-                       tol=1e-9, maxiter=200000, Q0=None, rho=None,
+                       tol=1e-9, maxiter=20000, Q0=None, rho=None,
                        outputs=None):
     r"""Stationary (time-averaged) second moment of the tracking error.
+
+    The deterministic inputs set the mode-conditioned mean phasors
+    :math:`q_j` (:math:`\mu_j = q_j / \pi_j` is the mean state given the
+    mode); the second moment is split into those means and the centred
+    moment :math:`\tilde Q_j = E[(X - \mu_j)(X - \mu_j)^T 1\{s = j\}]`,
+    which solves :math:`\tilde Q = \mathcal T(\tilde Q) + \tilde R` with
+
+    .. math::
+
+        \tilde R_j = \kappa\,\mathrm{Re}\Big(\sum_i P_{ij}
+            \frac{Y_i Y_i^H}{\pi_i} - \frac{\bar Y_j \bar Y_j^H}{\pi_j}\Big)
+            + \pi_j B_w \Sigma B_w^T, \quad
+        Y_i = A_i q_i + \pi_i B_w \hat W,\ \bar Y_j = \sum_i P_{ij} Y_i
+
+    (the spread of the means over the modes feeding mode j).  Then
+    :math:`E[e e^T] = C \sum_j \tilde Q_j C^T + \sum \kappa \sum_j \pi_j
+    \mathrm{Re}(\epsilon_j \epsilon_j^H) + D \Sigma D^T` with the conditional
+    mean errors :math:`\epsilon_j = C \mu_j + D \hat W`: every term is
+    positive semidefinite and a large mean (a set-point, a constant fault)
+    costs no accuracy in a small variance.  Constant terms (``omega = 0``)
+    are summed before (constants add coherently).
+
+    :math:`\tilde Q` is found by the fixed-point iteration; when it
+    converges slowly (:math:`\rho` near 1) or stalls, by a Krylov solve of
+    :math:`(I - \mathcal T)\tilde Q = \tilde R` (GMRES, BiCGSTAB), and by
+    a dense solve for small operators.
 
     Parameters
     ----------
@@ -458,16 +567,17 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
         Stationary distribution of the chain.
     sinusoids : sequence of (omega, What)
         Deterministic inputs :math:`w_k = \mathrm{Re}(\hat W e^{j\omega t_k})`
-        (``omega = 0``: a constant ``What``); terms are taken as mutually
-        incoherent (different frequencies, or independent random phases).
+        (``omega = 0``: a constant ``What``); terms of distinct nonzero
+        frequencies, or with independent random phases, are incoherent.
     noise_cov : ndarray, shape (nw, nw), optional
         Covariance of a white input sampled every step.
     tol : float, optional
-        Relative tolerance of the fixed point :math:`\bar Q = \mathcal T(\bar Q) + R`.
+        Relative accuracy of :math:`\tilde Q`.
     maxiter : int, optional
-        Largest number of fixed-point iterations.
+        Fixed-point iterations before the dense solve (small operators) or
+        the Krylov solve (which gets as many operator applications again).
     Q0 : ndarray, shape (S, nx, nx), optional
-        Start of the fixed point (e.g. the moment of a nearby design).
+        Start (e.g. the ``moments`` of a nearby design).
     rho : float, optional
         The operator's spectral radius.  If given, the iteration stops when
         the geometric tail of the error covariance, estimated from the last
@@ -483,88 +593,103 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
     -------
     dict
         ``error_cov`` (ne, ne) the time-averaged :math:`E[e e^T]`,
-        ``error_mean_phasors`` (list of (omega, ne-vector)),
-        ``output_covs`` (those of `outputs`),
-        ``state_moment`` :math:`\sum_j \bar Q_j`, ``moments`` (the stacked
-        :math:`\bar Q_j`), ``iterations``.
+        ``error_mean_phasors`` (list of (omega, ne-vector), the mean error),
+        ``output_covs`` (those of `outputs`), ``state_moment``
+        :math:`\sum_j E[X X^T 1\{s=j\}]`, ``moments`` (the stacked
+        centred :math:`\tilde Q_j`), ``iterations``, ``method``
+        (``'fixed point'``, ``'krylov'``, ``'dense'``), ``residual`` (relative
+        residual of the stationary equation).
+
+    Raises
+    ------
+    ArithmeticError
+        If the moment diverges or no method reaches the tolerance.
 
     """
     S, nx = op.S, op.nx
     Bw, Cx, De = jls.Bw, jls.Cx, jls.De
+    sinusoids = _coherent_terms(sinusoids)
     R = np.zeros((S, nx, nx))
-    Ee = np.zeros((De.shape[0],) * 2)
-    phasors = []
-    cross = []
+    means = []                  # (omega, kappa, What, q) per term
     M = _first_moment_matrix(op) if len(sinusoids) else None
     for omega, What in sinusoids:
-        What = np.asarray(What, dtype=complex)
         kappa = 1.0 if omega == 0 else 0.5
         q, _ = _mean_phasors(op, jls, pi, omega, What, M)
-        BW = Bw @ What
-        qW = np.real(q[:, :, None] * np.conj(BW)[None, None, :])  # (S, nx, nx)
-        Aq = jls.apply(qW, op.age)
-        term = kappa * (Aq + np.swapaxes(Aq, 1, 2)
-                        + pi[:, None, None] * np.real(np.outer(BW, np.conj(BW)))[None])
-        R += op.mix(term)
-        qtot = q.sum(axis=0)
-        e_ph = Cx @ qtot + De @ What
-        phasors.append((float(omega), e_ph))
-        # E[e e^T] cross terms with w and the w w^T part
-        cx = kappa * np.real(np.outer(Cx @ qtot, np.conj(De @ What)))
-        Ee += cx + cx.T + kappa * np.real(np.outer(De @ What, np.conj(De @ What)))
-        cross.append(qtot)
-    if noise_cov is not None:
-        Sig = np.asarray(noise_cov, dtype=float)
+        R += kappa * _mean_spread(op, jls, pi, q, Bw @ What)
+        means.append((omega, kappa, What, q))
+    Sig = None if noise_cov is None else np.asarray(noise_cov, dtype=float)
+    if Sig is not None:
         R += pi[:, None, None] * (Bw @ Sig @ Bw.T)[None]
-        Ee += De @ Sig @ De.T
-    Qb = R.copy() if Q0 is None else np.array(Q0, dtype=float)
-    it = 0
-    scale = max(np.abs(R).max(), 1e-300)
-    tail = 0.0
-    spare = np.empty_like(Qb)
-    for it in range(1, maxiter + 1):
-        Qn = op(Qb, out=spare)
-        Qn += R
-        if it % 10:
-            Qb, spare = Qn, Qb
-            continue
-        if rho is not None:
-            dE = Cx @ (Qn - Qb).sum(axis=0) @ Cx.T
-            tail = dE * (rho / (1.0 - rho))
-            Qb, spare = Qn, Qb
-            if not np.all(np.isfinite(dE)):
-                raise ArithmeticError("the stationary second moment diverges: "
-                                      "the loop is not mean-square stable")
-            Ek = Cx @ Qb.sum(axis=0) @ Cx.T
-            if np.abs(np.diag(tail)).max() <= tol * max(np.abs(np.diag(Ek)).max(), 1e-300):
-                break
-            continue
-        delta = np.abs(Qn - Qb).max()
-        Qb, spare = Qn, Qb
-        if not np.isfinite(delta):
-            raise ArithmeticError("the stationary second moment diverges: the "
-                                  "loop is not mean-square stable")
-        if delta <= tol * max(scale, np.abs(Qb).max()):
-            break
-    else:
-        raise ArithmeticError(f"the stationary second moment did not converge "
-                              f"in {maxiter} iterations")
+    Qb, sol = _solve_stationary(op, R, Q0=Q0, tol=tol, maxiter=maxiter,
+                                rho=rho, Cx=Cx)
     Qtot = Qb.sum(axis=0)
-    Ee = Ee + Cx @ Qtot @ Cx.T + tail
-    extra = {}
-    for name, (Co, Do) in (outputs or {}).items():
-        Co, Do = np.asarray(Co, dtype=float), np.asarray(Do, dtype=float)
+
+    def second_moment(Co, Do):
         cov = Co @ Qtot @ Co.T
-        for (omega, What), qtot in zip(sinusoids, cross, strict=True):
-            What = np.asarray(What, dtype=complex)
-            kappa = 1.0 if omega == 0 else 0.5
-            cx = kappa * np.real(np.outer(Co @ qtot, np.conj(Do @ What)))
-            cov += cx + cx.T + kappa * np.real(np.outer(Do @ What, np.conj(Do @ What)))
-        if noise_cov is not None:
-            cov += Do @ np.asarray(noise_cov, dtype=float) @ Do.T
-        extra[name] = cov
+        for _omega, kappa, What, q in means:
+            eps = q @ Co.T + pi[:, None] * (Do @ What)[None]      # pi_j eps_j
+            cov += kappa * np.real(eps.T @ (np.conj(eps) / pi[:, None]))
+        return cov if Sig is None else cov + Do @ Sig @ Do.T
+
+    Ee = second_moment(Cx, De) + sol['tail']
+    extra = {name: second_moment(np.asarray(Co, dtype=float), np.asarray(Do, dtype=float))
+             for name, (Co, Do) in (outputs or {}).items()}
+    phasors = [(float(om), Cx @ q.sum(axis=0) + De @ W) for om, _k, W, q in means]
+    state = Qtot + sum(k * np.real(q.T @ (np.conj(q) / pi[:, None]))
+                       for _om, k, _W, q in means)
     return {'error_cov': Ee, 'error_mean_phasors': phasors, 'output_covs': extra,
-            'state_moment': Qtot, 'iterations': it, 'moments': Qb}
+            'state_moment': state, 'iterations': sol['iterations'], 'moments': Qb,
+            'method': sol['method'], 'residual': sol['residual']}
+
+
+def _coherent_terms(sinusoids):
+    """The terms with their constants summed (a constant is real: Re What)."""
+    out, const = [], None
+    for omega, What in sinusoids:
+        What = np.asarray(What, dtype=complex)
+        if not np.isfinite(omega) or omega < 0:
+            raise ValueError(f"sinusoids: omega must be finite and >= 0; received {omega!r}")
+        if omega == 0:
+            const = What.real if const is None else const + What.real
+        else:
+            out.append((float(omega), What))
+    return ([(0.0, const.astype(complex))] if const is not None else []) + out
+
+
+def _mean_spread(op, jls, pi, q, BW):
+    r"""Forcing of the centred moment by the means: :math:`\tilde R` without :math:`\kappa`."""
+    Y = (jls.apply(q.real[:, :, None], op.age)
+         + 1j * jls.apply(q.imag[:, :, None], op.age))[:, :, 0]
+    Y += pi[:, None] * BW[None, :]
+    safe = np.where(pi > 0, pi, 1.0)[:, None, None]
+    outer = np.real(Y[:, :, None] * np.conj(Y)[:, None, :]) / safe
+    Yb = op.mix(Y)
+    return op.mix(outer) - np.real(Yb[:, :, None] * np.conj(Yb)[:, None, :]) / safe
+
+
+def _solve_stationary(op, R, *, Q0, tol, maxiter, rho, Cx):
+    """Centred moment: fixed point, then Krylov, then dense (small operators)."""
+    Q = R.copy() if Q0 is None else np.array(Q0, dtype=float)
+    Q, it, tail, why = _fixed_point(op, R, Q, tol, maxiter, rho, Cx)
+    resid = _stationary_residual(op, R, Q)
+    if why is None:
+        return Q, {'iterations': it, 'method': 'fixed point', 'tail': tail,
+                   'residual': resid}
+    if not np.all(np.isfinite(Q)):
+        Q = R.copy()
+    if R.size <= DENSE_MAX:
+        Tm = _dense_operator(op)
+        Qk = np.linalg.solve(np.eye(Tm.shape[0]) - Tm, R.ravel()).reshape(R.shape)
+        Qk, method = (Qk + np.swapaxes(Qk, 1, 2)) / 2, 'dense'
+    else:
+        Qk, _ = _krylov_solve(op, R, Q, tol * 1e-2, max(maxiter, 2000))
+        method = 'krylov'
+    res = _stationary_residual(op, R, Qk)
+    if not np.isfinite(res) or res > max(tol, 1e-8):
+        raise ArithmeticError(
+            f"the stationary second moment did not converge: {why}, then the "
+            f"{method} solve left a relative residual {res:.3g}")
+    return Qk, {'iterations': it, 'method': method, 'tail': 0.0, 'residual': res}
 
 
 def top_lyapunov_exponent(jls, chain_P, age, pi, *, steps=20000, paths=16,

@@ -66,7 +66,8 @@ class NetworkAnalysis(SummaryDisplay):
     mean_square_stable : bool
         ``rho < 1``.
     certificate : dict
-        ``ok``, ``min_margin``, ``min_eig_V``, ``iterations``.
+        ``ok``, ``reason`` (how it was obtained, or why there is none),
+        ``method``, ``min_margin``, ``min_eig_V``, ``iterations``.
     K : int
         Buffer length (largest age, steps).
     tail_mass : float
@@ -90,7 +91,12 @@ class NetworkAnalysis(SummaryDisplay):
         Sampling period (s).
     info : dict
         Solver details (eigenvalue method, operator applications, the chain
-        and the jump system).
+        and the jump system, the moment solver and its residual).
+    cost_ok : bool
+        The predicted RMS values were computed and the stationary equation
+        solved to its tolerance.
+    cost_reason : str or None
+        Why not (or None when `cost_ok`).
 
     """
 
@@ -109,6 +115,8 @@ class NetworkAnalysis(SummaryDisplay):
     protocol: str
     h: float
     info: dict = field(default_factory=dict, repr=False)
+    cost_ok: bool = False
+    cost_reason: str | None = None
 
     def as_dict(self):
         """The analysis as a JSON-friendly dict (the keys of ``ncsftc analyze``).
@@ -117,9 +125,10 @@ class NetworkAnalysis(SummaryDisplay):
         -------
         dict
             The attributes (``h`` as ``h_s``, the certificate's ``ok``,
-            ``min_margin``, ``min_eig_V`` and ``iterations``), with the
-            predicted fault-estimate RMS, the eigenvalue method and the
-            number of operator applications from ``info``.
+            ``reason``, ``method``, ``min_margin``, ``min_eig_V`` and
+            ``iterations``), with the predicted fault-estimate RMS, the
+            eigenvalue method, the number of operator applications and the
+            moment solver (``cost_method``, ``cost_residual``) from ``info``.
 
 
         """
@@ -127,7 +136,8 @@ class NetworkAnalysis(SummaryDisplay):
             'rho': self.rho, 'ms_rate_per_s': self.ms_rate_per_s,
             'mean_square_stable': self.mean_square_stable,
             'certificate': {k: self.certificate.get(k) for k in
-                            ('ok', 'min_margin', 'min_eig_V', 'iterations')},
+                            ('ok', 'reason', 'method', 'min_margin', 'min_eig_V',
+                             'iterations')},
             'K': self.K, 'tail_mass': self.tail_mass,
             'mean_age_s': self.mean_age_s,
             'predicted_tracking_rms': self.predicted_tracking_rms,
@@ -138,6 +148,9 @@ class NetworkAnalysis(SummaryDisplay):
             'predicted_fault_estimate_rms': self.info.get('predicted_fault_rms'),
             'eigen_method': self.info.get('eigen_method'),
             'operator_applications': self.info.get('applications'),
+            'cost_ok': self.cost_ok, 'cost_reason': self.cost_reason,
+            'cost_method': self.info.get('cost_method'),
+            'cost_residual': self.info.get('cost_residual'),
         }
 
     def rows(self):
@@ -166,6 +179,7 @@ class NetworkAnalysis(SummaryDisplay):
     def _summary(self):
         items = summary_items(self, ('rho', 'mean_square_stable', 'ms_rate_per_s'))
         items.append(('certified', describe_value(self.certificate.get('ok'))))
+        items.append(('cost_ok', describe_value(self.cost_ok)))
         items += summary_items(self, ('K', 'tail_mass', 'mean_age_s',
                                       'lyapunov_exponent_per_s', 'variant',
                                       'protocol', 'h', 'wall_s'))
@@ -363,6 +377,7 @@ def analyze_network(model, gains, network, *, scenario='case2-disturbed',
         raise TypeError("network must be a NetworkSpec (a packet channel); "
                         f"received {type(network).__name__}")
     _check_linearization(variant)
+    check_scenario(scenario)
     tail = as_scalar(tail, 'tail', positive=True)
     chain = age_chain(network, model=model, tail=tail, max_states=max_states)
     if chain.N != 1:
@@ -376,31 +391,20 @@ def analyze_network(model, gains, network, *, scenario='case2-disturbed',
     h = network.h
     out = {'rho': rho, 'ms_rate_per_s': float(np.log(rho) / (2 * h)),
            'mean_square_stable': bool(rho < 1)}
-    cert = {'ok': False, 'min_margin': None, 'min_eig_V': None,
-            'iterations': 0}
-    if certificate:
-        cert = lyapunov_certificate(op) if rho < 1 else {
-            'ok': False, 'min_margin': None, 'min_eig_V': None,
-            'iterations': 0}
-        cert = {k: v for k, v in cert.items() if k != 'V'}
-    rms = None
-    cost_info = {}
-    if cost and rho < 1:
-        sins, cov = stationary_inputs(model, gains, jls, scenario)
-        # fault-estimation error fhat - f = Cf x - f
-        Cfx = np.zeros((model.l, jls.nx))
-        Cfx[:, :jls.nl] = jls.Cf
-        Df = np.zeros((model.l, jls.nw))
-        for j in range(model.l):
-            Df[j, jls.inputs.index(f'f[{j}]')] = -1.0
-        mom = stationary_moments(op, jls, pi, sinusoids=sins, noise_cov=cov,
-                                 outputs={'fault': (Cfx, Df)})
-        rms = [float(v) for v in np.sqrt(np.maximum(np.diag(mom['error_cov']), 0))]
-        frms = [float(v) for v in
-                np.sqrt(np.maximum(np.diag(mom['output_covs']['fault']), 0))]
-        cost_info = {'cost_iterations': mom['iterations'],
-                     'error_mean_phasors': mom['error_mean_phasors'],
-                     'predicted_fault_rms': frms}
+    cert = _certificate(op, rho, certificate)
+    rms, cost_ok, cost_reason, cost_info = None, False, None, {}
+    if not cost:
+        cost_reason = 'not computed (cost=False)'
+    elif rho >= 1:
+        cost_reason = (f'not mean-square stable (rho = {rho:.6g} >= 1): the '
+                       'stationary second moment is infinite')
+    else:
+        try:
+            rms, cost_info = _stationary_cost(model, gains, jls, op, pi, rho,
+                                              scenario)
+            cost_ok = True
+        except (ArithmeticError, ValueError, TypeError, np.linalg.LinAlgError) as exc:
+            cost_reason = f'{type(exc).__name__}: {exc}'
     lyap = (None, None)
     if lyapunov:
         le, se = top_lyapunov_exponent(jls, np.asarray(chain.P),
@@ -417,4 +421,40 @@ def analyze_network(model, gains, network, *, scenario='case2-disturbed',
         mean_age_s=float(chain.mean_age_s), predicted_tracking_rms=rms,
         lyapunov_exponent_per_s=lyap[0], lyapunov_stderr_per_s=lyap[1],
         wall_s=time.perf_counter() - t0, variant=variant,
-        protocol=network.protocol, h=h, info=info)
+        protocol=network.protocol, h=h, info=info, cost_ok=cost_ok,
+        cost_reason=cost_reason)
+
+
+def _certificate(op, rho, wanted):
+    """The coupled-Lyapunov certificate (without V), or why there is none."""
+    none = {'ok': False, 'method': None, 'min_margin': None, 'min_eig_V': None,
+            'iterations': 0}
+    if not wanted:
+        return {**none, 'reason': 'not computed (certificate=False)'}
+    if rho >= 1:
+        return {**none, 'reason': f'rho = {rho:.6g} >= 1: no certificate exists'}
+    steps = int(min(1e6, max(20000, 2 * np.log(1e-12) / np.log(rho))))
+    cert = lyapunov_certificate(op, maxiter=steps)
+    return {k: v for k, v in cert.items() if k != 'V'}
+
+
+def _stationary_cost(model, gains, jls, op, pi, rho, scenario):
+    """Predicted tracking RMS per output and the cost's details."""
+    sins, cov = stationary_inputs(model, gains, jls, scenario)
+    # fault-estimation error fhat - f = Cf x - f
+    Cfx = np.zeros((model.l, jls.nx))
+    Cfx[:, :jls.nl] = jls.Cf
+    Df = np.zeros((model.l, jls.nw))
+    for j in range(model.l):
+        Df[j, jls.inputs.index(f'f[{j}]')] = -1.0
+    # enough fixed-point steps for rho**k to fall by 1e-12, whatever rho < 1
+    steps = int(min(1e6, max(20000, 2 * np.log(1e-12) / np.log(rho))))
+    mom = stationary_moments(op, jls, pi, sinusoids=sins, noise_cov=cov,
+                             outputs={'fault': (Cfx, Df)}, maxiter=steps)
+    rms = [float(v) for v in np.sqrt(np.maximum(np.diag(mom['error_cov']), 0))]
+    frms = [float(v) for v in
+            np.sqrt(np.maximum(np.diag(mom['output_covs']['fault']), 0))]
+    return rms, {'cost_iterations': mom['iterations'],
+                 'cost_method': mom['method'], 'cost_residual': mom['residual'],
+                 'error_mean_phasors': mom['error_mean_phasors'],
+                 'predicted_fault_rms': frms}
