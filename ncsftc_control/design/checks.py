@@ -13,21 +13,28 @@ r"""Checks of a set of loop gains, designed or given (numpy only).
   which :func:`warn_extreme_gains` turns into an
   :class:`~ncsftc_control.errors.ExtremeGainWarning`.  Every design of the
   package calls it.
+* Inputs the actuators must deliver: :func:`peak_input_bound` (the
+  guaranteed peak :math:`|u_j|` from the initial state, on an invariant
+  ellipsoid), with :func:`orbit_peak`, :func:`invariant_level` and
+  :func:`lipschitz_structure` (the selectors of the nonlinearity, shared
+  with the LMI designs).
 """
 
 import warnings
 
 import numpy as np
-from scipy.linalg import expm
+from scipy.linalg import expm, solve_continuous_lyapunov, solve_sylvester
 
-from .._validation import as_matrix, as_scalar
+from .._validation import as_matrix, as_scalar, as_vector
 from ..errors import ExtremeGainWarning
 from ..model import check_model
+from .gains import _exosystem_modes, loop_exosystem_state, orbit_peak
 
 __all__ = ['pbh_detectable', 'fault_dc_gain', 'fault_estimate_dc_gain',
            'learning_loop_decay_rate', 'observer_error_eigenvalues',
            'controller_eigenvalues', 'gains_diagnostics',
            'sampled_loop_radii', 'extreme_gain_report', 'warn_extreme_gains',
+           'lipschitz_structure', 'peak_input_bound', 'invariant_level',
            'GAIN_NORM_BOUND']
 
 #: Spectral norm above which a gain (:math:`\bar L`, :math:`\Gamma`,
@@ -495,3 +502,293 @@ def warn_extreme_gains(model, gains, dt=None, bound=GAIN_NORM_BOUND,
                       "the LMI design",
                       ExtremeGainWarning, stacklevel=stacklevel)
     return found
+
+
+
+def lipschitz_structure(aug, n_samples=8, seed=0):
+    r"""Input and output selectors ``(B_g, H)`` of the nonlinearity.
+
+    The rows of :math:`\bar g` that can be nonzero and the states it depends
+    on are read, independently, from the absolute Jacobian of
+    :math:`\bar g` at the origin and at `n_samples` seeded random points;
+    then :math:`\bar g(x) - \bar g(y) = B_g \phi` with
+    :math:`|\phi| \le \gamma |H (x - y)|` (``gamma`` the model's Lipschitz
+    constant: :math:`\phi` holds the nonzero rows of the difference, which
+    depends on the selected states only).  :math:`B_g` has one column per
+    nonzero row, :math:`H` one row per state `g` depends on; the two counts
+    differ in general (``sin(theta)`` entering two rows gives two columns
+    and one row).  Without a nonlinearity (:math:`\gamma = 0`) a single zero
+    column and row are returned.
+
+    Parameters
+    ----------
+    aug : AugmentedModel
+        The augmented model (9).
+    n_samples : int, optional
+        Number of random points besides the origin.
+    seed : int, optional
+        Seed of the random points.
+
+    Returns
+    -------
+    Bg : ndarray, shape (n+m, r)
+        Columns of the identity at the rows of :math:`\bar g` that can be
+        nonzero.
+    H : ndarray, shape (c, n+m)
+        Rows of the identity at the states :math:`\bar g` depends on.
+
+    """
+    nb = aug.nbar
+    model = aug.model
+    if model.gamma == 0 or model._g is None:
+        return np.zeros((nb, 1)), np.zeros((1, nb))
+    rng = np.random.default_rng(seed)
+    jac = np.abs(aug.g_jacobian())
+    for _ in range(n_samples):
+        jac = jac + np.abs(aug.g_jacobian(0.0, rng.normal(size=nb)))
+    rows = np.flatnonzero(jac.max(axis=1) > 0)
+    cols = np.flatnonzero(jac.max(axis=0) > 0)
+    if rows.size == 0 or cols.size == 0:
+        rows = np.arange(model.n)
+        cols = np.arange(model.n)
+    eye = np.eye(nb)
+    return eye[:, rows], eye[cols, :]
+
+# ---------------------------------------------------------------------------
+# guaranteed peak input
+
+
+#: Decay rates (fractions of the closed loop's slowest rate) and multiplier
+#: scales tried by :func:`peak_input_bound` for each Lyapunov matrix.
+_TAU_FRACTIONS = np.geomspace(0.02, 1.9, 10)
+_NU_FACTORS = np.geomspace(1e-2, 1e2, 9)
+#: Samples of the reference's orbit for the residual of the nonlinearity.
+_ORBIT_SAMPLES = 1001
+
+
+def _reference_state_map(aug, L2, N, S):
+    """``Pi`` with ``(Abar_lin - Bbar L2) Pi - Pi S = -Bbar N`` (the
+    regulator's state map, recovered from the gains).
+    """
+    if S.shape[0] == 0:
+        return np.zeros((aug.nbar, 0))
+    return solve_sylvester(aug.A_lin - aug.B @ L2, -S, -aug.B @ N)
+
+
+def _residual_bound(aug, Pi, S, w0):
+    r"""``max |gbar(t, Pi w) - J Pi w|`` over a sampled orbit of the reference."""
+    model = aug.model
+    if model.gamma == 0 or model._g is None or S.shape[0] == 0:
+        return 0.0
+    evals, evecs, coef = _exosystem_modes(S, w0)
+    freqs = np.abs(evals.imag)
+    slowest = freqs[freqs > 1e-9].min() if np.any(freqs > 1e-9) else 1.0
+    times = np.linspace(0.0, 2 * np.pi / slowest, _ORBIT_SAMPLES)
+    W = (evecs @ (np.exp(np.outer(evals, times)) * coef[:, None])).real
+    X = Pi @ W
+    J = aug.g_jacobian()
+    res = [np.linalg.norm(aug.g(t, X[:, k]) - J @ X[:, k])
+           for k, t in enumerate(times)]
+    return float(max(res))
+
+
+def _initial_offset(aug, x0, Pi, w0):
+    """``e0 = xbar0 - Pi w0``; `x0` of the plant (n,) or augmented (n+m,)."""
+    n, nb = aug.model.n, aug.nbar
+    if x0 is None:
+        xb = np.zeros(nb)
+    else:
+        x = as_vector(x0, 'x0')
+        if x.size not in (n, nb):
+            raise ValueError(f"x0 must have n = {n} (plant) or n+m = {nb} "
+                             f"(plant and delay filter) entries; received "
+                             f"{x.size}")
+        xb = np.concatenate([x, np.zeros(nb - x.size)])
+    return xb - Pi @ w0
+
+
+def _reference_problem(model, gains, x0, w0):
+    """Everything the peak bound needs from the gains and the reference."""
+    aug = check_model(model).augmented()
+    nb, m = aug.nbar, model.m
+    L2 = as_matrix(gains.L2, 'gains.L2', (m, nb))
+    S = np.asarray(gains.S, dtype=float)
+    q = S.shape[0]
+    w0 = loop_exosystem_state(q) if w0 is None else as_vector(w0, 'w0', q)
+    Pi = _reference_state_map(aug, L2, np.asarray(gains.feedforward), S)
+    Gff = np.asarray(gains.feedforward) - L2 @ Pi
+    return {'aug': aug, 'L2': L2, 'S': S, 'w0': w0, 'Pi': Pi,
+            'feedforward_peak': orbit_peak(Gff, S, w0),
+            'rbar': _residual_bound(aug, Pi, S, w0),
+            'e0': _initial_offset(aug, x0, Pi, w0)}
+
+
+def invariant_level(Acl, P, Bg, H, gamma, rbar, e0, tau, nu):
+    r"""Level :math:`c` of an invariant ellipsoid :math:`e^T P e \le c` (or inf).
+
+    For :math:`\dot e = A_{cl} e + B_g(\phi + \rho)`, :math:`|\phi| \le
+    \gamma |H e|`, :math:`|\rho| \le \bar r`: with
+    :math:`Q = A_{cl}^T P + P A_{cl} + \tau P + \nu\gamma^2 H^T H +
+    P B_g B_g^T P/\nu \prec 0` the set is invariant for
+    :math:`c \ge \bar r^2 \lambda_{max}(B_g^T P (-Q)^{-1} P B_g)/\tau`
+    (S-procedure), and it holds :math:`e_0` for :math:`c \ge e_0^T P e_0`.
+
+    Parameters
+    ----------
+    Acl : ndarray, shape (k, k)
+        Closed-loop matrix.
+    P : ndarray, shape (k, k)
+        Positive definite Lyapunov matrix.
+    Bg, H : ndarray
+        Selectors of the nonlinearity (:func:`lipschitz_structure`).
+    gamma, rbar : float
+        Lipschitz constant and bound on the residual :math:`\rho`.
+    e0 : ndarray, shape (k,)
+        Initial offset.
+    tau, nu : float
+        S-procedure multipliers (``nu`` unused when ``gamma == 0``).
+
+    Returns
+    -------
+    float
+        The smallest certified level, ``inf`` when :math:`Q` is not
+        negative definite.
+    """
+    Q = Acl.T @ P + P @ Acl + tau * P
+    PB = P @ Bg
+    if gamma > 0:
+        Q = Q + nu * gamma ** 2 * H.T @ H + PB @ PB.T / nu
+    Q = (Q + Q.T) / 2
+    if not np.linalg.eigvalsh(Q).max() < 0:
+        return float('inf')
+    level = float(e0 @ P @ e0)
+    if rbar > 0:
+        inner = PB.T @ np.linalg.solve(-Q, PB)
+        level = max(level, rbar ** 2 * float(
+            np.linalg.eigvalsh((inner + inner.T) / 2).max()) / tau)
+    return level
+
+
+def _candidate_lyapunov(Acl, info):
+    """Lyapunov matrices to try: the design's own certificate, then
+    solutions of ``(Acl + b I)^T P + P (Acl + b I) = -I``.
+    """
+    k = Acl.shape[0]
+    out = []
+    ctrl = getattr(info, 'controller', None)
+    P = getattr(ctrl, 'P', None)
+    if P is not None and np.shape(P) == (k, k):
+        out.append(np.asarray(P, dtype=float))
+    rate = float(-np.linalg.eigvals(Acl).real.max())
+    for frac in (0.0, 0.5):
+        A = Acl + frac * rate * np.eye(k)
+        P = solve_continuous_lyapunov(A.T, -np.eye(k))
+        out.append((P + P.T) / 2)
+    return [P for P in out if np.linalg.eigvalsh(P).min() > 0], rate
+
+
+def peak_input_bound(model, gains, *, x0=None, w0=None):
+    r"""Guaranteed peak :math:`|u_j|` of the loop from `x0`, per input.
+
+    The fault-free loop with exact estimates (the package's scenarios start
+    plant and observer at the same state, so the estimation errors stay
+    zero until a fault, a disturbance or noise) is, relative to the
+    reference's steady state :math:`\bar x = \Pi w`,
+    :math:`\dot e = (\bar A - \bar B L_2) e + B_g(\phi + \rho)` with
+    :math:`|\phi| \le \gamma|He|` (the Lipschitz term) and
+    :math:`\rho = \bar g(\Pi w) - J \Pi w` the linearisation residual along
+    the reference's orbit (:math:`|\rho| \le \bar r`, the maximum over 1001
+    samples of the slowest period); :math:`u = -L_2 e + \Gamma_{ff} w`,
+    :math:`\Gamma_{ff} = N - L_2 \Pi`.  On an invariant ellipsoid
+    :math:`e^T P e \le c` through :math:`e_0 = \bar x_0 - \Pi w_0`
+    (:func:`invariant_level`)
+
+    .. math::
+
+        |u_j| \le \sup_t |\Gamma_{ff,j} w(t)|
+                  + \sqrt{c\, L_{2,j} P^{-1} L_{2,j}^T}.
+
+    :math:`\Pi` solves :math:`(\bar A_{lin} - \bar B L_2)\Pi - \Pi S =
+    -\bar B N` (the regulator's state map); the orbit term is
+    :func:`orbit_peak`.  Lyapunov matrices tried: the design's certificate
+    (``gains.info.controller.P`` of an LMI design) and the solutions of
+    :math:`(A_{cl} + bI)^T P + P(A_{cl} + bI) = -I`, each over a grid of
+    multipliers, for two splittings of :math:`\bar g`: all of it Lipschitz
+    about :math:`\bar A` (constant :math:`\gamma`, as the LMI designs), or
+    :math:`\bar g - J\bar x` about :math:`\bar A_{lin}` (constant
+    :math:`\gamma + \|J\|`); the bound per input is the smallest certified
+    one.  Not
+    covered: the fault compensation :math:`-L_3 \hat f` (a constant fault
+    adds :math:`|L_{3,j} f|` in steady state), disturbances, noise and
+    estimation errors.
+
+    Parameters
+    ----------
+    model : NCSModel
+        The plant.
+    gains : LoopGains
+        The loop gains (any :math:`L_2` with :math:`\bar A - \bar B L_2`
+        Hurwitz).
+    x0 : array_like, shape (n,) or (n+m,), optional
+        Initial plant state (the delay filter at 0), or plant and filter
+        state; default zero, as the package's scenarios and
+        :func:`~ncsftc_control.loop.simulate`.
+    w0 : array_like, shape (q,), optional
+        Initial exosystem state; default that of the loop's reference block
+        (:func:`loop_exosystem_state`).
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        The guaranteed peak :math:`|u_j|`; ``inf`` for every input when no
+        tried Lyapunov matrix certifies the loop with its Lipschitz term
+        (for pole placement on the robot, :math:`\gamma \|H(sI -
+        A_{cl})^{-1} B_g\|_\infty = 2.2` about :math:`\bar A`, so no
+        quadratic certificate exists).
+
+    Raises
+    ------
+    ValueError
+        If `x0` or `w0` has the wrong size, or the reference's orbit is
+        unbounded.
+
+    Examples
+    --------
+    >>> import ncsftc_control as nc
+    >>> robot = nc.single_link_robot()
+    >>> peak = peak_input_bound(robot, nc.design_pole_placement(robot))
+    >>> peak.shape
+    (1,)
+    """
+    ref = _reference_problem(model, gains, x0, w0)
+    aug, L2 = ref['aug'], ref['L2']
+    Bg, H = lipschitz_structure(aug)
+    gamma = float(aug.model.gamma)
+    J = aug.g_jacobian()
+    best = np.full(aug.model.m, np.inf)
+    # two splittings of gbar: all of it Lipschitz about Abar, or its
+    # remainder gbar - J x (Lipschitz constant <= gamma + |J|) about Abar_lin
+    splits = [(aug.A, gamma)]
+    if np.any(J != 0):
+        splits.append((aug.A_lin, gamma + float(np.linalg.norm(J, 2))))
+    for A, gam in splits:
+        Acl = A - aug.B @ L2
+        if not np.all(np.linalg.eigvals(Acl).real < 0):
+            continue
+        cands, rate = _candidate_lyapunov(Acl, gains.info)
+        for P in cands:
+            best = np.minimum(best, _feedback_peak(Acl, P, Bg, H, gam, ref,
+                                                   L2, rate))
+    return ref['feedforward_peak'] + best
+
+
+def _feedback_peak(Acl, P, Bg, H, gamma, ref, L2, rate):
+    """``sqrt(c L2_j P^-1 L2_j^T)`` at the best level ``c`` on the grid."""
+    gain2 = np.einsum('ij,jk,ik->i', L2, np.linalg.inv(P), L2)
+    nu0 = (np.linalg.norm(P @ Bg, 2) / (gamma * np.linalg.norm(H, 2))
+           if gamma > 0 else 1.0)
+    levels = [invariant_level(Acl, P, Bg, H, gamma, ref['rbar'], ref['e0'],
+                              frac * rate, fac * nu0)
+              for frac in _TAU_FRACTIONS
+              for fac in (_NU_FACTORS if gamma > 0 else (1.0,))]
+    return np.sqrt(min(levels) * gain2)

@@ -5,17 +5,22 @@ Every design of the package (pole placement, the LMI designs, the designs for
 the packet channel) returns a :class:`LoopGains`, and every loop of the
 package is built from one.  Here too: the learning period every design uses
 by default (:data:`LEARNING_PERIOD`) and the exosystem of the paper's
-reference (:func:`sine_exosystem`).
+reference (:func:`sine_exosystem`), the loop's initial exosystem state
+(:func:`loop_exosystem_state`) and the peak of a signal on its orbit
+(:func:`orbit_peak`); and :class:`LazyInfo`, the design information dict
+whose costly entries are computed on first access.
 """
 
+from collections.abc import MutableMapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_scalar
+from .._validation import as_matrix, as_scalar, as_vector
 from ..defaults import DEFAULT_TAU1
 
-__all__ = ['LoopGains', 'LEARNING_PERIOD', 'sine_exosystem']
+__all__ = ['LoopGains', 'LazyInfo', 'LEARNING_PERIOD', 'sine_exosystem',
+           'orbit_peak', 'loop_exosystem_state']
 
 #: Learning period :math:`\tau_1` (s) of every design by default: the
 #: sampling period of the learning law (10); the package's one default
@@ -246,3 +251,154 @@ def sine_exosystem(omega=1.0):
     omega = as_scalar(omega, 'omega', positive=True)
     S = np.array([[0.0, omega], [-omega, 0.0]])
     return S, np.eye(2), np.array([0.0, 1.0])
+
+
+def loop_exosystem_state(q):
+    """Initial exosystem state of the loop's reference block for order `q`.
+
+    ``[0, 1]`` for ``q == 2`` (``Yd = [sin t, cos t]``), zeros otherwise, as
+    :func:`~ncsftc_control.blocks.reference.create_reference_iosystem`.
+
+    Parameters
+    ----------
+    q : int
+        Order of the exosystem.
+
+    Returns
+    -------
+    ndarray, shape (q,)
+        The initial exosystem state.
+    """
+    q = as_scalar(q, 'q', integer=True, nonnegative=True)
+    return np.eye(q)[-1] if q == 2 else np.zeros(q)
+
+
+def _exosystem_modes(S, w0):
+    """``(evals, evecs, coef)`` of the orbit ``w(t) = V diag(e^{lt}) coef``."""
+    evals, evecs = np.linalg.eig(S)
+    scale = max(1.0, float(np.max(np.abs(evals)))) if evals.size else 1.0
+    if evals.size and (np.linalg.cond(evecs) > 1e8
+                       or np.any(evals.real > 1e-9 * scale)):
+        raise ValueError(
+            "S: the exosystem's orbit must be bounded (S diagonalisable with "
+            "eigenvalues of non-positive real part) for a peak input to "
+            f"exist; received S with eigenvalues {evals.round(6).tolist()}")
+    return evals, evecs, np.linalg.solve(evecs, w0.astype(complex))
+
+
+def orbit_peak(C, S, w0):
+    r"""Upper bound on :math:`\sup_{t \ge 0} |C_j e^{St} w_0|`, per row `j`.
+
+    With :math:`S = V \Lambda V^{-1}` and :math:`c = V^{-1} w_0`,
+    :math:`C_j e^{St} w_0 = \sum_i (C_j v_i) c_i e^{\lambda_i t}`, so the
+    sum of :math:`|C_j v_i c_i|` bounds it for every
+    :math:`\mathrm{Re}\,\lambda_i \le 0`; the bound is the exact supremum
+    for one frequency (and for incommensurate ones).
+
+    Parameters
+    ----------
+    C : array_like, shape (k, q)
+        Rows to bound.
+    S : array_like, shape (q, q)
+        Exosystem matrix (diagonalisable, no eigenvalue in the open right
+        half plane).
+    w0 : array_like, shape (q,)
+        Initial exosystem state.
+
+    Returns
+    -------
+    ndarray, shape (k,)
+        The bound per row.
+
+    Raises
+    ------
+    ValueError
+        If the orbit is not bounded (or `S` is not diagonalisable).
+    """
+    S = as_matrix(S, 'S')
+    q = S.shape[0]
+    if S.shape != (q, q):
+        raise ValueError(f"S must be square; received shape {S.shape}")
+    C = as_matrix(C, 'C', (None, q), allow_empty=True)
+    w0 = as_vector(w0, 'w0', q)
+    if q == 0:
+        return np.zeros(C.shape[0])
+    _, evecs, coef = _exosystem_modes(S, w0)
+    return np.abs((C @ evecs) * coef[None, :]).sum(axis=1)
+
+
+class LazyInfo(MutableMapping):
+    """A dict of design information whose costly entries are computed on access.
+
+    Behaves as a ``dict`` (indexing, ``in``, ``get``, iteration, ``len``,
+    assignment); an entry added by :meth:`add_lazy` is listed among the
+    keys at once and computed by its function the first time its value
+    is read, then cached (pole placement's ``info['peak_u']``).
+
+    Parameters
+    ----------
+    *args, **kwargs
+        Initial entries, as for ``dict``.
+
+    Examples
+    --------
+    >>> info = LazyInfo(poles=[-1.0])
+    >>> info.add_lazy('peak', lambda: 2.0)
+    >>> sorted(info), info['peak']
+    (['peak', 'poles'], 2.0)
+    """
+
+    def __init__(self, *args, **kwargs):
+        self._data = dict(*args, **kwargs)
+        self._lazy = {}
+
+    def add_lazy(self, key, compute):
+        """Add the entry `key`, computed by ``compute()`` on first access.
+
+        Parameters
+        ----------
+        key : hashable
+            The entry's key.
+        compute : callable
+            Called without arguments once, when the value is first read.
+
+        Raises
+        ------
+        TypeError
+            If `compute` is not callable.
+        """
+        if not callable(compute):
+            raise TypeError(f"compute must be callable; received "
+                            f"{type(compute).__name__}")
+        self._data.pop(key, None)
+        self._lazy[key] = compute
+
+    def __getitem__(self, key):
+        if key in self._lazy:
+            self._data[key] = self._lazy.pop(key)()
+        return self._data[key]
+
+    def __setitem__(self, key, value):
+        self._lazy.pop(key, None)
+        self._data[key] = value
+
+    def __delitem__(self, key):
+        if key in self._lazy:
+            del self._lazy[key]
+        else:
+            del self._data[key]
+
+    def __iter__(self):
+        yield from self._data
+        yield from list(self._lazy)
+
+    def __len__(self):
+        return len(self._data) + len(self._lazy)
+
+    def __contains__(self, key):
+        return key in self._data or key in self._lazy
+
+    def __repr__(self):
+        shown = dict(self._data)
+        shown.update({k: '<computed on first access>' for k in self._lazy})
+        return f'LazyInfo({shown!r})'

@@ -14,19 +14,23 @@ import warnings
 import cvxpy as cp
 import numpy as np
 
-from .._validation import as_scalar, reject_kwargs
+from .._validation import as_scalar, as_vector, reject_kwargs
 from ..errors import LMIInfeasibleError
 from ..model import check_model
-from .checks import _eigs, pbh_detectable
+from .checks import _eigs, _initial_offset, _residual_bound, pbh_detectable
+from .gains import loop_exosystem_state, orbit_peak
 from .lmi_solve import (
     LMIInfo,
     _balancing,
     _check_blocks,
+    _check_options,
     _check_region,
+    _check_solver,
     _min_eig,
     _region_blocks,
     _scale_region,
     _solve_certified,
+    _solver_settings,
     _time_scale,
     lipschitz_structure,
 )
@@ -42,6 +46,9 @@ CONTROLLER_REGION = ('disk', -6.0, 5.0)
 #: Bound on :math:`\|M\| = \|L_2 X\|` by default (loose: :math:`\|M\|` is
 #: minimised).
 CONTROLLER_GAIN_BOUND = 1e6
+#: With ``umax``: the scale ``q`` of the invariant ellipsoid ``X_e = q X``
+#: (``X >= I``) is this fraction of the largest ball it can hold.
+_ELLIPSOID_BALL = 0.5
 #: Weight of the H-infinity level in the controller objective (the gain
 #: proxy ||M|| is minimised first; h breaks ties and stays finite).
 _H_WEIGHT = 1e-3
@@ -55,8 +62,8 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
                           region=CONTROLLER_REGION,
                           gain_bound=CONTROLLER_GAIN_BOUND, hinf_bound=None,
                           S=None, Q=None,
-                          outputs=None, solver=None, solver_options=None,
-                          **kwargs):
+                          outputs=None, umax=None, x0=None, solver=None,
+                          solver_options=None, **kwargs):
     r"""FTC state feedback :math:`L_2` by the bounded real lemma, corrected.
 
     The closed loop :math:`\dot{\bar x} = (\bar A - \bar B L_2)\bar x +
@@ -113,6 +120,14 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
         :func:`~ncsftc_control.design.placement.default_exosystem`.
     outputs : sequence of int, optional
         Outputs tracked by the feedforward (default all).
+    umax : float or array_like, shape (m,), optional
+        Input magnitudes the actuators can deliver: adds the
+        input-magnitude LMIs (``lmi='input_magnitude'``; docs/lmi.md), so
+        that the loop from `x0` keeps :math:`|u_j| \le` ``umax[j]``
+        (fault-free, exact estimates).  ``None`` (default): no such LMI.
+    x0 : array_like, shape (n,) or (n+m,), optional
+        Initial plant state (or plant and delay-filter state) of the
+        input-magnitude LMIs; default zero (the scenarios' start).
     solver : str, optional
         The cvxpy solver, as for :func:`design_lipschitz_observer`.
     solver_options : dict, optional
@@ -132,14 +147,22 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
         Feedforward :math:`u_{ff} = N w`.
     info : LMIInfo
         The re-checked certificate; ``info.extra`` holds ``mu``,
-        ``M_norm_bound``, ``L2_norm``, ``S``, ``Q``.
+        ``M_norm_bound``, ``L2_norm``, ``S``, ``Q`` and, with `umax`,
+        ``peak_u`` (the guaranteed peak :math:`|u_j|`), ``umax``,
+        ``feedforward_peak``, ``residual_bound``, ``x0_offset``,
+        ``ellipsoid_X`` (the invariant ellipsoid's matrix :math:`X_e = q X`)
+        and ``ellipsoid_scale`` (:math:`q`, half the largest ball the
+        ellipsoid can hold; docs/lmi.md).
 
     Raises
     ------
     LMIInfeasibleError
         If the LMIs are infeasible, the certificate does not re-check, or
         :math:`(\bar A, \bar B)` has an uncontrollable mode slower than
-        `alpha` (``lmi='stabilizability'``).
+        `alpha` (``lmi='stabilizability'``); ``lmi='input_magnitude'`` when
+        `umax` cannot be met.
+    ValueError
+        If `umax` is not positive and finite, of shape () or (m,).
 
     """
     reject_kwargs(kwargs)
@@ -158,8 +181,17 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
             "no gain certifies it; lower alpha, or move the Jacobian of g at "
             "the operating point into A (g(x) - J x, with its own Lipschitz "
             "constant)", lmi='stabilizability')
+    umax = check_umax(umax, model.m)
     data = _controller_data(aug, alpha, reg)
+    if umax is not None:
+        data['umax'] = _input_magnitude_data(aug, data, umax, x0, S, Q,
+                                             outputs)
+        if not data['umax']['trivial']:
+            data['umax']['q'] = _ellipsoid_scale(data, solver, solver_options)
     knobs = {'_main': 'controller_brl',
+             **({'input_magnitude': "raise umax, or lower controller_alpha "
+                 "(the invariance LMI decays at the rate alpha)"}
+                if umax is not None else {}),
              'lmi': "lower alpha, enlarge the disk or raise gain_bound",
              'controller_brl': "lower alpha, enlarge the disk or raise "
                                "gain_bound",
@@ -214,8 +246,138 @@ def _controller_data(aug, alpha, reg):
     }
 
 
+def check_umax(umax, m):
+    """``umax`` as a positive finite array of shape (m,), or None.
+
+    Parameters
+    ----------
+    umax : float or array_like or None
+        A scalar (every input) or one value per input.
+    m : int
+        Number of inputs.
+
+    Returns
+    -------
+    ndarray, shape (m,) or None
+        The bounds.
+
+    Raises
+    ------
+    ValueError
+        If `umax` is not positive and finite, or has another shape.
+    """
+    if umax is None:
+        return None
+    try:
+        arr = np.array(umax, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"umax must be a positive number or an array of shape "
+                        f"({m},); received {umax!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(m, float(arr))
+    if arr.shape != (m,):
+        raise ValueError(f"umax must be a number or an array of shape ({m},) "
+                         f"(one bound per input); received shape {arr.shape}")
+    if not np.all(np.isfinite(arr) & (arr > 0)):
+        raise ValueError(f"umax must be positive and finite; received "
+                         f"{arr.tolist()}")
+    return arr
+
+
+def _input_magnitude_data(aug, data, umax, x0, S, Q, outputs):
+    """Feedback share, initial offset and residual of the umax LMIs."""
+    model = aug.model
+    # the regulator's Pi and Gff do not depend on L2 (N = Gff + L2 Pi)
+    Gff, Pi = regulator_feedforward(model, np.zeros((model.m, aug.nbar)),
+                                    S, Q, outputs)
+    w0 = loop_exosystem_state(S.shape[0])
+    ff = orbit_peak(Gff, S, w0)
+    ub = umax - ff
+    if not np.all(ub > 0):
+        raise LMIInfeasibleError(
+            f"design_ftc_controller: LMI 'input_magnitude' is infeasible: the "
+            f"reference's steady-state input alone peaks at {ff.tolist()} "
+            f"against umax = {umax.tolist()}; raise umax or choose a "
+            f"smaller reference", lmi='input_magnitude')
+    e0 = _initial_offset(aug, None if x0 is None else as_vector(x0, 'x0'),
+                         Pi, w0)
+    rbar = _residual_bound(aug, Pi, S, w0)
+    Di = 1.0 / data['d']
+    return {'umax': umax, 'ub': ub, 'ff': ff, 'e0': e0, 'e0b': Di * e0,
+            'rbar': rbar, 'rs': rbar / data['s'], 'q': 1.0,
+            'trivial': not (np.any(e0 != 0) or rbar > 0)}
+
+
+def _ellipsoid_scale(data, solver, solver_options):
+    """Scale ``q`` of the invariant ellipsoid ``X_e = q X`` (``X >= I``).
+
+    The largest ball the invariant ellipsoid can hold under every LMI of
+    the design (``max t`` with ``X_e >= t I``, strictness margins relative
+    to ``t``), times :data:`_ELLIPSOID_BALL`: so the normalised problem
+    holds a point with room, and its ``X`` is of order one.  Raises
+    ``LMIInfeasibleError`` (``lmi='input_magnitude'``) when no such
+    ellipsoid exists.
+    """
+    nb = data['nb']
+    Xb = cp.Variable((nb, nb), symmetric=True, name='X')
+    Mb = cp.Variable((data['m'], nb), name='M')
+    mu, h, mu2 = (cp.Variable(nonneg=True, name=k) for k in ('mu', 'h', 'mu2'))
+    t = cp.Variable(name='t')
+    blk = _controller_blocks(data, Xb, Mb, mu, h, 0.0, cp.bmat, (),
+                             balanced=True, mu2=mu2)
+    name = _check_solver(solver)[0]
+    opts, margin = _solver_settings(name, _check_options(solver_options),
+                                    solver is not None, True)
+    cons = [b << -margin * t * np.diag(_congruence(data, key))
+            for key, b in blk['neg'].items()]
+    cons += [b >> 0 for b in blk['strict'].values()]
+    cons += [Xb >> t * np.diag(data['balanced'][-1])]
+    prob = cp.Problem(cp.Maximize(t), cons)
+    try:
+        with warnings.catch_warnings():
+            # an inaccurate answer only sets the scale; the design re-checks
+            warnings.simplefilter('ignore', UserWarning)
+            prob.solve(solver=name, **opts)
+        status = prob.status
+    except cp.error.SolverError as exc:
+        status = f"solver error ({exc})"
+    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or not t.value > 0:
+        raise LMIInfeasibleError(
+            f"design_ftc_controller: LMI 'input_magnitude' is infeasible "
+            f"({name}: {status}): no invariant ellipsoid through x0 keeps "
+            f"|u_j| below umax with these settings; raise umax, or lower "
+            f"controller_alpha", lmi='input_magnitude', status=status)
+    return _ELLIPSOID_BALL * float(t.value)
+
+
+def _input_magnitude_blocks(data, X, M, AX, XAt, mu2, bmat, balanced):
+    """``(neg, strict)`` blocks of the input-magnitude LMIs."""
+    um = data['umax']
+    _, _, _, Bg_, H_, _, _ = data['balanced' if balanced else 'plain']
+    # X_e = q X: e0, ub and the residual enter divided by sqrt(q)
+    rq = np.sqrt(um['q'])
+    e0 = (um['e0b'] if balanced else um['e0'])[:, None] / rq
+    ng, nc = Bg_.shape[1], H_.shape[0]
+    als, gs, rs = data['als'], data['gs'], um['rs'] / rq
+    top = AX + XAt + als * X + mu2 * (Bg_ @ Bg_.T)
+    if um['rbar'] > 0:
+        inv = bmat([[top, rs * Bg_, gs * X @ H_.T],
+                    [rs * Bg_.T, -als * np.eye(ng), np.zeros((ng, nc))],
+                    [gs * H_ @ X, np.zeros((nc, ng)), -mu2 * np.eye(nc)]])
+    else:
+        inv = bmat([[top, gs * X @ H_.T],
+                    [gs * H_ @ X, -mu2 * np.eye(nc)]])
+    strict = {'input_magnitude[x0]': bmat([[np.ones((1, 1)), e0.T],
+                                           [e0, X]])}
+    for j, ub in enumerate(um['ub'] / rq):
+        strict[f'input_magnitude[u{j}]'] = bmat([[np.full((1, 1), ub ** 2),
+                                                  M[j:j + 1, :]],
+                                                 [M[j:j + 1, :].T, X]])
+    return {'input_magnitude[invariance]': inv}, strict
+
+
 def _controller_blocks(data, X, M, mu, h, kappa, bmat, drop=(),
-                       balanced=False):
+                       balanced=False, mu2=None):
     """``{'neg': ..., 'pos': ...}`` LMI blocks of the controller."""
     As_, Bs_, Bw_, Bg_, H_, Cz_, Di2 = data['balanced' if balanced
                                             else 'plain']
@@ -238,7 +400,15 @@ def _controller_blocks(data, X, M, mu, h, kappa, bmat, drop=(),
     pos = {'X>I': X - np.diag(Di2),
            'M_norm': bmat([[kappa * np.eye(m), M],
                            [M.T, kappa * np.diag(Di2)]])}
-    return {'neg': neg, 'pos': pos}
+    out = {'neg': neg, 'pos': pos}
+    if _has_umax_lmis(data) and 'input_magnitude' not in drop:
+        # in the scaled variable: the ellipsoid's matrix is q X (X >= I
+        # keeps the plain LMIs' scale; q from _ellipsoid_scale)
+        inv, strict = _input_magnitude_blocks(data, X, M, AX, XAt, mu2,
+                                              bmat, balanced)
+        neg.update(inv)
+        out['strict'] = strict
+    return out
 
 
 def _controller_problem(data, gain_bound, hinf_bound, margin, drop):
@@ -249,11 +419,14 @@ def _controller_problem(data, gain_bound, hinf_bound, margin, drop):
     mu = cp.Variable(nonneg=True, name='mu')
     h = cp.Variable(nonneg=True, name='h')
     kappa = cp.Variable(nonneg=True, name='kappa')
+    mu2 = cp.Variable(nonneg=True, name='mu2')
     blk = _controller_blocks(data, Xb, Mb, mu, h, kappa, cp.bmat, drop,
-                             balanced=True)
-    cons = [b << -margin * np.diag(data['congruence'][key])
+                             balanced=True, mu2=mu2)
+    cons = [b << -margin * np.diag(_congruence(data, key))
             for key, b in blk['neg'].items()]
     cons += [b >> 0 for b in blk['pos'].values()]
+    cons += [b >> margin * np.diag(_congruence(data, key))
+             for key, b in blk.get('strict', {}).items()]
     if 'gain_bound' not in drop:
         cons.append(kappa <= gain_bound)
     if hinf_bound is not None and 'hinf_bound' not in drop:
@@ -261,7 +434,28 @@ def _controller_problem(data, gain_bound, hinf_bound, margin, drop):
     prob = cp.Problem(cp.Minimize(kappa + _H_WEIGHT * h), cons)
     X = cp.multiply(np.outer(d, d), Xb)
     M = cp.multiply(d[None, :], Mb)
-    return prob, {'X': X, 'M': M, 'mu': mu, 'h': h, 'kappa': kappa}
+    var = {'X': X, 'M': M, 'mu': mu, 'h': h, 'kappa': kappa}
+    if _has_umax_lmis(data) and 'input_magnitude' not in drop:
+        var['mu2'] = mu2
+    return prob, var
+
+
+def _has_umax_lmis(data):
+    """Whether the design carries input-magnitude LMIs (not when the
+    feedback share is zero: no offset and no residual).
+    """
+    return data.get('umax') is not None and not data['umax']['trivial']
+
+
+def _congruence(data, key):
+    """Diagonal congruence of an LMI between balanced and plain coordinates."""
+    if key in data['congruence']:
+        return data['congruence'][key]
+    Di2 = data['balanced'][-1]
+    if key == 'input_magnitude[invariance]':
+        extra = (data['umax']['rbar'] > 0) * data['plain'][3].shape[1]
+        return np.concatenate([Di2, np.ones(extra + data['nc'])])
+    return np.concatenate([[1.0], Di2])      # input_magnitude[x0], [u_j]
 
 
 def _controller_certify(data, v, margin):
@@ -269,7 +463,8 @@ def _controller_certify(data, v, margin):
     X = (v['X'] + v['X'].T) / 2
     L2 = np.linalg.solve(X.T, v['M'].T).T
     blk = _controller_blocks(data, X, L2 @ X, float(v['mu']), float(v['h']),
-                             float(v['kappa']), np.block)
+                             float(v['kappa']), np.block,
+                             mu2=float(v.get('mu2', 0.0)))
     margins, failed = _check_blocks(blk, margin)
     xmin = _min_eig(X)
     margins['X>0'] = xmin
@@ -296,6 +491,25 @@ def _controller_package(aug, data, solved, alpha, S, Q, outputs):
                    extra={'mu': float(v['mu']),
                           'M_norm_bound': float(v['kappa']),
                           'L2_norm': float(np.linalg.norm(L2, 2)),
-                          'S': S, 'Q': Q, 'attempts': attempts})
+                          'S': S, 'Q': Q, 'attempts': attempts,
+                          **_peak_extra(data, L2, X)})
     return L2, L3, N, info
+
+
+def _peak_extra(data, L2, X):
+    """The guaranteed peak input of a certified input-magnitude design."""
+    um = data.get('umax')
+    if um is None:
+        return {}
+    # V = e' (q X)^-1 e: e0 inside (V(e0) < 1), and {V <= 1} invariant
+    # under the residual (any level when it is zero)
+    Xe = um['q'] * X
+    level = float(um['e0'] @ np.linalg.solve(Xe, um['e0']))
+    if um['rbar'] > 0:
+        level = max(level, 1.0)
+    fb = np.sqrt(level * np.einsum('ij,jk,ik->i', L2, Xe, L2))
+    return {'peak_u': um['ff'] + fb, 'umax': um['umax'],
+            'feedforward_peak': um['ff'], 'residual_bound': um['rbar'],
+            'x0_offset': um['e0'], 'ellipsoid_X': Xe,
+            'ellipsoid_scale': um['q']}
 

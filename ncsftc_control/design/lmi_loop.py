@@ -34,12 +34,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._frames import SummaryDisplay, describe_value, frame, summary_items
-from .._validation import as_matrix, as_scalar, reject_kwargs
+from .._validation import as_matrix, as_scalar, as_vector, reject_kwargs
 from ..errors import LMIInfeasibleError
 from ..model import check_model
 from .checks import (
     fault_dc_gain,
     learning_loop_decay_rate,
+    peak_input_bound,
     warn_extreme_gains,
 )
 from .gains import LEARNING_PERIOD, LoopGains
@@ -47,6 +48,7 @@ from .lmi_controller import (
     CONTROLLER_ALPHA,
     CONTROLLER_GAIN_BOUND,
     CONTROLLER_REGION,
+    check_umax,
     design_ftc_controller,
 )
 from .lmi_observer import OBSERVER_GAIN_BOUND, design_joint_observer, design_lipschitz_observer
@@ -87,9 +89,16 @@ class LMIDesignInfo(SummaryDisplay):
         The settings used: ``observer_alpha``, ``observer_region``,
         ``hinf_bound``, ``controller_alpha``, ``controller_region``, and
         ``observer_how`` / ``controller_how`` (``'given'``, ``'default'``,
-        ``'bisection'``, ``'bisection, no region'``, ...).
+        ``'bisection'``, ``'bisection, no region'``, ...), ``umax`` and
+        ``x0`` (as given, None by default).
     gain_findings : list of str
         Extreme-gain findings (warned), empty when none.
+    peak_u : ndarray, shape (m,)
+        Guaranteed peak :math:`|u_j|` of the fault-free loop from ``x0``
+        (docs/lmi.md): :func:`~ncsftc_control.design.checks.peak_input_bound`,
+        and with ``umax`` the smaller of it and the input-magnitude LMI's
+        own value (``controller.extra['peak_u']``).  Computed on first
+        access and cached (about 0.3 s).
 
     """
 
@@ -100,6 +109,22 @@ class LMIDesignInfo(SummaryDisplay):
     assumption_41: bool
     choices: dict = field(default_factory=dict)
     gain_findings: list = field(default_factory=list)
+    #: The cached peak and the function that computes it on first access.
+    _peak_u: object = field(default=None, init=False, repr=False, compare=False)
+    _peak_source: object = field(default=None, init=False, repr=False,
+                                 compare=False)
+
+    @property
+    def peak_u(self):
+        """Guaranteed peak :math:`|u_j|` (see the class docstring), cached."""
+        if self._peak_u is None and self._peak_source is not None:
+            self._peak_u = np.asarray(self._peak_source(), dtype=float)
+            self._peak_source = None
+        return self._peak_u
+
+    @peak_u.setter
+    def peak_u(self, value):
+        self._peak_u, self._peak_source = value, None
 
     def rows(self):
         """One record per part of the design: the observer and the controller.
@@ -170,16 +195,21 @@ def observer_disk(model, alpha=OBSERVER_ALPHA):
     return ('disk', -(fastest + alpha) / 2, (fastest - alpha) / 2)
 
 
-def _largest_feasible(solve, alpha_max, explain=True):
+def _largest_feasible(solve, alpha_max, explain=True, descend=False):
     """Solve at `alpha_max`, else bisect the largest feasible rate in [0, alpha_max].
 
     ``solve(alpha)`` returns a result or raises LMIInfeasibleError.  The
     trials use the first solver only, without diagnosis (a successful trial
     is exactly what a plain call returns); only when every trial fails is
-    the rate 0 solved in full, for the fallback solver and the error that
-    names the LMI to relax (with ``explain=False``, when another fallback
-    follows, the trial's error is raised).  Returns
-    ``(result, alpha, how)``.
+    the lowest rate solved in full, for the fallback solver and the error
+    that names the LMI to relax (with ``explain=False``, when another
+    fallback follows, the trial's error is raised).  With `descend` (the
+    input-magnitude design, whose invariance LMI with a residual needs a
+    positive rate and is numerically fragile at tiny ones) the lowest
+    trial is not 0: the rates ``alpha_max / 2^k``, ``k = 1..``
+    :data:`BISECTION_STEPS`, are tried downwards and the bisection
+    continues between the first feasible one and the rate above it.
+    Returns ``(result, alpha, how)``.
     """
     with _trial_solves():
         try:
@@ -187,18 +217,24 @@ def _largest_feasible(solve, alpha_max, explain=True):
         except LMIInfeasibleError:
             pass
         best, lo, hi = None, 0.0, alpha_max
-        for step in range(BISECTION_STEPS + 1):
-            mid = 0.0 if step == 0 else 0.5 * (lo + hi)
+        lows = ([alpha_max / 2 ** k for k in range(1, BISECTION_STEPS + 1)]
+                if descend else [0.0])
+        for low in lows:
+            try:
+                best, lo = solve(low), low
+                break
+            except LMIInfeasibleError:
+                if low == lows[-1] and not explain:
+                    raise
+                hi = low
+        for _ in range(BISECTION_STEPS if best is not None else 0):
+            mid = 0.5 * (lo + hi)
             try:
                 best, lo = solve(mid), mid
             except LMIInfeasibleError:
-                if best is None:        # the rate 0 is infeasible
-                    if not explain:
-                        raise
-                    break
                 hi = mid
     if best is None:
-        return solve(0.0), 0.0, 'bisection'
+        return solve(lows[-1]), lows[-1], 'bisection'
     return best, lo, 'bisection'
 
 
@@ -259,7 +295,7 @@ def _design_observer(model, observer, tau1, alpha, region, hinf_bound,
 
 
 def _design_controller(model, alpha, region, gain_bound, S, Q, outputs,
-                       solver, solver_options):
+                       solver, solver_options, umax=None, x0=None):
     """Controller gains and the settings used (fallbacks for 'auto' settings)."""
     alpha0, auto_alpha = _auto_or(alpha, 'controller_alpha',
                                   CONTROLLER_ALPHA)
@@ -274,13 +310,14 @@ def _design_controller(model, alpha, region, gain_bound, S, Q, outputs,
                 warnings.simplefilter('always')
                 out = design_ftc_controller(
                     model, alpha=a, region=reg, gain_bound=gain_bound, S=S,
-                    Q=Q, outputs=outputs, solver=solver,
+                    Q=Q, outputs=outputs, umax=umax, x0=x0, solver=solver,
                     solver_options=solver_options)
             return out, caught
         try:
             if auto_alpha:
                 (res, caught), used, how = _largest_feasible(
-                    solve, alpha0, explain=k == len(regions) - 1)
+                    solve, alpha0, explain=k == len(regions) - 1,
+                    descend=umax is not None)
             else:
                 (res, caught), used, how = solve(alpha0), alpha0, 'given'
         except LMIInfeasibleError as exc:
@@ -299,8 +336,8 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
                observer_gain_bound=OBSERVER_GAIN_BOUND,
                controller_alpha='auto', controller_region='auto',
                gain_bound=CONTROLLER_GAIN_BOUND, S=None, Q=None, D=None,
-               outputs=None, dt=None, solver=None, solver_options=None,
-               **kwargs):
+               outputs=None, dt=None, umax=None, x0=None, solver=None,
+               solver_options=None, **kwargs):
     r"""Design every loop gain by certified LMIs.
 
     Runs :func:`~ncsftc_control.design.lmi_observer.design_joint_observer` (or,
@@ -358,6 +395,19 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
     dt : float, optional
         Step of the sampled loop the gains are checked for (default
         `tau1`); see :func:`~ncsftc_control.design.checks.sampled_loop_radii`.
+    umax : float or array_like, shape (m,), optional
+        Input magnitudes the actuators can deliver.  With it the controller
+        LMI also keeps the loop's invariant ellipsoid through `x0` (relative
+        to the reference's steady state) inside :math:`|u_j| \le`
+        ``umax[j]``, the reference's feedforward taking its share
+        (docs/lmi.md, "Gains the actuators can deliver"); the guaranteed
+        peak is ``info.peak_u``.  ``None`` (default): the design is
+        unchanged and ``info.peak_u`` is
+        :func:`~ncsftc_control.design.checks.peak_input_bound`.
+    x0 : array_like, shape (n,) or (n+m,), optional
+        Initial plant state (or plant and delay-filter state) of the
+        input-magnitude LMIs; default zero, where the package's scenarios
+        start.
     solver : str, optional
         ``'CLARABEL'`` (default, SCS fallback), ``'SCS'`` or another
         installed SDP solver.
@@ -375,7 +425,11 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
     ------
     LMIInfeasibleError
         If no setting within the fallbacks gives a certified design, or the
-        sampled learning loop is unstable.
+        sampled learning loop is unstable; ``lmi='input_magnitude'`` when
+        `umax` cannot be met.
+    ValueError
+        If `umax` is not positive and finite of shape () or (m,), or `x0`
+        has the wrong size.
 
     Examples
     --------
@@ -394,6 +448,13 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
     tau1 = as_scalar(tau1, 'tau1', positive=True)
     m, p = model.m, model.p
     D = np.zeros((m, p)) if D is None else as_matrix(D, 'D', (m, p))
+    umax = check_umax(umax, m)
+    if x0 is not None:
+        x0 = as_vector(x0, 'x0')
+        if x0.size not in (model.n, aug.nbar):
+            raise ValueError(f"x0 must have n = {model.n} (plant) or n+m = "
+                             f"{aug.nbar} (plant and delay filter) entries; "
+                             f"received {x0.size}")
     for name, alpha, region in (('observer', observer_alpha, observer_region),
                                 ('controller', controller_alpha, controller_region)):
         # numbers and regions named by their argument here; the strings
@@ -408,7 +469,7 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
         observer_gain_bound, solver, solver_options)
     (L2, L3, N, cinfo), cchoice = _design_controller(
         model, controller_alpha, controller_region, gain_bound, S, Q,
-        outputs, solver, solver_options)
+        outputs, solver, solver_options, umax, x0)
     rate = learning_loop_decay_rate(model, L, K1, K2, tau1)
     if not rate > 0:
         raise LMIInfeasibleError(
@@ -419,12 +480,22 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
                          learning_decay_rate=rate,
                          fault_dc_gain=fault_dc_gain(model, L, K1, K2, tau1),
                          assumption_41=bool(aug.assumption_41_holds()),
-                         choices={**ochoice, **cchoice})
+                         choices={**ochoice, **cchoice, 'umax': umax,
+                                  'x0': x0})
     gains = LoopGains(L=L, K1=K1, K2=K2, tau1=tau1, L2=L2, L3=L3, D=D,
                       feedforward=N, S=cinfo.extra['S'], Q=cinfo.extra['Q'],
                       method='lmi', info=info)
     info.gain_findings = warn_extreme_gains(model, gains, dt)
+    info._peak_source = _peak_source(model, gains, x0, cinfo.extra.get('peak_u'))
     return gains
+
+
+def _peak_source(model, gains, x0, lmi_peak):
+    """The function giving ``info.peak_u`` on first access."""
+    def peak():
+        bound = peak_input_bound(model, gains, x0=x0)
+        return bound if lmi_peak is None else np.minimum(bound, lmi_peak)
+    return peak
 
 
 #: Gains of :func:`default_gains`: ``(id(model), tau1) -> (model, gains)``.

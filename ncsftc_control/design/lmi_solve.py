@@ -52,6 +52,7 @@ from scipy.linalg import matrix_balance
 from .._frames import SummaryDisplay, frame, summary_items
 from .._validation import as_matrix, as_scalar
 from ..errors import LMIInfeasibleError
+from .checks import lipschitz_structure
 
 __all__ = ['LMIInfo', 'certify_decay_rate', 'lipschitz_structure']
 
@@ -316,7 +317,8 @@ def _solve_once(build, certify, name, opts, margin):
 def _culprit(build, knobs, solver):
     """The optional constraint whose removal makes the problem feasible."""
     for opt_name in knobs:
-        if opt_name not in ('disk', 'sector', 'gain_bound', 'hinf_bound'):
+        if opt_name not in ('input_magnitude', 'disk', 'sector', 'gain_bound',
+                            'hinf_bound'):
             continue
         try:
             prob, _ = build(1e-6, (opt_name,))
@@ -371,7 +373,10 @@ def _solve_certified(design, build, certify, knobs, solver, solver_options):
         attempts.append(note)
         failed_lmis = failed or failed_lmis
     if failed_lmis:
-        which = failed_lmis[0]
+        # the input-magnitude LMIs, when present and failing, are the ones
+        # to relax: the same design without them is the plain one
+        which = next((f.split('[')[0] for f in failed_lmis
+                      if f.startswith('input_magnitude')), failed_lmis[0])
     else:
         which = ((None if trial else _culprit(build, knobs, solvers[0]))
                  or knobs.get('_main', 'lmi'))
@@ -408,56 +413,6 @@ def _region_blocks(P, M, region, bmat, dual=False):
     return out
 
 
-def lipschitz_structure(aug, n_samples=8, seed=0):
-    r"""Input and output selectors ``(B_g, H)`` of the nonlinearity.
-
-    The rows of :math:`\bar g` that can be nonzero and the states it depends
-    on are read, independently, from the absolute Jacobian of
-    :math:`\bar g` at the origin and at `n_samples` seeded random points;
-    then :math:`\bar g(x) - \bar g(y) = B_g \phi` with
-    :math:`|\phi| \le \gamma |H (x - y)|` (``gamma`` the model's Lipschitz
-    constant: :math:`\phi` holds the nonzero rows of the difference, which
-    depends on the selected states only).  :math:`B_g` has one column per
-    nonzero row, :math:`H` one row per state `g` depends on; the two counts
-    differ in general (``sin(theta)`` entering two rows gives two columns
-    and one row).  Without a nonlinearity (:math:`\gamma = 0`) a single zero
-    column and row are returned.
-
-    Parameters
-    ----------
-    aug : AugmentedModel
-        The augmented model (9).
-    n_samples : int, optional
-        Number of random points besides the origin.
-    seed : int, optional
-        Seed of the random points.
-
-    Returns
-    -------
-    Bg : ndarray, shape (n+m, r)
-        Columns of the identity at the rows of :math:`\bar g` that can be
-        nonzero.
-    H : ndarray, shape (c, n+m)
-        Rows of the identity at the states :math:`\bar g` depends on.
-
-    """
-    nb = aug.nbar
-    model = aug.model
-    if model.gamma == 0 or model._g is None:
-        return np.zeros((nb, 1)), np.zeros((1, nb))
-    rng = np.random.default_rng(seed)
-    jac = np.abs(aug.g_jacobian())
-    for _ in range(n_samples):
-        jac = jac + np.abs(aug.g_jacobian(0.0, rng.normal(size=nb)))
-    rows = np.flatnonzero(jac.max(axis=1) > 0)
-    cols = np.flatnonzero(jac.max(axis=0) > 0)
-    if rows.size == 0 or cols.size == 0:
-        rows = np.arange(model.n)
-        cols = np.arange(model.n)
-    eye = np.eye(nb)
-    return eye[:, rows], eye[cols, :]
-
-
 def _time_scale(aug):
     return float(max(1.0, np.linalg.norm(aug.A, 2)))
 
@@ -488,6 +443,12 @@ def _check_blocks(blocks, margin):
         margins[key + (' (min eig)' if not key.endswith('>0') else '')] = val
         need = margin if key.endswith('>0') else -margin
         if not val >= need:
+            failed.append(key)
+    for key, blk in blocks.get('strict', {}).items():
+        # positive definite by the margin, as the Lyapunov matrices
+        val = _min_eig(blk)
+        margins[key + ' (min eig)'] = val
+        if not val >= margin:
             failed.append(key)
     return margins, failed
 

@@ -26,8 +26,8 @@ from control.exception import ControlMIMONotImplemented
 
 from .._validation import as_matrix, as_scalar, reject_kwargs
 from ..model import check_model, pbh_observable
-from .checks import warn_extreme_gains
-from .gains import LEARNING_PERIOD, LoopGains, sine_exosystem
+from .checks import peak_input_bound, warn_extreme_gains
+from .gains import LEARNING_PERIOD, LazyInfo, LoopGains, sine_exosystem
 
 __all__ = ['place_joint_observer', 'place_state_feedback',
            'fault_matching_gain', 'regulator_feedforward',
@@ -268,8 +268,11 @@ def design_pole_placement(model, *, observer_poles=None, controller_poles=None,
     Returns
     -------
     LoopGains
-        With ``method='pole placement'``; ``info`` holds the poles and the
-        extreme-gain findings (``gain_findings``).
+        With ``method='pole placement'``; ``info`` holds the poles, the
+        extreme-gain findings (``gain_findings``) and ``peak_u``, the
+        guaranteed peak input from the zero state
+        (:func:`~ncsftc_control.design.checks.peak_input_bound`; ``inf``
+        when no quadratic certificate of the Lipschitz loop is found).
 
     """
     reject_kwargs(kwargs)
@@ -290,12 +293,13 @@ def design_pole_placement(model, *, observer_poles=None, controller_poles=None,
     S, Q = default_exosystem(model, S, Q)
     N, _ = regulator_feedforward(model, L2, S, Q, outputs)
     D = np.zeros((m, p)) if D is None else as_matrix(D, 'D', (m, p))
-    info = {'observer_poles': np.asarray(observer_poles),
-            'controller_poles': np.asarray(controller_poles)}
+    info = LazyInfo(observer_poles=np.asarray(observer_poles),
+                    controller_poles=np.asarray(controller_poles))
     gains = LoopGains(L=L, K1=np.eye(l), K2=tau1 * Gamma, tau1=tau1, L2=L2,
                       L3=L3, D=D, feedforward=N, S=S, Q=Q,
                       method='pole placement', info=info)
     info['gain_findings'] = warn_extreme_gains(model, gains, dt)
+    info.add_lazy('peak_u', lambda: peak_input_bound(model, gains))
     return gains
 
 
