@@ -75,7 +75,12 @@ from .design import (
     fault_dc_gain,
     sine_exosystem,
 )
-from .errors import ExtremeGainWarning, LMIInfeasibleError, SimulationDivergedError
+from .errors import (
+    ExtremeGainWarning,
+    LMIInfeasibleError,
+    NetworkDesignError,
+    SimulationDivergedError,
+)
 from .loop import (
     MonteCarloResult,
     create_ncs_iosystem,
@@ -119,7 +124,7 @@ __all__ = [
     'Constant', 'Step', 'Ramp', 'ExponentialApproach', 'Sinusoid', 'Intermittent',
     'case1', 'case2', 'no_fault', 'SinusoidalDisturbance', 'GaussianNoise', 'SCENARIOS',
     # errors
-    'SimulationDivergedError', 'LMIInfeasibleError', 'ExtremeGainWarning',
+    'SimulationDivergedError', 'LMIInfeasibleError', 'NetworkDesignError', 'ExtremeGainWarning',
     'ChainTooLargeError',
     '__version__',
 ]

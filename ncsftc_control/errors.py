@@ -1,7 +1,8 @@
 # errors.py - exceptions raised by the toolbox
 """Exceptions raised by the toolbox."""
 
-__all__ = ['SimulationDivergedError', 'LMIInfeasibleError', 'ExtremeGainWarning']
+__all__ = ['SimulationDivergedError', 'LMIInfeasibleError', 'NetworkDesignError',
+           'ExtremeGainWarning']
 
 
 class SimulationDivergedError(RuntimeError):
@@ -52,6 +53,38 @@ class LMIInfeasibleError(RuntimeError):
         self.lmi = lmi
         self.status = status
         super().__init__(message)
+
+
+class NetworkDesignError(LMIInfeasibleError):
+    """No design certified for the packet channel.
+
+    Raised by :func:`~ncsftc_control.analysis.design_for_network` when no
+    candidate it tried is certified; a subclass of
+    :class:`LMIInfeasibleError`, so code catching that catches this too.
+
+    Parameters
+    ----------
+    message : str
+        What failed and which setting to relax.
+    best_rho : float, optional
+        The smallest spectral radius found over every candidate (``inf``
+        when no candidate could be analysed).
+    tried : list of dict, optional
+        One record per evaluated design (the search history, with each
+        candidate's gains under ``'gains'``).
+    best : dict, optional
+        The record of the candidate with the smallest spectral radius.
+    lmi : str, optional
+        Name of the failed step (default ``'network'``).
+
+    """
+
+    def __init__(self, message, best_rho=float('inf'), tried=(), best=None,
+                 lmi='network'):
+        self.best_rho = float(best_rho)
+        self.tried = list(tried)
+        self.best = best
+        super().__init__(message, lmi=lmi)
 
 
 class ExtremeGainWarning(UserWarning):

@@ -13,7 +13,8 @@
 * :mod:`~ncsftc_control.analysis.netanalysis`: all of it for a loop and a
   network (:func:`analyze_network`, :class:`NetworkAnalysis`);
 * :mod:`~ncsftc_control.analysis.netdesign`: gains certified for the channel
-  (:func:`design_for_network`, :class:`NetworkDesign`) and their file
+  (:func:`design_for_network`, :class:`NetworkDesign`,
+  :class:`NetworkDesignError`) and their file
   (:func:`design_to_dict`, :func:`design_from_dict`).
 """
 
@@ -47,6 +48,7 @@ from .netanalysis import (
 )
 from .netdesign import (
     NetworkDesign,
+    NetworkDesignError,
     design_for_network,
     design_from_dict,
     design_to_dict,
@@ -63,5 +65,6 @@ __all__ = [
     # a loop on a network
     'analyze_network', 'NetworkAnalysis',
     # gains certified for the channel
-    'design_for_network', 'NetworkDesign', 'design_to_dict', 'design_from_dict',
+    'design_for_network', 'NetworkDesign', 'NetworkDesignError', 'design_to_dict',
+    'design_from_dict',
 ]

@@ -26,7 +26,28 @@ from ncsftc_control.loop.batch import simulate_batch
 from ncsftc_control.network import Exponential, NetworkSpec
 
 sys.path.insert(0, str(Path(__file__).parents[1]))  # tests/plants.py
+sys.path.insert(0, str(Path(__file__).parent))
 from plants import two_pendulums  # noqa: E402
+from test_netdesign_any_plant import _random_plant  # noqa: E402
+
+from ncsftc_control.analysis import netdesign  # noqa: E402
+from ncsftc_control.errors import LMIInfeasibleError, NetworkDesignError  # noqa: E402
+
+FAST = NetworkSpec(Exponential(10.0))      # K = 20: each analysis well under a second
+QUICK = {'cost': False, 'lyapunov': False}  # certifying analyses: certificate only
+
+
+def _small(**kw):
+    """A design on a random 2-state plant over Exp(10), warnings off.
+
+    Its starts have rho 0.9887-0.99: feasible for the search target 0.993
+    of ``rho_max = 0.995``.
+    """
+    kw.setdefault('rho_max', 0.995)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        return design_for_network(_random_plant(0, 2, 1, 1, 1, 0.0), FAST,
+                                  outputs=[0], analysis=QUICK, **kw)
 
 
 @pytest.fixture(scope='module')
@@ -37,7 +58,7 @@ def pendulum_design():
         warnings.simplefilter('ignore')
         # the LMI start alone (the optimiser is exercised on the robot in
         # the benchmark; here it would only cost time)
-        des = design_for_network(plant, net, maxfev=0, knobs=({},))
+        des = design_for_network(plant, net, maxfev=0, knobs=({},), analysis=QUICK)
     return plant, net, des
 
 
@@ -110,3 +131,124 @@ def test_bad_arguments():
         design_for_network(robot, NetworkSpec(Exponential(1.0)), weights=[1.0])
     with pytest.raises(TypeError, match='unrecognized keywords'):
         design_for_network(robot, NetworkSpec(Exponential(1.0)), bogus=1)
+
+
+def test_failing_candidates_do_not_lose_the_best(monkeypatch, capsys):
+    # the second and the last evaluation raise as the analysis did on the
+    # VTOL (ArithmeticError) and as a singular solve would (LinAlgError)
+    real = netdesign._Evaluator.__call__
+    calls = []
+
+    def flaky(self, gains, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise ArithmeticError("the stationary second moment diverges")
+        if len(calls) == 6:
+            raise np.linalg.LinAlgError("singular matrix")
+        return real(self, gains, **kw)
+
+    monkeypatch.setattr(netdesign._Evaluator, '__call__', flaky)
+    records, messages = [], []
+    des = _small(knobs=({},), maxfev=5, callback=records.append,
+                 progress=messages.append)
+    search = [r for r in des.history if r['kind'] != 'certify']
+    assert len(calls) == len(search) == 6           # 1 start + 5 optimiser steps
+    assert not search[1]['feasible'] and 'ArithmeticError' in search[1]['reason']
+    assert not search[5]['feasible'] and 'LinAlgError' in search[5]['reason']
+    # the cheapest feasible candidate is the one certified (first tried)
+    feas = [r for r in search if r['feasible']]
+    best = min(feas, key=lambda r: r['cost'])
+    assert des.gains.info['step'] == best['step']
+    np.testing.assert_allclose(des.gains.L2, best['gains'].L2)
+    # an independent analysis of the returned gains on the full chain
+    res = analyze_network(des.model, des.gains, FAST, cost=False, lyapunov=False)
+    assert res.rho <= 0.995 and res.certificate['ok']
+    # one callback record and one message per evaluation, in order
+    assert [r['step'] for r in records] == list(range(len(des.history)))
+    assert len(messages) == len(des.history)
+    assert 'infeasible (analysis failed: ArithmeticError' in messages[1]
+    # the frame lists every design tried, with its verdict
+    df = des.to_dataframe()
+    assert len(df) == len(des.history) and df['feasible'].tolist()[1] is False
+
+
+def test_failing_certification_falls_back_to_the_next_candidate(monkeypatch):
+    real = netdesign.analyze_network
+    calls = []
+
+    def flaky(*args, **kw):
+        calls.append(1)
+        if len(calls) == 1:
+            raise np.linalg.LinAlgError("singular matrix")
+        return real(*args, **kw)
+
+    monkeypatch.setattr(netdesign, 'analyze_network', flaky)
+    des = _small(knobs=({}, {'controller_alpha': 0.5}), maxfev=0)
+    cert = [r for r in des.history if r['kind'] == 'certify']
+    assert len(cert) == 2 and 'LinAlgError' in cert[0]['reason'] and cert[1]['certified']
+    starts = sorted((r for r in des.history if r['kind'] == 'start' and r['feasible']),
+                    key=lambda r: r['cost'])
+    # the cheaper start failed to be analysed: the other one is returned
+    assert cert[0]['of'] == starts[0]['step'] and des.gains.info['step'] == starts[1]['step']
+    np.testing.assert_allclose(des.gains.L2, starts[1]['gains'].L2)
+
+
+def test_no_certified_design_raises_with_every_design_tried():
+    with pytest.raises(NetworkDesignError, match='no design certified') as err:
+        _small(knobs=({}, {'controller_alpha': 0.5}), maxfev=3, rho_max=0.5)
+    exc = err.value
+    assert isinstance(exc, LMIInfeasibleError)      # caught by the older handlers
+    assert len(exc.tried) == 5 and all(r['reason'] for r in exc.tried)
+    assert all(not r['feasible'] for r in exc.tried)
+    rhos = [r['rho'] for r in exc.tried]
+    assert exc.best_rho == min(rhos) > 0.5 and exc.best['rho'] == exc.best_rho
+    # the best rho is that of its gains, by an independent analysis on the
+    # search chain (analyze_network's own eigenvalue solve, no warm start)
+    plant = _random_plant(0, 2, 1, 1, 1, 0.0)
+    rate = 1 / netdesign.age_chain(FAST, model=plant, tail=1e-4).mean_age_s
+    ref = analyze_network(netdesign.effective_rate_model(plant, rate), exc.best['gains'],
+                          FAST, tail=1e-4, cost=False, certificate=False, lyapunov=False)
+    # (the search's solve: ARPACK tol 1e-6 from a 40-step warm start, a few digits)
+    assert exc.best_rho == pytest.approx(ref.rho, rel=1e-4)
+
+
+def test_reference_arguments_reach_the_design():
+    # a constant set-point: S = 0 (q = 1), Yd = Q w; the loop starts w at 0
+    S, Q = np.zeros((1, 1)), np.ones((1, 1))
+    des = _small(knobs=({},), maxfev=0, S=S, Q=Q, w0=[0.0])
+    np.testing.assert_array_equal(des.gains.S, S)
+    np.testing.assert_array_equal(des.gains.Q, Q)
+    np.testing.assert_array_equal(des.history[0]['gains'].S, S)   # the LMI start got it
+    # the feedforward solves the regulator equations for S = 0 by hand:
+    # [Abar Bbar; Cbar 0] [Pi; Gamma] = [0; Q], N = Gamma + L2 Pi
+    aug = des.model.augmented()
+    nb, m = aug.A.shape[0], aug.B.shape[1]
+    M = np.block([[aug.A, aug.B], [aug.C[:1], np.zeros((1, m))]])
+    sol = np.linalg.solve(M, np.concatenate([np.zeros(nb), Q[:, 0]]))
+    N = sol[nb:] + des.gains.L2 @ sol[:nb]
+    np.testing.assert_allclose(des.gains.feedforward[:, 0], N, rtol=1e-8, atol=1e-10)
+    with pytest.raises(ValueError, match="w0: the loop's reference block starts"):
+        _small(knobs=({},), maxfev=0, S=S, Q=Q, w0=[1.0])
+    with pytest.raises(ValueError, match='a design has one reference'):
+        _small(knobs=({'S': S, 'Q': Q},), maxfev=0, S=S, Q=Q)
+    with pytest.raises(ValueError, match='S must be given together with Q'):
+        _small(knobs=({},), maxfev=0, Q=Q)
+
+
+def test_umax_reaches_the_starts_and_bounds_the_steps(monkeypatch):
+    umax = 1e3
+    peaks = []
+
+    def huge_peak(model, gains, **kw):
+        peaks.append(kw)
+        return np.full(model.m, 2 * umax)       # every moved L2 breaks the bound
+
+    monkeypatch.setattr(netdesign, 'peak_input_bound', huge_peak)
+    des = _small(knobs=({},), maxfev=3, umax=umax)
+    start = des.history[0]
+    np.testing.assert_array_equal(start['gains'].info.choices['umax'], [umax])
+    assert start['feasible'] and start['peak_u'] <= [umax]   # the LMI's own bound
+    steps = [r for r in des.history if r['kind'] == 'step']
+    assert len(steps) == 3 and len(peaks) == 3
+    assert all(not r['feasible'] and 'exceeds umax' in r['reason'] for r in steps)
+    assert des.gains.info['step'] == 0 and des.gains.info['umax'] == [umax]
