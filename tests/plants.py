@@ -111,3 +111,41 @@ def cart_pole(lam=2.0, *, linear_gravity=True):
     C = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0]])
     return NCSModel(A, B, C, B.copy(), g=_cart_pole_g(linear_gravity),
                     gamma=gamma, lam=lam, name='cart_pole')
+
+
+# ---------------------------------------------------------------------------
+# the cart-pole as a user writes it: Lagrange's equations as a ct.nlsys
+
+def cart_pole_lagrange_update(t, x, u, params):
+    r"""Lagrange's equations of the cart-pole, the full coupling.
+
+    .. math::
+        \ddot x = \frac{u - b \dot x + m_p \sin\theta (l \dot\theta^2 - g \cos\theta)}
+                       {M + m_p \sin^2\theta}, \qquad
+        \ddot\theta = (g \sin\theta - \ddot x \cos\theta) / l
+
+    (same constants as :func:`cart_pole`); the force enters through the
+    state-dependent input matrix ``[0, 1/D, 0, -cos(theta)/(l D)]``,
+    ``D = M + m_p sin^2(theta)``.  Written on rows of `x`, so it also
+    evaluates a batch of states given as columns.
+    """
+    s, c = np.sin(x[2]), np.cos(x[2])
+    xdd = ((u[0] - CART_DAMP * x[1] + POLE_M * s * (POLE_LEN * x[3] ** 2 - G0 * c))
+           / (CART_M + POLE_M * s ** 2))
+    return np.array([x[1], xdd, x[3], (G0 * s - xdd * c) / POLE_LEN])
+
+
+def cart_pole_lagrange(lam=20.0):
+    """The Lagrange cart-pole imported with ``input_matrix='operating-point'``.
+
+    Box |x| <= 1 m, |x'| <= 1 m/s, |theta| <= 0.3 rad, |theta'| <= 1 rad/s;
+    additive force fault (E = B(0)); cart position and angle measured.
+    """
+    import control as ct
+
+    plant = ct.nlsys(cart_pole_lagrange_update, lambda t, x, u, params: x[[0, 2]],
+                     inputs=['F'], states=['x', 'v', 'theta', 'omega'],
+                     outputs=['x', 'theta'], name='cart_pole_lagrange')
+    E = [[0.0], [1 / CART_M], [0.0], [-1 / (CART_M * POLE_LEN)]]
+    return NCSModel.from_iosystem(plant, E=E, lam=lam, region=[1.0, 1.0, 0.3, 1.0],
+                                  input_matrix='operating-point')

@@ -28,6 +28,7 @@ from .plotting import (
 )
 from .reproduce import (
     CONFIGS,
+    PAPER_RMS_WINDOWS,
     check_targets,
     design_report,
     draw_figures,
@@ -39,6 +40,7 @@ from .reproduce import (
 
 __all__ = [
     'CONFIGS',
+    'PAPER_RMS_WINDOWS',
     'run_config',
     'runs_json',
     'runs_frame',
