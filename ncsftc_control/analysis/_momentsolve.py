@@ -11,6 +11,10 @@ operators: the fallbacks of the stationary moment and the certificate.
 import numpy as np
 from scipy.sparse.linalg import LinearOperator, bicgstab, gmres
 
+#: Steps per window of the fixed point's envelope (longer than the beats of
+#: the complex eigenvalues beside the Perron root).
+_WINDOW = 500
+
 
 def _dense_operator(op):
     r"""Dense :math:`\sum_i P_{ij} A_i \otimes A_i` on the stacked row-major vec(Q_i)."""
@@ -25,51 +29,80 @@ def _dense_operator(op):
     return T
 
 
-def _krylov_solve(apply, B, X0, rtol, budget):
+def _krylov_solve(apply, B, X0, rtol, budget, lift=1):
     r"""Solve :math:`X - \mathcal A(X) = B` on stacked symmetric matrices.
 
     GMRES (restarted every 30 steps at most), then BiCGSTAB if
-    GMRES stalls; `apply` is :math:`\mathcal T` or its adjoint.  Returns the
-    solution and its relative residual.
+    GMRES stalls; `apply` is :math:`\mathcal T` or its adjoint.  With
+    `lift` :math:`L > 1` the same solution is sought from the lifted
+    equation :math:`X - \mathcal A^L(X) = \sum_{k<L} \mathcal A^k(B)`
+    (a polynomial preconditioner: at a small step the eigenvalues of
+    :math:`I - \mathcal A` crowd 0, those of :math:`I - \mathcal A^L` much
+    less, so restarted GMRES stagnates far less).  `budget` counts
+    applications of `apply`.  Returns the solution and the relative
+    residual of the original equation.
     """
     shape = B.shape
 
-    def matvec(v):
+    def sym(v):
         M = v.reshape(shape)
-        M = (M + np.swapaxes(M, 1, 2)) / 2
-        return (M - apply(M)).ravel()
+        return (M + np.swapaxes(M, 1, 2)) / 2
 
-    lin = LinearOperator((B.size,) * 2, matvec=matvec, dtype=float)
+    def power(M):
+        for _ in range(lift):
+            M = apply(M)
+        return M
+
+    def residual(v):
+        M = sym(v)
+        return np.linalg.norm((M - apply(M)).ravel() - B.ravel()) / bn
+
+    rhs, term = B.copy(), B
+    for _ in range(lift - 1):
+        term = apply(term)
+        rhs = rhs + term
+    lin = LinearOperator((B.size,) * 2, matvec=lambda v: (sym(v) - power(sym(v))).ravel(),
+                         dtype=float)
     bn = max(np.linalg.norm(B), 1e-300)
     restart = int(max(5, min(30, 5e7 // B.size, B.size)))
+    steps = max(1, budget // lift)
     x = X0.ravel()
-    best, best_res = x, np.linalg.norm(matvec(x) - B.ravel()) / bn
+    best, best_res = x, residual(x)
     for solver in ('gmres', 'bicgstab'):
         if solver == 'gmres':
-            x, _ = gmres(lin, B.ravel(), x0=best, rtol=rtol, atol=0,
-                         restart=restart, maxiter=max(1, budget // restart))
+            x, _ = gmres(lin, rhs.ravel(), x0=best, rtol=rtol, atol=0,
+                         restart=restart, maxiter=max(1, steps // restart))
         else:
-            x, _ = bicgstab(lin, B.ravel(), x0=best, rtol=rtol, atol=0,
-                            maxiter=max(1, budget // 2))
-        res = np.linalg.norm(matvec(x) - B.ravel()) / bn
+            x, _ = bicgstab(lin, rhs.ravel(), x0=best, rtol=rtol, atol=0,
+                            maxiter=max(1, steps // 2))
+        res = residual(x)
         if np.isfinite(res) and res < best_res:
             best, best_res = x, res
         if best_res <= rtol:
             break
-    X = best.reshape(shape)
-    return (X + np.swapaxes(X, 1, 2)) / 2, float(best_res)
+    return sym(best), float(best_res)
 
 
 def _fixed_point(op, R, Q, tol, maxiter, rho, Cx):
-    """Iterate Q <- T(Q) + R; stop at `tol`, on a stall or when too slow.
+    r"""Iterate Q <- T(Q) + R; stop at `tol`, on a stall or when too slow.
 
-    The contraction per step is measured over the last 100 iterations (the
-    first few hundred of a non-normal operator may grow); the iteration
-    stops early when the measured contraction predicts more than `maxiter`
-    iterations in all, or none (a stall).
+    The increment is recorded every 10 steps.  The contraction per step is
+    measured on its envelope: the largest increment of the last
+    `_WINDOW` steps against the largest of the window before.  A
+    ratio of two single increments is not enough: complex eigenvalues next
+    to the Perron root (a cluster, at a small step) make the increment
+    beat with periods of a few hundred steps, and over a beat it can stay
+    flat or grow although it decays at :math:`\rho` on average (a random
+    2-state loop over ``Exp(10)``: 0.999836 per step measured over 100 steps
+    at a beat, 0.9945 = :math:`\rho` on average).  The iteration stops
+    when the geometric tail predicted by the larger of the two
+    measurements is below `tol`, and gives up (the caller then solves
+    directly) when the envelope stalls or predicts more than `maxiter`
+    iterations in all, once two windows are measured.
     """
     tail, spare = 0.0, np.empty_like(Q)
     hist, it = [], 0
+    blk = _WINDOW // 10
     for it in range(1, maxiter + 1):
         Qn = op(Q, out=spare)
         Qn += R
@@ -96,13 +129,19 @@ def _fixed_point(op, R, Q, tol, maxiter, rho, Cx):
             return Q, it, 0.0, None
         if len(hist) <= 10 or hist[-11] <= 0:
             continue
-        r = (delta / hist[-11]) ** 0.01            # contraction per step
+        r = (delta / hist[-11]) ** 0.01            # contraction per step, last 100
+        env = None
+        if len(hist) >= 2 * blk:                   # contraction of the envelope
+            env = (max(hist[-blk:]) / max(max(hist[-2 * blk:-blk]), 1e-300)) ** (1 / _WINDOW)
+            r = max(r, env)
         if r < 1 and delta * r / (1 - r) <= tol * scale:
             return Q, it, 0.0, None
-        if it >= 500 and r >= 1:
-            return Q, it, 0.0, f'the iteration stalled (contraction {r:.6g} per step)'
-        if it >= 500 and np.log(tol * scale * (1 - r) / delta) / np.log(r) > maxiter - it:
-            return Q, it, 0.0, f'the iteration is slow (contraction {r:.6g} per step)'
+        if env is None:
+            continue
+        if env >= 1:
+            return Q, it, 0.0, f'the iteration stalled (contraction {env:.6g} per step)'
+        if np.log(tol * scale * (1 - env) / delta) / np.log(env) > maxiter - it:
+            return Q, it, 0.0, f'the iteration is slow (contraction {env:.6g} per step)'
     return Q, it, 0.0, f'maxiter={maxiter} reached'
 
 

@@ -554,8 +554,9 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
 
     :math:`\tilde Q` is found by the fixed-point iteration; when it
     converges slowly (:math:`\rho` near 1) or stalls, by a Krylov solve of
-    :math:`(I - \mathcal T)\tilde Q = \tilde R` (GMRES, BiCGSTAB), and by
-    a dense solve for small operators.
+    :math:`(I - \mathcal T^{100})\tilde Q = \sum_{k<100} \mathcal T^k \tilde R`
+    (GMRES, BiCGSTAB; the same solution, polynomially preconditioned), and
+    by a dense solve for small operators.
 
     Parameters
     ----------
@@ -682,7 +683,7 @@ def _solve_stationary(op, R, *, Q0, tol, maxiter, rho, Cx):
         Qk = np.linalg.solve(np.eye(Tm.shape[0]) - Tm, R.ravel()).reshape(R.shape)
         Qk, method = (Qk + np.swapaxes(Qk, 1, 2)) / 2, 'dense'
     else:
-        Qk, _ = _krylov_solve(op, R, Q, tol * 1e-2, max(maxiter, 2000))
+        Qk, _ = _krylov_solve(op, R, Q, tol * 1e-2, max(maxiter, 2000), lift=100)
         method = 'krylov'
     res = _stationary_residual(op, R, Qk)
     if not np.isfinite(res) or res > max(tol, 1e-8):

@@ -190,7 +190,11 @@ class NetworkAnalysis(SummaryDisplay):
 
 
 def _reference_phasors(model, gains, jls):
-    """Phasors of the reference block's outputs (yd, w), grouped by frequency."""
+    """Phasors of the reference block's outputs (yd, w), grouped by frequency.
+
+    The block (:func:`~ncsftc_control.loop.closedloop.loop_blocks`) gives
+    the initial state :math:`w_0` (``gains.loop_w0``) at ``t = 0``.
+    """
     ref = loop_blocks(model, gains, dt=jls.dt)['reference']
     nout = ref.noutputs
     p = model.p
@@ -237,7 +241,9 @@ def stationary_inputs(model, gains, jls, scenario='case2-disturbed', *,
     r"""The persistent exogenous inputs of a scenario, for the stationary cost.
 
     * the reference: the reference block's sinusoids (its exosystem's
-      imaginary eigenvalues);
+      imaginary eigenvalues), from the block's own initial state
+      ``gains.loop_w0`` (``gains.w0`` when set: a set-point ``S = 0``
+      with ``w0 = [0.5]`` is the constant 0.5);
     * the disturbance of the scenario: each sinusoid of a
       :class:`~ncsftc_control.blocks.faults.SinusoidalDisturbance` (its random
       phase does not change the stationary power);
@@ -252,7 +258,8 @@ def stationary_inputs(model, gains, jls, scenario='case2-disturbed', *,
     model : NCSModel
         The model the loop is built with.
     gains : LoopGains
-        Loop gains (the reference exosystem ``S``, ``Q``).
+        Loop gains (the reference exosystem ``S``, ``Q`` and its initial
+        state ``w0``).
     jls : JumpLinearSystem
         The loop as a jump system (from
         :func:`~ncsftc_control.analysis.jumpsystem.loop_jump_system`), whose

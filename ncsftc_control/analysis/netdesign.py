@@ -34,7 +34,7 @@ A mode-dependent LMI synthesis (one Lyapunov matrix per age, 60-130 ages of
 import functools
 import inspect
 import time
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import minimize
@@ -43,10 +43,10 @@ from tqdm.auto import tqdm
 
 from .._frames import SummaryDisplay, describe_value, frame
 from .._validation import as_matrix, as_scalar, as_vector
-from ..design.checks import fault_dc_gain, loop_exosystem_state, peak_input_bound
+from ..design.checks import fault_dc_gain, peak_input_bound
 from ..design.gains import LoopGains
 from ..design.lmi_controller import check_umax
-from ..design.lmi_loop import design_lmi
+from ..design.lmi_loop import _check_design_w0, design_lmi
 from ..design.placement import fault_matching_gain, regulator_feedforward
 from ..errors import LMIInfeasibleError, NetworkDesignError
 from ..model import check_model
@@ -72,7 +72,7 @@ DEFAULT_KNOBS = ({}, {'controller_alpha': 1.0}, {'controller_alpha': 0.75},
 _LMI_KNOBS = frozenset(name for name, par in inspect.signature(design_lmi).parameters.items()
                        if par.kind is par.KEYWORD_ONLY)
 #: Knobs design_for_network sets itself (arguments of its own).
-_OWN_KNOBS = frozenset({'tau1', 'S', 'Q', 'umax', 'x0'})
+_OWN_KNOBS = frozenset({'tau1', 'S', 'Q', 'w0', 'umax', 'x0'})
 #: Keywords of analyze_network a caller may set for the certifying analyses.
 _ANALYSIS_KW = frozenset(inspect.signature(analyze_network).parameters) - {
     'model', 'gains', 'network', 'scenario', 'tail', 'variant', 'certificate'}
@@ -223,9 +223,8 @@ class _Evaluator:
 def _gains_with_L2(model, base, L2, outputs):
     L3 = fault_matching_gain(model, L2)
     N, _ = regulator_feedforward(model, L2, base.S, base.Q, outputs=outputs)
-    return LoopGains(L=base.L, K1=base.K1, K2=base.K2, tau1=base.tau1, L2=L2,
-                     L3=L3, D=base.D, feedforward=N, S=base.S, Q=base.Q,
-                     method='network', info=None)
+    # every other field (observer, learning law, reference and its w0) is the base's
+    return replace(base, L2=L2, L3=L3, feedforward=N, method='network', info=None)
 
 
 class _Search:
@@ -403,9 +402,10 @@ def design_for_network(model, network, *, scenario='case2-disturbed',
         ``ValueError`` (without the arguments, a knob's own ``S``/``Q``
         are used for its start, as before).
     w0 : array_like, shape (q,), optional
-        Initial exosystem state (of the input bound): the loop's reference
-        block starts at :func:`~ncsftc_control.design.checks.loop_exosystem_state`
-        and :class:`LoopGains` carries no other, so another raises ``ValueError``.
+        Initial exosystem state, set as ``w0`` on every candidate's gains
+        (the loop's reference and the exact analysis start there, e.g. the
+        set-point of ``S = 0``) and used by the input bound; default None:
+        :func:`~ncsftc_control.design.gains.loop_exosystem_state`.
     umax : float or array_like, shape (m,), optional
         Input magnitudes the actuators deliver: passed to every start
         (``design_lmi(umax=...)``, the input-magnitude LMI), and every
@@ -546,13 +546,15 @@ def _check_design_args(model, network, rho_max, tau1, weights, maxfev, variant,
     if x0 is not None:
         shared['x0'] = x0 = as_vector(x0, 'x0')
     w0 = _check_w0(w0, S, knobs)
+    if w0 is not None:
+        shared['w0'] = w0
     return {'rho_max': rho_max, 'tau1': tau1, 'weights': weights, 'maxfev': maxfev,
             'knobs': knobs, 'shared': shared, 'umax': umax, 'x0': x0, 'w0': w0}
 
 
 def _check_knob_names(kn, where, own=False):
     unknown = sorted(set(kn) - _LMI_KNOBS - ({'S', 'Q'} if not own else set()))
-    taken = sorted(set(kn) & (_OWN_KNOBS if own else {'tau1'}))
+    taken = sorted(set(kn) & (_OWN_KNOBS if own else {'tau1', 'w0'}))
     if unknown:
         raise TypeError(f"{where}: unrecognized keywords: {unknown} (design_lmi "
                         f"takes {sorted(_LMI_KNOBS)})")
@@ -586,21 +588,10 @@ def _reference(model, S, Q):
 
 
 def _check_w0(w0, S, knobs):
-    """`w0` checked against the initial state of the loop's reference block."""
-    if w0 is None:
-        return None
-    if S is None and any('S' in kn for kn in knobs):
+    """`w0` as a vector of the design's exosystem order (design_lmi's check)."""
+    if w0 is not None and S is None and any('S' in kn for kn in knobs):
         raise ValueError("w0 needs the argument S (the knobs set their own S)")
-    q = 2 if S is None else S.shape[0]
-    w0 = as_vector(w0, 'w0', q)
-    loop_w0 = loop_exosystem_state(q)
-    carried = 'w0' in {f.name for f in fields(LoopGains)}
-    if not carried and not np.allclose(w0, loop_w0, rtol=0, atol=1e-12):
-        raise ValueError(
-            f"w0: the loop's reference block starts the exosystem at "
-            f"{loop_w0.tolist()} (LoopGains carries no initial state), so the "
-            f"design cannot use another; received {w0.tolist()}")
-    return w0
+    return _check_design_w0(w0, S)
 
 
 def _lmi_starts(search, knobs, **design):
@@ -778,8 +769,8 @@ def design_from_dict(data, model):
     Parameters
     ----------
     data : dict
-        With key ``gains`` (L, K1, K2, tau1, L2, L3, D, feedforward, S, Q),
-        optionally ``model_lam``.
+        With key ``gains`` (L, K1, K2, tau1, L2, L3, D, feedforward, S, Q,
+        optionally w0), optionally ``model_lam``.
     model : NCSModel
         The plant.
 

@@ -28,7 +28,7 @@ from scipy.linalg import expm, solve_continuous_lyapunov, solve_sylvester
 from .._validation import as_matrix, as_scalar, as_vector
 from ..errors import ExtremeGainWarning
 from ..model import check_model
-from .gains import _exosystem_modes, loop_exosystem_state, orbit_peak
+from .gains import _exosystem_modes, orbit_peak
 
 __all__ = ['pbh_detectable', 'fault_dc_gain', 'fault_estimate_dc_gain',
            'learning_loop_decay_rate', 'observer_error_eigenvalues',
@@ -614,7 +614,7 @@ def _reference_problem(model, gains, x0, w0):
     L2 = as_matrix(gains.L2, 'gains.L2', (m, nb))
     S = np.asarray(gains.S, dtype=float)
     q = S.shape[0]
-    w0 = loop_exosystem_state(q) if w0 is None else as_vector(w0, 'w0', q)
+    w0 = gains.loop_w0 if w0 is None else as_vector(w0, 'w0', q)
     Pi = _reference_state_map(aug, L2, np.asarray(gains.feedforward), S)
     Gff = np.asarray(gains.feedforward) - L2 @ Pi
     return {'aug': aug, 'L2': L2, 'S': S, 'w0': w0, 'Pi': Pi,
@@ -735,7 +735,8 @@ def peak_input_bound(model, gains, *, x0=None, w0=None):
         :func:`~ncsftc_control.loop.simulate`.
     w0 : array_like, shape (q,), optional
         Initial exosystem state; default that of the loop's reference block
-        (:func:`loop_exosystem_state`).
+        (``gains.loop_w0``: ``gains.w0`` when set, else
+        :func:`~ncsftc_control.design.gains.loop_exosystem_state`).
 
     Returns
     -------

@@ -114,13 +114,31 @@ class LoopGains:
         How the gains were obtained.
     info : object
         Design information (certificates, eigenvalues), method dependent.
+    w0 : ndarray, shape (q,), or None
+        Initial exosystem state of the loop's reference,
+        :math:`Y_d(t) = Q e^{St} w_0`; ``None`` (default): that of
+        :func:`loop_exosystem_state` (``[0, 1]`` for ``q == 2``, zeros
+        otherwise).  :attr:`loop_w0` is the state the loop starts at.
 
     Raises
     ------
     ValueError
         If a field has the wrong shape (the message names the field, the
         expected and the received shape) or is not finite, or `tau1` is
-        not positive.
+        not positive, or `w0` has not ``q`` finite entries.
+
+    Examples
+    --------
+    A constant set-point :math:`Y_d = 0.5` (``S = 0``, ``w0 = [0.5]``):
+
+    >>> import dataclasses
+    >>> import ncsftc_control as nc
+    >>> robot = nc.single_link_robot()
+    >>> gains = nc.design_pole_placement(robot, S=[[0.0]], Q=[[1.0], [0.0]])
+    >>> gains.loop_w0
+    array([0.])
+    >>> dataclasses.replace(gains, w0=[0.5]).loop_w0
+    array([0.5])
 
     """
 
@@ -136,6 +154,7 @@ class LoopGains:
     Q: np.ndarray
     method: str = 'pole placement'
     info: object = field(default=None, repr=False, compare=False)
+    w0: np.ndarray = None
 
     def __post_init__(self):
         arrays = {key: _frozen_array(getattr(self, key), key)
@@ -152,6 +171,11 @@ class LoopGains:
                     f"{arrays['K1'].shape}, L2 rows and S); received shape "
                     f"{arrays[key].shape}")
             object.__setattr__(self, key, arrays[key])
+        if self.w0 is not None:
+            w0 = as_vector(self.w0, 'LoopGains.w0 (initial exosystem state)',
+                           sizes['q'])
+            w0.setflags(write=False)
+            object.__setattr__(self, 'w0', w0)
         tau1 = as_scalar(self.tau1, 'LoopGains.tau1', positive=True)
         object.__setattr__(self, 'tau1', tau1)
         if not isinstance(self.method, str):
@@ -163,6 +187,19 @@ class LoopGains:
         r"""Continuous learning rate :math:`\Gamma = K_2/\tau_1` (K1 = I form)."""
         return self.K2 / self.tau1
 
+    @property
+    def loop_w0(self):
+        """Initial exosystem state the loop starts at: `w0` or the default.
+
+        Returns
+        -------
+        ndarray, shape (q,)
+            ``w0`` when set, else :func:`loop_exosystem_state` of ``q``.
+        """
+        if self.w0 is not None:
+            return np.array(self.w0)
+        return loop_exosystem_state(self.S.shape[0])
+
     def as_dict(self):
         """Return the gains as a dict of nested lists (JSON friendly).
 
@@ -170,7 +207,8 @@ class LoopGains:
         -------
         dict
             ``L, K1, K2, L2, L3, D, feedforward, S, Q, Gamma`` as nested
-            lists, ``tau1`` and ``method``.
+            lists, ``tau1``, ``method`` and ``w0`` (a list, or None for
+            the default initial exosystem state).
 
         """
         out = {}
@@ -179,6 +217,7 @@ class LoopGains:
         out['Gamma'] = self.Gamma.tolist()
         out['tau1'] = float(self.tau1)
         out['method'] = self.method
+        out['w0'] = None if self.w0 is None else self.w0.tolist()
         return out
 
     @classmethod
@@ -189,8 +228,10 @@ class LoopGains:
         ----------
         data : dict
             ``L, K1, K2, tau1, L2, L3, D, feedforward, S, Q`` (nested lists
-            or arrays), optionally ``method`` (default ``'file'``); a
-            ``Gamma`` entry is ignored (it is ``K2 / tau1``).
+            or arrays), optionally ``method`` (default ``'file'``) and
+            ``w0`` (absent or None: the default initial exosystem state,
+            as files written before it existed); a ``Gamma`` entry is
+            ignored (it is ``K2 / tau1``).
         model : NCSModel, optional
             The plant the gains are for: the shapes of ``L, K1, K2, L2, L3,
             D`` are then checked against its sizes.
@@ -204,7 +245,8 @@ class LoopGains:
         ------
         ValueError
             If a key is missing, or a gain has the wrong shape or is not
-            finite (the message names the key).
+            finite, or ``w0`` has not ``q`` finite entries (the message
+            names the key).
 
         Examples
         --------
@@ -226,8 +268,9 @@ class LoopGains:
             arr.update(_exosystem_arrays(arr, model.m, model.p))
         elif arr['S'].size == 0:
             arr['S'] = arr['S'].reshape(0, 0)     # an exosystem of order 0
+        w0 = data.get('w0')
         return cls(tau1=float(data['tau1']), method=str(data.get('method', 'file')),
-                   **arr)
+                   w0=None if w0 is None else np.array(w0, dtype=float), **arr)
 
 
 def sine_exosystem(omega=1.0):

@@ -62,7 +62,7 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
                           region=CONTROLLER_REGION,
                           gain_bound=CONTROLLER_GAIN_BOUND, hinf_bound=None,
                           S=None, Q=None,
-                          outputs=None, umax=None, x0=None, solver=None,
+                          outputs=None, umax=None, x0=None, w0=None, solver=None,
                           solver_options=None, **kwargs):
     r"""FTC state feedback :math:`L_2` by the bounded real lemma, corrected.
 
@@ -128,6 +128,10 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
     x0 : array_like, shape (n,) or (n+m,), optional
         Initial plant state (or plant and delay-filter state) of the
         input-magnitude LMIs; default zero (the scenarios' start).
+    w0 : array_like, shape (q,), optional
+        Initial exosystem state of the input-magnitude LMIs; default
+        :func:`~ncsftc_control.design.gains.loop_exosystem_state`, where
+        the loop's reference block starts without ``LoopGains.w0``.
     solver : str, optional
         The cvxpy solver, as for :func:`design_lipschitz_observer`.
     solver_options : dict, optional
@@ -185,7 +189,7 @@ def design_ftc_controller(model, *, alpha=CONTROLLER_ALPHA,
     data = _controller_data(aug, alpha, reg)
     if umax is not None:
         data['umax'] = _input_magnitude_data(aug, data, umax, x0, S, Q,
-                                             outputs)
+                                             outputs, w0)
         if not data['umax']['trivial']:
             data['umax']['q'] = _ellipsoid_scale(data, solver, solver_options)
     knobs = {'_main': 'controller_brl',
@@ -284,13 +288,14 @@ def check_umax(umax, m):
     return arr
 
 
-def _input_magnitude_data(aug, data, umax, x0, S, Q, outputs):
+def _input_magnitude_data(aug, data, umax, x0, S, Q, outputs, w0=None):
     """Feedback share, initial offset and residual of the umax LMIs."""
     model = aug.model
     # the regulator's Pi and Gff do not depend on L2 (N = Gff + L2 Pi)
     Gff, Pi = regulator_feedforward(model, np.zeros((model.m, aug.nbar)),
                                     S, Q, outputs)
-    w0 = loop_exosystem_state(S.shape[0])
+    w0 = (loop_exosystem_state(S.shape[0]) if w0 is None
+          else as_vector(w0, 'w0', S.shape[0]))
     ff = orbit_peak(Gff, S, w0)
     ub = umax - ff
     if not np.all(ub > 0):

@@ -294,8 +294,18 @@ def _design_observer(model, observer, tau1, alpha, region, hinf_bound,
     raise error
 
 
+
+
+def _check_design_w0(w0, S):
+    """`w0` of design_lmi as a vector of the exosystem's order, or None."""
+    if w0 is None:
+        return None
+    q = 2 if S is None else as_matrix(S, 'S').shape[0]
+    return as_vector(w0, 'w0 (initial exosystem state)', q)
+
+
 def _design_controller(model, alpha, region, gain_bound, S, Q, outputs,
-                       solver, solver_options, umax=None, x0=None):
+                       solver, solver_options, umax=None, x0=None, w0=None):
     """Controller gains and the settings used (fallbacks for 'auto' settings)."""
     alpha0, auto_alpha = _auto_or(alpha, 'controller_alpha',
                                   CONTROLLER_ALPHA)
@@ -311,7 +321,7 @@ def _design_controller(model, alpha, region, gain_bound, S, Q, outputs,
                 out = design_ftc_controller(
                     model, alpha=a, region=reg, gain_bound=gain_bound, S=S,
                     Q=Q, outputs=outputs, umax=umax, x0=x0, solver=solver,
-                    solver_options=solver_options)
+                    solver_options=solver_options, w0=w0)
             return out, caught
         try:
             if auto_alpha:
@@ -336,8 +346,8 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
                observer_gain_bound=OBSERVER_GAIN_BOUND,
                controller_alpha='auto', controller_region='auto',
                gain_bound=CONTROLLER_GAIN_BOUND, S=None, Q=None, D=None,
-               outputs=None, dt=None, umax=None, x0=None, solver=None,
-               solver_options=None, **kwargs):
+               outputs=None, dt=None, umax=None, x0=None, w0=None,
+               solver=None, solver_options=None, **kwargs):
     r"""Design every loop gain by certified LMIs.
 
     Runs :func:`~ncsftc_control.design.lmi_observer.design_joint_observer` (or,
@@ -408,6 +418,11 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
         Initial plant state (or plant and delay-filter state) of the
         input-magnitude LMIs; default zero, where the package's scenarios
         start.
+    w0 : array_like, shape (q,), optional
+        Initial exosystem state of the reference, stored as ``gains.w0``
+        (the loop's reference starts there, and ``info.peak_u`` uses it);
+        default None: ``[0, 1]`` for ``q = 2``, zeros otherwise
+        (:func:`~ncsftc_control.design.gains.loop_exosystem_state`).
     solver : str, optional
         ``'CLARABEL'`` (default, SCS fallback), ``'SCS'`` or another
         installed SDP solver.
@@ -429,7 +444,7 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
         `umax` cannot be met.
     ValueError
         If `umax` is not positive and finite of shape () or (m,), or `x0`
-        has the wrong size.
+        or `w0` has the wrong size.
 
     Examples
     --------
@@ -455,6 +470,7 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
             raise ValueError(f"x0 must have n = {model.n} (plant) or n+m = "
                              f"{aug.nbar} (plant and delay filter) entries; "
                              f"received {x0.size}")
+    w0 = _check_design_w0(w0, S)
     for name, alpha, region in (('observer', observer_alpha, observer_region),
                                 ('controller', controller_alpha, controller_region)):
         # numbers and regions named by their argument here; the strings
@@ -469,7 +485,7 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
         observer_gain_bound, solver, solver_options)
     (L2, L3, N, cinfo), cchoice = _design_controller(
         model, controller_alpha, controller_region, gain_bound, S, Q,
-        outputs, solver, solver_options, umax, x0)
+        outputs, solver, solver_options, umax, x0, w0)
     rate = learning_loop_decay_rate(model, L, K1, K2, tau1)
     if not rate > 0:
         raise LMIInfeasibleError(
@@ -481,10 +497,10 @@ def design_lmi(model, *, tau1=LEARNING_PERIOD, observer='joint',
                          fault_dc_gain=fault_dc_gain(model, L, K1, K2, tau1),
                          assumption_41=bool(aug.assumption_41_holds()),
                          choices={**ochoice, **cchoice, 'umax': umax,
-                                  'x0': x0})
+                                  'x0': x0, 'w0': w0})
     gains = LoopGains(L=L, K1=K1, K2=K2, tau1=tau1, L2=L2, L3=L3, D=D,
                       feedforward=N, S=cinfo.extra['S'], Q=cinfo.extra['Q'],
-                      method='lmi', info=info)
+                      method='lmi', info=info, w0=w0)
     info.gain_findings = warn_extreme_gains(model, gains, dt)
     info._peak_source = _peak_source(model, gains, x0, cinfo.extra.get('peak_u'))
     return gains

@@ -66,7 +66,9 @@ def loop_blocks(model, gains, *, dt=0, tau1=None, compensation=True,
     Returns
     -------
     dict
-        ``plant``, ``observer``, ``controller`` and ``reference`` blocks.
+        ``plant``, ``observer``, ``controller`` and ``reference`` blocks;
+        the reference starts its exosystem at ``gains.loop_w0`` (the
+        gains' ``w0`` when set).
 
     """
     check_model(model)
@@ -81,11 +83,11 @@ def loop_blocks(model, gains, *, dt=0, tau1=None, compensation=True,
     observer = create_learning_observer_iosystem(
         model, gains.L, gains.K1, K2, tau1, dt=dt)
     S, Q = default_exosystem(model, gains.S, gains.Q)
-    w0 = np.array([0.0, 1.0]) if S.shape == (2, 2) else None
-    reference = create_reference_iosystem(
-        None if _is_default_sine(S, Q) else S,
-        None if _is_default_sine(S, Q) else Q,
-        None if _is_default_sine(S, Q) else w0)
+    w0 = gains.loop_w0        # gains.w0, or [0, 1] for q = 2, zeros otherwise
+    if _is_default_sine(S, Q) and np.array_equal(w0, [0.0, 1.0]):
+        reference = create_reference_iosystem()   # Yd = [sin t, cos t]
+    else:
+        reference = create_reference_iosystem(S, Q, w0)
     if not isinstance(compensation, (bool, np.bool_)):
         raise TypeError("compensation must be True or False; received "
                         f"{compensation!r}")

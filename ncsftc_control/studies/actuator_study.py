@@ -194,7 +194,7 @@ def hovercraft_loop(variant='qp', *, faults=None, limits=None, gains=None,
     gains = hovercraft_gains() if gains is None else gains
     limits = hovercraft_limits() if limits is None else limits
     faults = hovercraft_faults() if faults is None else faults
-    reference = create_reference_iosystem(gains.S, gains.Q, [0.0, 1.0])
+    reference = create_reference_iosystem(gains.S, gains.Q, gains.loop_w0)
     exo = create_fault_iosystem(3, [no_fault()] * 3)
     plant = create_plant_iosystem(
         full, dt=dt, inputs=[f'za[{k}]' for k in range(4)]

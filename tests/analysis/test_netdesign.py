@@ -227,8 +227,10 @@ def test_reference_arguments_reach_the_design():
     sol = np.linalg.solve(M, np.concatenate([np.zeros(nb), Q[:, 0]]))
     N = sol[nb:] + des.gains.L2 @ sol[:nb]
     np.testing.assert_allclose(des.gains.feedforward[:, 0], N, rtol=1e-8, atol=1e-10)
-    with pytest.raises(ValueError, match="w0: the loop's reference block starts"):
-        _small(knobs=({},), maxfev=0, S=S, Q=Q, w0=[1.0])
+    with pytest.raises(ValueError, match=r"w0 \(initial exosystem state\) must have length 1"):
+        _small(knobs=({},), maxfev=0, S=S, Q=Q, w0=[1.0, 0.0])
+    with pytest.raises(TypeError, match=r"\['w0'\] are arguments of design_for_network"):
+        _small(knobs=({'w0': [1.0]},), maxfev=0, S=S, Q=Q)
     with pytest.raises(ValueError, match='a design has one reference'):
         _small(knobs=({'S': S, 'Q': Q},), maxfev=0, S=S, Q=Q)
     with pytest.raises(ValueError, match='S must be given together with Q'):
