@@ -9,6 +9,7 @@ scalar jump system.  Models are seeded random jump systems of several sizes.
 import numpy as np
 import pytest
 
+from ncsftc_control.analysis import _momentsolve
 from ncsftc_control.analysis.jumpsystem import JumpLinearSystem
 from ncsftc_control.analysis.msanalysis import (
     MomentOperator,
@@ -221,3 +222,31 @@ def test_lyapunov_exponent_against_independent_product_simulation():
         per.append(tot / 20000)
     ref, ref_se = np.mean(per), np.std(per, ddof=1) / 4
     assert abs(le - ref) < 5 * np.hypot(se, ref_se)
+
+
+def test_fixed_point_sees_through_transient_growth():
+    # Q <- M Q + R with M a Jordan block (rho = 0.995, off-diagonal 1): the
+    # increment M^k R grows like k 0.995^k for 200 steps before it decays,
+    # as the increments of a non-normal moment operator can.  Reference:
+    # the exact solution of (I - M) Q = R by numpy.  A 100-step contraction
+    # window sees growth and gives up (checked below with that window); the
+    # module's envelope over two 500-step windows must converge instead.
+    M = np.array([[0.995, 1.0], [0.0, 0.995]])
+    R = np.array([0.0, 1.0])
+    ref = np.linalg.solve(np.eye(2) - M, R)
+
+    def op(Q, out=None):
+        out = np.empty_like(Q) if out is None else out
+        out[...] = M @ Q
+        return out
+
+    Q, it, _, why = _momentsolve._fixed_point(op, R, np.zeros(2), 1e-10, 50000, None, None)
+    assert why is None and it < 50000
+    np.testing.assert_allclose(Q, ref, rtol=1e-8)
+    short = pytest.MonkeyPatch()
+    short.setattr(_momentsolve, '_WINDOW', 100)
+    try:
+        _, _, _, why = _momentsolve._fixed_point(op, R, np.zeros(2), 1e-10, 50000, None, None)
+    finally:
+        short.undo()
+    assert why is not None and 'stalled' in why
