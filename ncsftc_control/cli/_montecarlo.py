@@ -78,6 +78,9 @@ def _cmd_montecarlo(args):
     if args.scenario in ('loe', 'stuck') or args.limits is not None:
         return _cmd_montecarlo_actuators(args, model, _loop_gains(args, model, gains),
                                          net)
+    if args.scheduler is not None and args.workers not in (None, 1):
+        raise _UsageError("argument --workers: local worker processes exclude "
+                          f"--scheduler; received --workers {args.workers}")
     client = _connect('montecarlo', args.scheduler)
     try:
         gains = _loop_gains(args, model, gains)
@@ -87,6 +90,8 @@ def _cmd_montecarlo(args):
         res = run_monte_carlo([case], runs=args.runs, seed=args.seed,
                               duration=args.duration, dt=args.dt,
                               scheduler=client,
+                              workers=args.workers if client is None else None,
+                              chunk_size=args.chunk_size,
                               progress=not args.no_progress,
                               windows=_rms_windows(args),
                               tracking_tol=tol)

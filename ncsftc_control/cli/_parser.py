@@ -191,6 +191,13 @@ def _add_montecarlo(sub):
     mc.add_argument('--scheduler', metavar='ADDRESS', type=_scheduler_address,
                     help='dask.distributed scheduler [scheme://]host:port '
                          '(default: in-process)')
+    mc.add_argument('--workers', type=_positive_int, default=None, metavar='N',
+                    help='local worker processes (default: every core; 1: '
+                         'in-process); the results do not depend on it')
+    mc.add_argument('--chunk-size', type=_positive_int, default=100,
+                    metavar='RUNS',
+                    help='runs simulated together per task (default 100, as '
+                         'run_monte_carlo)')
     mc.add_argument('--duration', type=_positive_float, default=100.0)
     mc.add_argument('--dt', type=_positive_float, default=0.01,
                     help='sample time, a divisor of --tau1 (default 0.01)')

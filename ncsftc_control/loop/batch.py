@@ -50,7 +50,8 @@ from .metrics import (
     steady_rms_key,
     tracks,
 )
-from .simulation import compute_metrics, signal_block, simulate, time_vector
+from .simulation import signal_block, simulate, time_vector
+from .streaming import StreamingMetrics
 
 __all__ = ['simulate_batch', 'simulate_interconnect', 'BatchResult',
            'run_seeds', 'mark_batched', 'SIGNALS', 'BLOCKS']
@@ -248,6 +249,10 @@ class BatchResult:
     tracking_tol : ndarray, shape (R, p) or None
         The tolerance per run and output (NaN for a diverged run under the
         default tolerance).
+    bands : dict or None
+        With ``simulate_batch(bands=k)``: ``t`` (every k-th sample time) and
+        arrays (R, samples) ``track_err`` (``y[0] - yd[0]``) and ``fhat``
+        (the first fault estimate).
     """
 
     t: np.ndarray
@@ -263,6 +268,7 @@ class BatchResult:
     wall_s: float = 0.0
     tracking: np.ndarray = None
     tracking_tol: np.ndarray = None
+    bands: dict = None
 
     @property
     def stable_fraction(self):
@@ -345,7 +351,7 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
                    compensation=True, divergence_bound=1e6,
                    store=('y', 'fhat', 'u'), metrics=True, chunk_size=256,
                    progress=None, fault=None, windows=None, tracking_tol=None,
-                   **blocks):
+                   bands=None, **blocks):
     r"""Simulate many runs of a sampled loop at once.
 
     Parameters
@@ -373,11 +379,19 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
     divergence_bound : float, optional
         State-norm bound of the plant.
     store : sequence of str, optional
-        Signals to keep (of :data:`SIGNALS`); () keeps none.
+        Signals to keep (of :data:`SIGNALS`); () or None keeps none.  The
+        metrics and bands do not need them: they are computed as the runs
+        go (:class:`~ncsftc_control.loop.streaming.StreamingMetrics`), so
+        memory does not grow with `duration` unless signals are stored.
     metrics : bool, optional
-        Compute each run's metrics (as :func:`run_scenario` does).
+        Compute each run's metrics (as :func:`run_scenario` does): those of
+        :func:`~ncsftc_control.loop.simulation.compute_metrics` on the run's
+        samples before its divergence step, bit for bit, except, for a model
+        with one output, the RMS of a window that a divergence cuts (equal to
+        about 1e-16 relative, see
+        :class:`~ncsftc_control.loop.streaming.StreamingMetrics`).
     chunk_size : int, optional
-        Runs simulated together (memory about 50 kB per run and 10 s).
+        Runs simulated together.
     progress : callable, optional
         Called with the number of runs finished after each chunk.
     fault : str, FaultProfile or list of FaultProfile, optional
@@ -393,6 +407,11 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
         default :func:`~ncsftc_control.loop.metrics.default_tracking_tol`
         (10 % of each reference's amplitude over the steady window, at least
         1 % of the output's range over the unit box of states).
+    bands : int, optional
+        Keep every `bands`-th sample of the tracking error of the first
+        output, ``y[0] - yd[0]``, and of the first fault estimate in
+        :attr:`BatchResult.bands` (``t``, ``track_err`` and ``fhat`` of shape
+        (R, samples); nan after a run diverges).  Default None: no bands.
     **blocks : InputOutputSystem, optional
         Replacements of the loop's ``plant``, ``delay``, ``observer``,
         ``controller``, ``reference`` or ``exogenous`` block, as in
@@ -422,6 +441,25 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
     >>> res.stable_fraction, res.tracking_fraction
     (1.0, 0.0)
     """
+    return _simulate(model, runs=runs, seed=seed, scenario=scenario,
+                     gains=gains, network=network, duration=duration, dt=dt,
+                     compensation=compensation,
+                     divergence_bound=divergence_bound, store=store,
+                     metrics=metrics, chunk_size=chunk_size, progress=progress,
+                     fault=fault, windows=windows, tracking_tol=tracking_tol,
+                     bands=bands, blocks=blocks)
+
+
+def _simulate(model, *, runs, seed, scenario, gains, network, duration, dt,
+              compensation, divergence_bound, store, metrics, chunk_size,
+              progress, fault, windows, tracking_tol, bands, blocks,
+              metric_duration=None, profiles=None):
+    """Run :func:`simulate_batch`.
+
+    `metric_duration` (default ``T[-1] - T[0]``) is the duration the
+    metrics' default windows derive from, `profiles` the fault profiles
+    whose change times the metrics use.
+    """
     t_start = time.perf_counter()
     model, gains, network, dt = _check_common(model, gains, scenario,
                                               network, dt, blocks)
@@ -434,13 +472,15 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
             raise ValueError("runs must be a positive count or a 1-D sequence "
                              f"of run indices >= 0; received {runs!r}")
     seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
-    store = tuple(store)
+    store = () if store is None else tuple(store)
     for name in store:
         if name not in SIGNALS:
             raise ValueError(f"store must list names of {list(SIGNALS)}; "
                              f"received {name!r}")
     chunk_size = as_scalar(chunk_size, 'chunk_size', integer=True,
                            positive=True)
+    if bands is not None:
+        bands = as_scalar(bands, 'bands', integer=True, positive=True)
     if progress is not None and not callable(progress):
         raise TypeError("progress must be None or a callable taking the "
                         f"number of runs finished; received {progress!r}")
@@ -462,39 +502,49 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
                       diverged_at=np.full(R, np.nan),
                       simulated_s=np.zeros(R),
                       diverged_norm=np.full(R, np.nan))
-    profiles = (scenario_exogenous(model, scenario, 0)['fault'] if fault is None
-                else _as_profiles(fault, model.l))
+    if profiles is None:
+        profiles = (scenario_exogenous(model, scenario, 0)['fault']
+                    if fault is None else _as_profiles(fault, model.l))
     changes = fault_change_times(profiles)
     per_channel = [sorted(float(c) for c in prof.change_times) for prof in profiles]
     sizes = {'y': model.p, 'yd': model.p, 'f': model.l, 'fhat': model.l,
              'u': model.m, 'z': model.m}
-    kept = tuple(dict.fromkeys(store + (('y', 'yd', 'f', 'fhat', 'u')
-                                        if metrics else ())))
+    need = (('y', 'yd', 'f', 'fhat', 'u') if metrics else ()) \
+        + (('y', 'yd', 'fhat') if bands is not None else ())
+    kept = tuple(dict.fromkeys(store + need))
     labels = [f'{s}[{i}]' for s in kept for i in range(sizes[s])]
     for name in store:
         res.signals[name] = np.full((R, sizes[name], T.size), np.nan)
+    if bands is not None:
+        tb = T[::bands]
+        res.bands = {'t': tb, 'track_err': np.full((R, tb.size), np.nan),
+                     'fhat': np.full((R, tb.size), np.nan)}
+    ranges = output_ranges(model) if metrics else None
     for start in range(0, R, chunk_size):
         sel = slice(start, min(R, start + chunk_size))
+        nrun = sel.stop - sel.start
         clsys = _loop(model, gains, scenario, network, dt, compensation, fault,
                       seed, runs[sel], blocks, outputs=labels)
-        rec, kdiv, norms = _step_batch(clsys, T, sel.stop - sel.start, bound)
+        stream = (StreamingMetrics(
+            T, nrun, (model.p, model.l, model.m), changes, per_channel,
+            windows=windows, duration=(float(T[-1] - T[0])
+                                       if metric_duration is None
+                                       else metric_duration),
+            block=_BLOCK) if metrics else None)
+        sink = _Sink(res, sel, kept, sizes, store, bands, stream, T.size)
+        _, kdiv, norms = _step_batch(clsys, T, nrun, bound, sink=sink,
+                                     block=_BLOCK)
         res.diverged_norm[sel] = norms
         res.diverged[sel] = kdiv >= 0
         res.diverged_at[sel] = np.where(kdiv >= 0, T[np.maximum(kdiv, 0)],
                                         np.nan)
         res.simulated_s[sel] = np.where(kdiv >= 0, T[np.maximum(kdiv, 0)],
                                         T[-1])
-        out, row = {}, 0
-        for name in kept:
-            out[name] = rec[:, row:row + sizes[name]]
-            row += sizes[name]
-        for name in store:
-            res.signals[name][sel] = out[name]
         if metrics:
-            _chunk_metrics(res, T, out, kdiv, changes, per_channel, windows,
-                           output_ranges(model), tracking_tol)
+            _chunk_metrics(res, stream, _ends(kdiv, T.size), kdiv >= 0,
+                           ranges, tracking_tol)
         if progress is not None:
-            progress(sel.stop - sel.start)
+            progress(nrun)
     if metrics:
         res.tracking = np.array(res.tracking, dtype=bool)
         res.tracking_tol = np.array(res.tracking_tol, dtype=float)
@@ -502,35 +552,72 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
     return res
 
 
-def _chunk_metrics(res, T, out, kdiv, changes, per_channel, windows, ranges,
-                   tracking_tol):
+#: Samples per block of the step loop's outputs (their memory: this many
+#: samples of every output, per run of a chunk).
+_BLOCK = 512
+
+
+def _ends(kdiv, n):
+    """Each run's end: the samples its metrics see.
+
+    Those before the divergence step, at least 2; all `n` for a run that
+    did not diverge.
+    """
+    return np.where(kdiv >= 0, np.maximum(kdiv, 2), n)
+
+
+class _Sink:
+    """Takes the step loop's blocks: stored signals, decimated bands, metrics."""
+
+    def __init__(self, res, sel, kept, sizes, store, bands, stream, n):
+        self.res, self.sel, self.store = res, sel, store
+        self.bands, self.stream, self.n = bands, stream, n
+        self.rows, row = {}, 0
+        for name in kept:
+            self.rows[name] = slice(row, row + sizes[name])
+            row += sizes[name]
+
+    def __call__(self, k0, rec, kdiv):
+        k = rec.shape[0]
+        out = {name: rec[:, rows] for name, rows in self.rows.items()}
+        for name in self.store:
+            self.res.signals[name][self.sel, :, k0:k0 + k] = \
+                np.transpose(out[name], (2, 1, 0))
+        if self.bands is not None:
+            first = -(-k0 // self.bands) * self.bands
+            if first < k0 + k:
+                b = self.res.bands
+                cols = slice(first // self.bands,
+                             (k0 + k - 1) // self.bands + 1)
+                pick = slice(first - k0, k, self.bands)
+                b['track_err'][self.sel, cols] = \
+                    (out['y'][pick, 0] - out['yd'][pick, 0]).T
+                b['fhat'][self.sel, cols] = out['fhat'][pick, 0].T
+        if self.stream is not None:
+            self.stream.update(k0, out['y'], out['yd'], out['f'], out['fhat'],
+                               out['u'], _ends(kdiv, self.n))
+
+
+def _chunk_metrics(res, stream, ends, diverged, ranges, tracking_tol):
     """Append the metrics and tracking decision of each run of a chunk to `res`.
 
-    A diverged run is measured on the samples before its divergence step.
-    The decisions are collected in ``res.tracking`` and
+    A diverged run is measured on the samples before its divergence step
+    (at least 2).  The decisions are collected in ``res.tracking`` and
     ``res.tracking_tol`` as lists (:func:`simulate_batch` makes them arrays).
     """
     if res.tracking is None:
         res.tracking, res.tracking_tol = [], []
-    for j in range(kdiv.size):
-        k = kdiv[j]
-        if k >= 0:
-            nk = int(np.sum(T < T[k])) if np.any(T < T[k]) else 2
-        else:
-            nk = T.size
-        sig = {s: out[s][j][:, :nk] for s in ('y', 'yd', 'f', 'fhat', 'u')}
-        metrics = compute_metrics(
-            T[:nk], sig['y'], sig['yd'], sig['f'], sig['fhat'], sig['u'],
-            changes, k >= 0, windows=windows, duration=float(T[-1] - T[0]),
-            changes_per_channel=per_channel)
+    for j in range(ends.size):
+        metrics = stream.metrics(j, ends[j], bool(diverged[j]))
         res.metrics.append(metrics)
-        decision = run_tracking(metrics, T[:nk], sig['yd'], ranges, k >= 0,
-                                tracking_tol)
+        decision = run_tracking(metrics, None, None, ranges, bool(diverged[j]),
+                                tracking_tol,
+                                amplitudes=stream.amplitudes(j, ends[j]))
         res.tracking.append(decision['tracking'])
         res.tracking_tol.append(decision['tracking_tol'])
 
 
-def _step_batch(clsys, T, R, bound):
+def _step_batch(clsys, T, R, bound, sink=None, block=512):
     """Step the loop `clsys` (built for R runs) over `T`.
 
     Returns the outputs, shape (R, noutputs, N), nan at and after a run's
@@ -540,15 +627,31 @@ def _step_batch(clsys, T, R, bound):
     block applies to one run) fails, or, in a loop whose plant declares no
     test, where a state is not finite; its state is then held at zero so it
     cannot overflow while the others run.
+
+    With a `sink`, the outputs are not kept: every `block` steps (and at the
+    end) ``sink(k0, rec, kdiv)`` receives the samples ``k0 ..`` of the block,
+    ``rec`` of shape (samples, noutputs, R) with nan at and after a run's
+    divergence, and the divergence steps so far; the outputs returned are
+    None.  If every run diverges, the last block ends with the step where
+    the last one did (all nan).
     """
     _compat.update_params(clsys, {'plant_divergence_bound': float(bound)})
     ev = LoopEvaluator(clsys, runs=R)
     X = np.zeros((ev.nstates, R))
-    rec = np.empty((T.size, clsys.noutputs, R))
+    B = T.size if sink is None else max(1, min(int(block), T.size))
+    rec = np.empty((B, clsys.noutputs, R))
     kdiv = np.full(R, -1, dtype=np.int64)
     norms = np.full(R, np.nan)
     tested = bool(ev.state_norms(T[0], X))
     dead = None                      # runs already stopped (None: none yet)
+
+    def flush(k0, n):
+        part = rec[:n]
+        for j in np.flatnonzero(kdiv >= 0):
+            part[max(0, kdiv[j] - k0):, :, j] = np.nan
+        sink(k0, part, kdiv)
+
+    k0 = 0
     with np.errstate(over='ignore', invalid='ignore'):
         for k, t in enumerate(T):
             # The plant's test (a norm that is not finite fails it too); a
@@ -570,10 +673,20 @@ def _step_batch(clsys, T, R, bound):
                 norms[bad] = nrm_k[bad]
                 dead = bad if dead is None else dead | bad
                 if dead.all():
+                    if sink is not None:
+                        flush(k0, k - k0 + 1)        # through step k, all nan
+                        k0 = T.size
                     break
             if dead is not None:
                 X[:, dead] = 0.0
-            rec[k], X = ev.step(t, X)
+            rec[k - k0], X = ev.step(t, X)
+            if sink is not None and k - k0 + 1 == B:
+                flush(k0, B)
+                k0 = k + 1
+    if sink is not None:
+        if k0 < T.size:
+            flush(k0, T.size - k0)
+        return None, kdiv, norms
     rec = np.transpose(rec, (2, 1, 0))
     for j in np.flatnonzero(kdiv >= 0):
         rec[j, :, kdiv[j]:] = np.nan

@@ -32,6 +32,7 @@ reference's amplitude; for a constant set-point, its magnitude), at least
 import numpy as np
 
 from .._validation import as_scalar, as_vector
+from ._sums import _rms, _sample_sum, _segment_bounds, _SegmentSettling, _window_mean
 
 __all__ = ['flatten_metrics', 'fault_settling_times', 'final_abs_error', 'tracking_rms',
            'peak_abs', 'change_sizes', 'default_rms_windows',
@@ -137,22 +138,15 @@ def fault_settling_times(t, f, fhat, change_times, tol=SETTLE_TOL):
     if f.shape != t.shape or fhat.shape != t.shape:
         raise ValueError(f"f and fhat must have shape {t.shape}; received "
                          f"{f.shape} and {fhat.shape}")
-    sizes = change_sizes(t, f, change_times)
+    # the streaming kernel fed with the whole run (one block, one run)
     bounds = list(change_times) + [np.inf]
+    ok = np.ones((t.size, 1), dtype=bool)
     out = []
     for k, tc in enumerate(change_times):
-        sel = (t >= tc) & (t < bounds[k + 1])
-        if not sel.any() or sizes[k] == 0:
-            out.append(None)
-            continue
-        ts, err = t[sel], np.abs(fhat[sel] - f[sel])
-        outside = np.nonzero(~(err <= tol * sizes[k]))[0]
-        if outside.size == 0:
-            out.append(0.0)
-        elif outside[-1] == ts.size - 1:
-            out.append(None)
-        else:
-            out.append(float(ts[outside[-1] + 1] - tc))
+        seg = _SegmentSettling(t, tc, *_segment_bounds(t, tc, bounds[k + 1]),
+                               tol, 1)
+        seg.add(0, f[:, None], fhat[:, None], ok)
+        out.append(seg.result(0, t.size))
     return out
 
 
@@ -178,7 +172,7 @@ def final_abs_error(t, f, fhat, window=5.0):
     f = _as_signals(f, t.size, 'f')
     fhat = _as_signals(fhat, t.size, 'fhat')
     sel = t >= t[-1] - as_scalar(window, 'window', positive=True)
-    return [float(v) for v in np.mean(np.abs(fhat - f)[:, sel], axis=1)]
+    return [float(v) for v in _window_mean(np.abs(fhat - f)[:, sel])]
 
 
 def tracking_rms(t, y, yd, t0, t1):
@@ -205,7 +199,8 @@ def tracking_rms(t, y, yd, t0, t1):
     sel = (t >= t0) & (t <= t1)
     if not sel.any():
         return [None] * y.shape[0]
-    return [float(v) for v in np.sqrt(np.mean((y - yd)[:, sel] ** 2, axis=1))]
+    sq = (y - yd)[:, sel] ** 2
+    return [float(v) for v in _rms(_sample_sum(sq), sq.shape[1])]
 
 
 def peak_abs(x):
@@ -680,7 +675,8 @@ def tracks(rms, tolerance, diverged=False):
     return bool(np.all(rms <= tol))
 
 
-def run_tracking(metrics, t, yd, ranges, diverged, tracking_tol=None):
+def run_tracking(metrics, t, yd, ranges, diverged, tracking_tol=None, *,
+                 amplitudes=None):
     """The tracking decision of one run, from its metric dict.
 
     Parameters
@@ -701,6 +697,11 @@ def run_tracking(metrics, t, yd, ranges, diverged, tracking_tol=None):
     tracking_tol : float or array_like, optional
         Absolute tolerance (:func:`check_tracking_tol`); default
         :func:`default_tracking_tol` of the references over the window.
+    amplitudes : sequence of float or None, optional
+        The references' amplitudes over the steady window, when known
+        (:meth:`~ncsftc_control.loop.streaming.StreamingMetrics.amplitudes`); default
+        :func:`reference_amplitudes` of `t` and `yd` (which may then be
+        None).
 
     Returns
     -------
@@ -723,7 +724,8 @@ def run_tracking(metrics, t, yd, ranges, diverged, tracking_tol=None):
     elif diverged:
         tol = np.full(len(rms), np.nan)
     else:
-        tol = default_tracking_tol(
-            reference_amplitudes(t, yd, rms_key_window(key)), ranges)
+        if amplitudes is None:
+            amplitudes = reference_amplitudes(t, yd, rms_key_window(key))
+        tol = default_tracking_tol(amplitudes, ranges)
     return {'tracking': tracks(rms, tol, diverged),
             'tracking_tol': [float(v) for v in tol]}

@@ -26,6 +26,7 @@ estimate.
 """
 
 import itertools
+import multiprocessing
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -34,29 +35,31 @@ import numpy as np
 
 from .._frames import SummaryDisplay, describe_value, frame
 from .._validation import as_scalar, reject_kwargs
-from ..blocks.faults import fault_change_times
 from ..blocks.scenarios import (
     check_scenario,
     check_scenarios,
-    output_ranges,
     scenario_exogenous,
 )
 from ..defaults import DEFAULT_DT
 from ..design.lmi_loop import default_gains
 from ..model import NCSModel
 from ..network.spec import FilterSpec, NetworkSpec
-from .batch import simulate_batch
+from .batch import SIGNALS, _simulate
 from .metrics import (
     _check_window,
     check_tracking_tol,
     flatten_metrics,
     rms_key_window,
-    run_tracking,
     steady_rms_key,
     tracks,
 )
-from .simulation import compute_metrics
-from .tasks import connect_scheduler, run_tasks  # noqa: F401 - its old path
+from .tasks import (  # noqa: F401 - connect_scheduler: its old path
+    blas_threads,
+    connect_scheduler,
+    local_jobs,
+    progress_bar,
+    run_tasks,
+)
 
 __all__ = ['Case', 'grid', 'run_monte_carlo', 'MonteCarloResult',
            'summarize', 'plot_bands']
@@ -161,42 +164,24 @@ def summarize(values):
             'p95': float(p95), 'count': int(x.size)}
 
 
-def _run_metrics(res, j, profiles, duration, windows):
-    """compute_metrics of run `j` of a BatchResult, truncated at its divergence."""
-    T = res.t
-    nk = T.size
-    if res.diverged[j]:
-        nk = max(2, int(np.sum(T < res.diverged_at[j])))
-    sig = {k: res.signals[k][j][:, :nk] for k in ('y', 'yd', 'f', 'fhat', 'u')}
-    return compute_metrics(T[:nk], sig['y'], sig['yd'], sig['f'], sig['fhat'],
-                           sig['u'], fault_change_times(profiles),
-                           bool(res.diverged[j]), windows=windows,
-                           duration=duration,
-                           changes_per_channel=[p.change_times
-                                                for p in profiles])
-
-
-def _tracking_columns(decision):
-    """The per-run columns of a :func:`run_tracking` decision."""
-    out = {'tracking': decision['tracking']}
-    out.update({f'tracking_tol[{i}]': v
-                for i, v in enumerate(decision['tracking_tol'])})
-    return out
-
-
 def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None,
-               tracking_tol=None):
-    """Simulate one chunk of runs of a case (a picklable task)."""
+               tracking_tol=None, store=None):
+    """Simulate one chunk of runs of a case (a picklable task).
+
+    The metrics are computed as the runs go (the batch engine's streaming
+    metrics): only the decimated bands and the signals of `store` are kept.
+    """
     model = case.model
     gains = default_gains(model) if case.gains is None else case.gains
-    res = simulate_batch(model, runs=np.asarray(runs), seed=seed,
-                         scenario=case.scenario, gains=gains,
-                         network=case.network, duration=duration, dt=dt,
-                         compensation=case.compensation,
-                         store=('y', 'yd', 'f', 'fhat', 'u'), metrics=False,
-                         chunk_size=max(1, len(runs)))
     profiles = scenario_exogenous(model, case.scenario, seed)['fault']
-    ranges = output_ranges(model)
+    res = _simulate(model, runs=np.asarray(runs), seed=seed,
+                    scenario=case.scenario, gains=gains, network=case.network,
+                    duration=duration, dt=dt, compensation=case.compensation,
+                    divergence_bound=1e6, store=store, metrics=True,
+                    chunk_size=max(1, len(runs)), progress=None, fault=None,
+                    windows=windows, tracking_tol=tracking_tol,
+                    bands=keep_every, blocks={}, metric_duration=duration,
+                    profiles=profiles)
     per_run = []
     for j, r in enumerate(res.runs):
         row = {'case': case.name, 'run': int(r),
@@ -206,17 +191,14 @@ def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None,
                                else float(res.diverged_at[j])),
                'simulated_s': float(res.simulated_s[j])}
         row.update(case.params)
-        metrics = _run_metrics(res, j, profiles, duration, windows)
-        row.update(flatten_metrics(metrics))
-        row.update(_tracking_columns(run_tracking(
-            metrics, res.t, res.yd[j], ranges, bool(res.diverged[j]),
-            tracking_tol)))
+        row.update(flatten_metrics(res.metrics[j]))
+        row['tracking'] = bool(res.tracking[j])
+        row.update({f'tracking_tol[{i}]': float(v)
+                    for i, v in enumerate(res.tracking_tol[j])})
         per_run.append(row)
-    sl = slice(None, None, keep_every)
-    err = res.y[:, 0, sl] - res.yd[:, 0, sl]
-    bands = {'t': res.t[sl], 'track_err': err, 'fhat': res.fhat[:, 0, sl]}
-    return {'per_run': per_run, 'bands': bands, 'wall_s': res.wall_s,
-            'simulated_s': float(np.sum(res.simulated_s))}
+    return {'per_run': per_run, 'bands': res.bands, 'wall_s': res.wall_s,
+            'simulated_s': float(np.sum(res.simulated_s)),
+            'signals': dict(res.signals)}
 
 
 @dataclass(repr=False)
@@ -250,6 +232,10 @@ class MonteCarloResult(SummaryDisplay):
     tracking_tol : float or list of float or None
         The tolerance given to :func:`run_monte_carlo` (None: the default,
         :func:`~ncsftc_control.loop.metrics.default_tracking_tol`).
+    signals : dict
+        Case name -> signal name -> array (runs, signals, samples), the
+        trajectories of ``run_monte_carlo(store=...)`` (nan after a run
+        diverges); empty by default.
     """
 
     cases: list
@@ -262,6 +248,7 @@ class MonteCarloResult(SummaryDisplay):
     simulated_s: float = 0.0
     engine: str = 'local'
     tracking_tol: object = None
+    signals: dict = field(default_factory=dict)
 
     def rows(self, case=None):
         """Per-run rows, optionally of one case (by name).
@@ -562,7 +549,8 @@ def _per_case(pairs):
 def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
                     dt=DEFAULT_DT, scheduler=None, progress=True,
                     chunk_size=100, keep_every=10, retries=2, timeout=5.0,
-                    windows=None, tracking_tol=None, **kwargs):
+                    windows=None, tracking_tol=None, workers=None, store=None,
+                    **kwargs):
     """Run every case for `runs` seeds; locally or on a dask cluster.
 
     Parameters
@@ -606,6 +594,20 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
         (:func:`~ncsftc_control.loop.metrics.default_tracking_tol`).  A run
         tracks when every output is within its tolerance and it did not
         diverge; :meth:`MonteCarloResult.summary` reports the fraction.
+    workers : int, optional
+        Without a scheduler: the number of local processes the chunks run
+        in (default None: every core, :func:`os.cpu_count`; 1: in this
+        process).  A study of one chunk runs in this process whatever
+        `workers`.  The chunks are the same whatever the number of workers
+        (`chunk_size` runs each), and every process (this one too, while
+        the study runs) uses one BLAS thread, so the results are bit for
+        bit the same.
+    store : sequence of str, optional
+        Trajectories to keep (of
+        :data:`~ncsftc_control.loop.batch.SIGNALS`), in
+        :attr:`MonteCarloResult.signals`.  Default None keeps none: the
+        metrics are computed as the runs go, so memory does not grow with
+        `duration` (only the bands, decimated by `keep_every`).
     **kwargs
         Unrecognised keywords raise ``TypeError`` (as in python-control).
 
@@ -620,7 +622,20 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
         If `cases` is missing, or a case has no model.
     ValueError
         If `tracking_tol` is not finite and > 0, or not a scalar or one
-        value per output of every case's model.
+        value per output of every case's model; if `workers` is not a
+        positive integer, or is > 1 with a `scheduler`; if `store` names
+        an unknown signal.
+
+    Notes
+    -----
+    Each run's metrics are computed as it goes
+    (:class:`~ncsftc_control.loop.streaming.StreamingMetrics`).  They equal
+    :func:`~ncsftc_control.loop.simulation.compute_metrics` of the run's
+    stored trajectory bit for bit, except, for a model with one output and
+    a run that diverges inside an RMS window, that window's ``track_rms_*``
+    (equal to about 1e-16
+    relative: the sum of the window's squares with the samples after the
+    divergence as zeros, in the pairwise order of the whole window).
     """
     reject_kwargs(kwargs)
     if cases is None:
@@ -661,23 +676,42 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
             raise ValueError("windows must hold at least one (t0, t1) (the "
                              "latest-ending is the steady window of the "
                              "tracking decision); received []")
+    if store is not None:
+        store = (store,) if isinstance(store, str) else tuple(store)
+        for name in store:
+            if name not in SIGNALS:
+                raise ValueError(f"store must list names of {list(SIGNALS)}; "
+                                 f"received {name!r}")
     tasks = [(ci, list(range(s, min(runs, s + chunk_size))))
              for ci in range(len(cases)) for s in range(0, runs, chunk_size)]
-    bar = _progress(progress, runs * len(cases))
+    jobs = local_jobs(workers, scheduler, len(tasks))
+    bar = progress_bar(progress, runs * len(cases), 'Monte Carlo')
     t0 = time.perf_counter()
-    done = run_tasks(_run_chunk, [(cases[ci], rr, seed, duration, dt, keep_every,
-                                   windows, tracking_tol) for ci, rr in tasks],
-                     scheduler=scheduler, timeout=timeout, retries=retries,
-                     on_error='raise' if scheduler is None else 'collect',
-                     progress=lambda ti: bar.update(len(tasks[ti][1])),
-                     key='ncsftc-mc')
+    arglists = [(cases[ci], rr, seed, duration, dt, keep_every, windows,
+                 tracking_tol, store) for ci, rr in tasks]
+    fn = _run_chunk
+    if jobs is not None and jobs > 1 \
+            and multiprocessing.get_start_method() == 'fork':
+        # forked workers inherit the tasks: only their index is sent, so a
+        # case need not be picklable (gains may hold local functions)
+        _FORKED[:] = arglists
+        fn, arglists = _run_forked, [(i,) for i in range(len(arglists))]
+    try:
+        with blas_threads(scheduler is None):
+            done = run_tasks(fn, arglists, scheduler=scheduler, jobs=jobs,
+                             timeout=timeout, retries=retries,
+                             on_error='raise' if scheduler is None else 'collect',
+                             progress=lambda ti: bar.update(len(tasks[ti][1])),
+                             key='ncsftc-mc')
+    finally:
+        _FORKED.clear()
     bar.close()
     failed = [{'case': cases[tasks[f['task']][0]].name,
                'runs': tasks[f['task']][1], 'error': f['error']}
               for f in done.failures]
     lost = {f['task'] for f in done.failures}
     outputs = {ti: out for ti, out in enumerate(done.results) if ti not in lost}
-    per_run, bands, sim_s = [], {}, 0.0
+    per_run, bands, signals, sim_s = [], {}, {}, 0.0
     for ti in sorted(outputs):
         ci, _ = tasks[ti]
         out = outputs[ti]
@@ -687,29 +721,28 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
                                               'track_err': [], 'fhat': []})
         b['track_err'].append(out['bands']['track_err'])
         b['fhat'].append(out['bands']['fhat'])
+        for name, arr in out.get('signals', {}).items():
+            signals.setdefault(cases[ci].name, {}).setdefault(name, []).append(arr)
     for b in bands.values():
         b['track_err'] = np.concatenate(b['track_err'])
         b['fhat'] = np.concatenate(b['fhat'])
+    for sig in signals.values():
+        for name in sig:
+            sig[name] = np.concatenate(sig[name])
     return MonteCarloResult(cases=cases, runs=runs, seed=seed,
                             per_run=per_run, bands=bands, failed=failed,
                             wall_s=time.perf_counter() - t0,
                             simulated_s=sim_s, engine=done.engine,
-                            tracking_tol=tracking_tol)
+                            tracking_tol=tracking_tol, signals=signals)
 
 
-class _NoBar:
-    def update(self, n):
-        pass
-
-    def close(self):
-        pass
+#: The tasks of the study running in forked workers (see :func:`_run_forked`).
+_FORKED = []
 
 
-def _progress(progress, total):
-    if not progress:
-        return _NoBar()
-    from tqdm.auto import tqdm
-    return tqdm(total=total, unit='run', desc='Monte Carlo')
+def _run_forked(i):
+    """Task `i` of the study, in a worker forked from the process that set :data:`_FORKED`."""
+    return _run_chunk(*_FORKED[i])
 
 
 def plot_bands(result, signal='track_err', cases=None, ax=None):

@@ -7,7 +7,8 @@ split their work into tasks ``fn(*args)`` that do not depend on one another,
 and run them with :func:`run_tasks`:
 
 * in this process, one after the other (the default);
-* in a pool of ``jobs`` local worker processes (``jobs > 1``);
+* in a pool of ``jobs`` local worker processes (``jobs > 1``), each with
+  one BLAS thread;
 * on a dask.distributed cluster (``scheduler=`` an address or a client):
   each task is submitted with ``retries`` (a task on a lost worker is
   re-run elsewhere).
@@ -18,11 +19,15 @@ stops the run (``on_error='raise'``: its exception propagates) or is listed
 with its error text (``on_error='collect'``: its result is None).
 """
 
+import contextlib
+import numbers
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
-__all__ = ['TaskResults', 'run_tasks', 'connect_scheduler']
+__all__ = ['TaskResults', 'run_tasks', 'connect_scheduler', 'local_jobs', 'blas_threads',
+           'progress_bar']
 
 
 @dataclass
@@ -115,10 +120,19 @@ def _run_here(fn, arglists, collect, progress):
     return results, failures
 
 
+def _one_blas_thread():
+    """Limit a worker process to one BLAS thread (the workers share the cores)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl comes with scipy
+        return
+    threadpool_limits(limits=1, user_api='blas')
+
+
 def _run_pool(fn, arglists, jobs, collect, progress):
     """Every task in a pool of `jobs` local processes."""
     results, failures = [None] * len(arglists), []
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_one_blas_thread) as pool:
         futs = {pool.submit(fn, *args): i for i, args in enumerate(arglists)}
         for fut in as_completed(futs):
             i = futs[fut]
@@ -232,3 +246,99 @@ def run_tasks(fn, arglists, *, scheduler=None, jobs=None, timeout=10.0,
 
 def _in_order(failures):
     return sorted(failures, key=lambda f: f['task'])
+
+
+def local_jobs(workers, scheduler, ntasks):
+    """Local processes for `ntasks` tasks: `workers` (None: every core), at most one per task.
+
+    Parameters
+    ----------
+    workers : int or None
+        Local processes asked for (None: ``os.cpu_count()``).
+    scheduler : object or None
+        A dask scheduler (then no local processes: None is returned).
+    ntasks : int
+        Number of tasks.
+
+    Returns
+    -------
+    int or None
+        The pool size (1: in this process), or None with a scheduler.
+
+    Raises
+    ------
+    ValueError
+        If `workers` is not a positive integer or None, or is above 1
+        together with a scheduler.
+    """
+    if workers is not None:
+        if isinstance(workers, bool) or not isinstance(workers, (int, numbers.Integral)) \
+                or workers < 1:
+            raise ValueError("workers must be a positive integer (local "
+                             f"processes) or None (every core); received {workers!r}")
+        if scheduler is not None and workers > 1:
+            raise ValueError("give either scheduler (a dask cluster) or "
+                             "workers > 1 (local processes); received both "
+                             f"(workers={workers})")
+    if scheduler is not None:
+        return None
+    n = (os.cpu_count() or 1) if workers is None else int(workers)
+    return max(1, min(n, ntasks))
+
+
+@contextlib.contextmanager
+def blas_threads(local):
+    """Context manager: one BLAS thread in this process while a local study runs.
+
+    The same limit as in the pool's workers, so a study's numbers and its CPU
+    use do not depend on where its chunks run.
+
+    Parameters
+    ----------
+    local : bool
+        Apply the limit (False: do nothing).
+
+    Yields
+    ------
+    None
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl comes with scipy
+        local = False
+    if not local:
+        yield
+        return
+    with threadpool_limits(limits=1, user_api='blas'):
+        yield
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
+def progress_bar(progress, total, desc):
+    """A tqdm bar counting `total` runs, or a silent stand-in.
+
+    Parameters
+    ----------
+    progress : bool
+        Show the bar (on stderr).
+    total : int
+        Runs in all.
+    desc : str
+        The bar's label.
+
+    Returns
+    -------
+    object
+        With ``update(n)`` and ``close()``.
+    """
+    if not progress:
+        return _NoBar()
+    from tqdm.auto import tqdm
+    return tqdm(total=total, unit='run', desc=desc)
