@@ -484,9 +484,14 @@ class SinusoidalDisturbance:
 class GaussianNoise:
     """Seeded zero-mean Gaussian noise, held constant over each sample period.
 
-    Sample ``k`` covers ``[k h, (k + 1) h)``; values are drawn in chunks from
-    ``numpy.random.default_rng([seed, 1, chunk])``, so the value at any time
-    depends on (seed, time) alone.
+    Sample ``k`` covers ``[k h, (k + 1) h)``; the samples of chunk ``c``
+    (indices ``c * 4096`` to ``c * 4096 + 4095``) are the first rows of
+    ``numpy.random.default_rng([seed, 1, c]).standard_normal((4096, p))``,
+    scaled by `std`, so the value at any time depends on (seed, time) alone.
+    Only the rows a simulation reaches are drawn (a prefix of the same
+    stream: the draws are sequential, so a chunk drawn in part holds the same
+    values), growing by doubling, and only the two most recent chunks are
+    kept: the memory does not grow with the horizon.
 
     Parameters
     ----------
@@ -542,15 +547,27 @@ class GaussianNoise:
         out.runs = len(noises)
         return out
 
-    def _chunk(self, c):
+    #: Chunks kept in memory (a simulation moves forward through them).
+    _KEEP = 2
+    #: Fewest rows drawn of a chunk at once.
+    _MIN_ROWS = 64
+
+    def _chunk(self, c, rows):
+        """The first `rows` (or more) samples of chunk `c`, shape (n, p[, R])."""
         block = self._chunks.get(c)
-        if block is None:
-            seeds = [self.seed] if self.runs is None else self.seed
-            block = np.stack([np.random.default_rng([s, 1, c]).standard_normal(
-                (self._CHUNK, self.p)) * self.std for s in seeds], axis=-1)
-            if self.runs is None:
-                block = block[..., 0]
-            self._chunks[c] = block
+        if block is not None and block.shape[0] >= rows:
+            return block
+        have = 0 if block is None else block.shape[0]
+        n = min(self._CHUNK, max(rows, 2 * have, self._MIN_ROWS))
+        seeds = [self.seed] if self.runs is None else self.seed
+        block = np.stack([np.random.default_rng([s, 1, c]).standard_normal(
+            (n, self.p)) * self.std for s in seeds], axis=-1)
+        if self.runs is None:
+            block = block[..., 0]
+        self._chunks.pop(c, None)
+        while len(self._chunks) >= self._KEEP:
+            self._chunks.pop(next(iter(self._chunks)))
+        self._chunks[c] = block
         return block
 
     def samples(self, k):
@@ -573,7 +590,8 @@ class GaussianNoise:
         out = np.empty(k.shape + tail)
         for c in np.unique(chunk):
             sel = chunk == c
-            out[sel] = self._chunk(int(c))[off[sel]]
+            rows = off[sel]
+            out[sel] = self._chunk(int(c), int(rows.max()) + 1)[rows]
         return out
 
     def __call__(self, t):
@@ -591,7 +609,7 @@ class GaussianNoise:
         """
         k = max(int(np.floor(t / self.period + 1e-9)), 0)
         c, off = divmod(k, self._CHUNK)
-        return self._chunk(c)[off]
+        return self._chunk(c, off + 1)[off]
 
 
 def fault_change_times(profiles):

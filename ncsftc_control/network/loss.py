@@ -77,9 +77,10 @@ class BernoulliLoss(NoLoss):
         """See :meth:`NoLoss.lost`."""
         out = np.empty(count, dtype=bool)
         for c in range(-(-count // _CHUNK)):
-            u = np.random.default_rng([seed, run, 1, c]).random(_CHUNK)
+            # the first n draws of the chunk's stream (draws are sequential)
             n = min(_CHUNK, count - c * _CHUNK)
-            out[c * _CHUNK:c * _CHUNK + n] = u[:n] < self.p
+            u = np.random.default_rng([seed, run, 1, c]).random(n)
+            out[c * _CHUNK:c * _CHUNK + n] = u < self.p
         return out
 
     def __repr__(self):
@@ -165,9 +166,9 @@ class GilbertElliottLoss(NoLoss):
         bad = self.bad_states(seed, run, count)
         out = np.empty(count)
         for c in range(-(-count // _CHUNK)):
-            draws = np.random.default_rng([seed, run, 1, c]).random(_CHUNK)
             n = min(_CHUNK, count - c * _CHUNK)
-            out[c * _CHUNK:c * _CHUNK + n] = draws[:n]
+            out[c * _CHUNK:c * _CHUNK + n] = np.random.default_rng(
+                [seed, run, 1, c]).random(n)
         prob = np.where(bad, self.loss_bad, self.loss_good)
         return out < prob
 
