@@ -194,10 +194,10 @@ def _add_montecarlo(sub):
     mc.add_argument('--workers', type=_positive_int, default=None, metavar='N',
                     help='local worker processes (default: every core; 1: '
                          'in-process); the results do not depend on it')
-    mc.add_argument('--chunk-size', type=_positive_int, default=100,
+    mc.add_argument('--chunk-size', type=_positive_int, default=None,
                     metavar='RUNS',
-                    help='runs simulated together per task (default 100, as '
-                         'run_monte_carlo)')
+                    help='runs simulated together per task (default: chosen '
+                         'from --runs, as run_monte_carlo)')
     mc.add_argument('--duration', type=_positive_float, default=100.0)
     mc.add_argument('--dt', type=_positive_float, default=0.01,
                     help='sample time, a divisor of --tau1 (default 0.01)')

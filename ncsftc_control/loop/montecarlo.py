@@ -56,6 +56,7 @@ from .metrics import (
 from .tasks import (  # noqa: F401 - connect_scheduler: its old path
     blas_threads,
     connect_scheduler,
+    default_chunk_size,
     local_jobs,
     progress_bar,
     run_tasks,
@@ -548,7 +549,7 @@ def _per_case(pairs):
 
 def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
                     dt=DEFAULT_DT, scheduler=None, progress=True,
-                    chunk_size=100, keep_every=10, retries=2, timeout=5.0,
+                    chunk_size=None, keep_every=10, retries=2, timeout=5.0,
                     windows=None, tracking_tol=None, workers=None, store=None,
                     **kwargs):
     """Run every case for `runs` seeds; locally or on a dask cluster.
@@ -573,7 +574,13 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
     progress : bool, optional
         Show a tqdm progress bar (runs done).
     chunk_size : int, optional
-        Runs per task (the same locally and on a cluster).
+        Runs per task (the same locally and on a cluster).  Default None:
+        :func:`~ncsftc_control.loop.tasks.default_chunk_size` of `runs`
+        (one chunk up to 255 runs, else at least two of at most 512; a wide
+        batch spreads the engine's fixed cost per step over more runs).  A run's row does not depend
+        on `workers`; in its last bits it may depend on the width of its
+        chunk (BLAS kernels differ by width), so the default depends on
+        `runs` alone.
     keep_every : int, optional
         Decimation of the stored bands.
     retries : int, optional
@@ -665,8 +672,8 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
     seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
     duration = as_scalar(duration, 'duration', positive=True)
     dt = as_scalar(dt, 'dt', positive=True)
-    chunk_size = as_scalar(chunk_size, 'chunk_size', integer=True,
-                           positive=True)
+    chunk_size = (default_chunk_size(runs) if chunk_size is None else
+                  as_scalar(chunk_size, 'chunk_size', integer=True, positive=True))
     keep_every = as_scalar(keep_every, 'keep_every', integer=True,
                            positive=True)
     if windows is not None:

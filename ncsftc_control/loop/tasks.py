@@ -27,7 +27,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
 __all__ = ['TaskResults', 'run_tasks', 'connect_scheduler', 'local_jobs', 'blas_threads',
-           'progress_bar']
+           'progress_bar', 'default_chunk_size']
 
 
 @dataclass
@@ -342,3 +342,26 @@ def progress_bar(progress, total, desc):
         return _NoBar()
     from tqdm.auto import tqdm
     return tqdm(total=total, unit='run', desc=desc)
+
+
+def default_chunk_size(runs):
+    """Runs per chunk of a study of `runs` runs per case (the API's and the CLI's default).
+
+    One chunk below 256 runs; otherwise at least two chunks (two workers
+    busy) of at most 512 runs, of equal width rounded up to a multiple of 4.
+
+    Parameters
+    ----------
+    runs : int
+        Runs per case, > 0.
+
+    Returns
+    -------
+    int
+        The chunk size.
+    """
+    if isinstance(runs, bool) or not isinstance(runs, numbers.Integral) or runs < 1:
+        raise ValueError(f"runs must be a positive integer; received {runs!r}")
+    chunks = 1 if runs < 256 else max(2, -(-runs // 512))
+    width = -(-runs // chunks)                 # ceil(runs / chunks)
+    return min(runs, 4 * -(-width // 4))

@@ -73,3 +73,24 @@ def test_workers_exclude_scheduler():
     with pytest.raises(ValueError, match='either scheduler'):
         run_monte_carlo(grid(model=robot), runs=1, duration=1.0,
                         progress=False, workers=2, scheduler='tcp://127.0.0.1:1')
+
+
+@pytest.mark.parametrize('runs', [1, 7, 100, 255, 256, 257, 999, 1000, 1001, 4096, 10**5 + 3])
+def test_default_chunk_size_splits_by_run_count(runs):
+    # the documented rule, checked on its properties: one chunk below 256
+    # runs, else at least two chunks of at most 512 runs, widths multiples of 4
+    from ncsftc_control.loop.tasks import default_chunk_size
+    c = default_chunk_size(runs)
+    n = -(-runs // c)
+    if runs < 256:
+        assert (c, n) == (runs, 1)
+    else:
+        assert n >= 2 and c <= 512 and c % 4 == 0
+        assert (n - 1) * c < runs <= n * c            # no empty chunk
+
+
+@pytest.mark.parametrize('bad', [0, -3, 2.5, True, 'ten'])
+def test_default_chunk_size_rejects_bad_runs(bad):
+    from ncsftc_control.loop.tasks import default_chunk_size
+    with pytest.raises(ValueError, match='runs must be a positive integer'):
+        default_chunk_size(bad)
