@@ -9,7 +9,10 @@ test): the default case (``grid()`` with the robot, case2-disturbed, the
 mean-value filter), ``runs`` runs of ``duration`` s.  Reported per row: wall
 time, CPU time of the process and of its children
 (``resource.getrusage``), peak resident memory of the process and of its
-children (``ru_maxrss``), and the load average before and after.  Ratios are
+children (``ru_maxrss``), the peak over the run of the proportional set size
+summed over the process and its workers (``/proc/PID/smaps_rollup``; pages
+shared by the forked workers counted once, the machine's real footprint),
+and the load average before and after.  Ratios are
 against the first row of the same run (the base tree in-process when
 ``--base`` is given).
 """
@@ -20,6 +23,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -47,12 +51,47 @@ CHILD = textwrap.dedent("""
 """)
 
 
+def _tree(pid):
+    """`pid` and its descendants (Linux /proc)."""
+    out = [pid]
+    try:
+        with open(f'/proc/{pid}/task/{pid}/children') as fh:
+            kids = fh.read().split()
+    except OSError:
+        return out
+    for c in kids:
+        out += _tree(int(c))
+    return out
+
+
+def _pss_mb(pid):
+    """Proportional set size of `pid` (MB): shared pages split among their users."""
+    try:
+        with open(f'/proc/{pid}/smaps_rollup') as fh:
+            for line in fh:
+                if line.startswith('Pss:'):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return 0.0
+
+
 def measure(tree, runs, duration, workers):
+    """One study in a subprocess; its record, with the peak PSS of its process tree."""
     env = dict(os.environ, PYTHONPATH=tree)
-    out = subprocess.run([sys.executable, '-c', CHILD, str(runs), str(duration),
-                          str(workers)], env=env, capture_output=True, text=True,
-                         check=True, cwd='/')
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    proc = subprocess.Popen([sys.executable, '-c', CHILD, str(runs), str(duration),
+                             str(workers)], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd='/')
+    peak = 0.0
+    while proc.poll() is None:
+        peak = max(peak, sum(_pss_mb(p) for p in _tree(proc.pid)))
+        time.sleep(0.25)
+    out, err = proc.communicate()
+    if proc.returncode:
+        raise RuntimeError(f"the study failed:\n{err[-2000:]}")
+    rec = json.loads(out.strip().splitlines()[-1])
+    rec['peak_total_pss_mb'] = peak
+    return rec
 
 
 def main(argv=None):
@@ -65,6 +104,8 @@ def main(argv=None):
     ap.add_argument('--memory-runs', type=int, default=None)
     ap.add_argument('--memory-duration', type=float, default=None)
     ap.add_argument('--skip-memory', action='store_true')
+    ap.add_argument('--memory-only', action='store_true',
+                    help='only the memory measurement')
     ap.add_argument('--json', default=None, metavar='F')
     args = ap.parse_args(argv)
     runs = args.runs or (200 if args.quick else 1000)
@@ -76,6 +117,8 @@ def main(argv=None):
         plan.append(('base, in-process', args.base, runs, 100.0, 'base'))
     plan += [('this tree, workers=1', HERE, runs, 100.0, 1),
              ('this tree, workers=2', HERE, runs, 100.0, 2)]
+    if args.memory_only:
+        plan = []
     if not args.skip_memory:
         plan.append((f'memory: {mruns} x {mdur:g} s, workers=2', HERE, mruns,
                      mdur, 2))
@@ -86,8 +129,9 @@ def main(argv=None):
         print(f"{label}: wall {m['wall_s']:.1f} s", file=sys.stderr)
     ref = table[0]
     print('| case | runs x s | wall s | CPU s (self + children) | peak RSS MB '
-          '(self / children) | load before/after | wall / first | rows = first |')
-    print('|---|---|---|---|---|---|---|---|')
+          '(self / children) | peak PSS MB, all processes | load before/after '
+          '| wall / first | rows = first |')
+    print('|---|---|---|---|---|---|---|---|---|')
     for m in table:
         same = (m['rows'] == ref['rows']) if m['runs'] == ref['runs'] and \
             m['duration_s'] == ref['duration_s'] else None
@@ -95,6 +139,7 @@ def main(argv=None):
               f"{m['wall_s']:.2f} | {m['cpu_s'] + m['children_cpu_s']:.2f} "
               f"({m['cpu_s']:.2f} + {m['children_cpu_s']:.2f}) | "
               f"{m['maxrss_mb']:.0f} / {m['children_maxrss_mb']:.0f} | "
+              f"{m['peak_total_pss_mb']:.0f} | "
               f"{m['load_before']:.2f} / {m['load_after']:.2f} | "
               f"{m['wall_s'] / ref['wall_s']:.2f} | {same} |")
     if args.json:
