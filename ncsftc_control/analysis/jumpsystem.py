@@ -306,8 +306,32 @@ class JumpLinearSystem:
         return self.nl + (np.maximum(age, 1) - 1)[:, None] * self.m \
             + np.arange(self.m)[None, :]
 
-    def congruence(self, Q, age, out=None):
-        r"""Stacked :math:`A_s Q_s A_s^T` (fused, for the second-moment operator).
+    def _new_rows(self):
+        r"""``(H, F)``: the new rows :math:`R = [H\ \ F e_d^T]` of every mode.
+
+        The first ``nl + m`` rows of :math:`A_s` (the new loop state and the
+        new tap 1) read the loop state through ``H = [Al; Cu]`` and the
+        applied tap through ``F = [Bz; 0]``; the other rows shift the taps.
+        """
+        cache = self.__dict__.get('_rows_cache')
+        if cache is None:
+            H = np.vstack([self.Al, self.Cu])
+            F = np.vstack([self.Bz, np.zeros((self.m, self.m))])
+            cache = (H, F, np.ascontiguousarray(H.T), np.ascontiguousarray(F.T))
+            object.__setattr__(self, '_rows_cache', cache)   # frozen dataclass
+        return cache
+
+    def congruence(self, Q, age, out=None, mix=None):
+        r"""Stacked :math:`A_s Q_s A_s^T`, or their mixture :math:`\sum_s P_{sj} A_s Q_s A_s^T`.
+
+        The rows of :math:`A_s` past the new ones only shift the taps, so
+        three quarters of the result (the taps against the taps) are `Q`'s
+        own block moved by one tap: in the row-major layout that is a
+        constant offset ``m (nx + 1)`` of the flattened slices, and it is
+        written (mixed, if `mix` is given) straight to its place in `out`,
+        without an intermediate.  The new rows are then computed from the
+        mixed loop rows of `Q` and its mixed applied-tap rows (mixing is
+        linear, so it commutes with the mode-independent products).
 
         Parameters
         ----------
@@ -316,42 +340,68 @@ class JumpLinearSystem:
         age : ndarray of int, shape (S,), entries 1 .. K
             Age of each slice's mode.
         out : ndarray, shape (S, nx, nx), optional
-            Where to write the result (not `Q` itself).
+            Where to write the result (C-contiguous, not `Q` itself).
+        mix : callable, optional
+            ``mix(src, dst)`` writes :math:`\sum_s P_{sj}\, src_s` into
+            ``dst[j]`` for 2-D arrays of shape (S, n) (rows may be strided
+            views); default the identity (no mixing: the plain products).
 
         Returns
         -------
         ndarray, shape (S, nx, nx)
-            The products :math:`A_s Q_s A_s^T` (in `out` if given).
+            The products :math:`A_s Q_s A_s^T`, mixed by `mix` if given (in
+            `out` if given).
 
         """
         nl, m = self.nl, self.m
         S, nx, _ = Q.shape
-        nn = nl + m
-        rows = self._tap_rows(age)
-        ar = np.arange(S)[:, None]
-        # G = R Q, with R the rows of the new loop state and the new tap 1
-        G = np.empty((S, nn, nx))
-        G[:, :nl] = np.matmul(self.Al, Q[:, :nl]) + np.matmul(self.Bz, Q[ar, rows])
-        G[:, nl:] = np.matmul(self.Cu, Q[:, :nl])
+        nn, n2, off = nl + m, nx * nx, m * (nx + 1)
         if out is Q:
             raise ValueError("out must not be the input Q")
+        mix = _copy_rows if mix is None else mix
+        Q = np.ascontiguousarray(Q)
         Y = np.empty_like(Q) if out is None else out
-        # new-new block: G R^T
-        Gsel = np.take_along_axis(G, rows[:, None, :], axis=2)
-        Y[:, :nn, :nl] = np.matmul(G[:, :, :nl], self.Al.T) + np.matmul(Gsel, self.Bz.T)
-        Y[:, :nn, nl:nn] = np.matmul(G[:, :, :nl], self.Cu.T)
+        if not Y.flags.c_contiguous:
+            raise ValueError("out must be C-contiguous")
+        H, F, Ht, Ft = self._new_rows()
+        # the shifted taps: Y[nn + a, nn + b] = Q[nl + a, nl + b], mixed
+        mix(Q.reshape(S, n2)[:, :n2 - off], Y.reshape(S, n2)[:, off:])
+        # the same pass mixed Q's loop rows (against the loop and taps 1 .. K-1)
+        # into Y[m:nn, m:]: read them before the new rows overwrite them
+        Zl = Y[:, m:nn, m:].copy()
+        rows = self._tap_rows(age)
+        # rows of the applied tap and its diagonal block, mixed together
+        g = np.empty((S, m, nx + m))
+        g[:, :, :nx] = Q[np.arange(S)[:, None], rows]
+        g[:, :, nx:] = np.take_along_axis(g[:, :, :nx], rows[:, None, :], axis=2)
+        Wg = np.empty_like(g)
+        mix(g.reshape(S, -1), Wg.reshape(S, -1))
+        # mixed R Q, columns of the loop and taps 1 .. K-1
+        Gn = np.matmul(H, Zl)
+        Gn += np.matmul(F, Wg[:, :, :nx - m])
+        Y[:, :nn, nn:] = Gn[:, :, nl:]
+        Y[:, nn:, :nn] = np.swapaxes(Gn[:, :, nl:], 1, 2)
+        # new-new block: sum P (G R^T) = Gn_loop H^T + (H c + F t) F^T, with
+        # c = Q[loop, tap] (mixed: Wg's loop columns) and t = Q[tap, tap]
+        NN = np.matmul(Gn[:, :, :nl], Ht)
+        ct = np.matmul(H, np.swapaxes(Wg[:, :, :nl], 1, 2))
+        ct += np.matmul(F, Wg[:, :, nx:])
+        NN += np.matmul(ct, Ft)
         # symmetric by construction: G R^T is symmetric only up to rounding,
         # and the rounding's antisymmetric part, fed back, can grow faster
         # than T's own modes (the formula is not T off the symmetric matrices)
-        _symmetrize_block(Y, nn)
-        # new rows against the shifted taps, and the shifted taps themselves
-        Y[:, :nn, nn:] = G[:, :, nl:nx - m]
-        Y[:, nn:, :nn] = np.swapaxes(Y[:, :nn, nn:], 1, 2)
-        Y[:, nn:, nn:] = Q[:, nl:nx - m, nl:nx - m]
+        NN += np.swapaxes(NN, 1, 2)
+        NN *= 0.5
+        Y[:, :nn, :nn] = NN
         return Y
 
-    def congruence_transpose(self, V, age, out=None):
-        r"""Stacked :math:`A_s^T V_s A_s` (fused, for the adjoint operator).
+    def congruence_transpose(self, V, age, out=None, mix=None):
+        r"""Stacked :math:`A_s^T V_s A_s`, or :math:`A_s^T (\sum_j P_{sj} V_j) A_s`.
+
+        The transpose of :meth:`congruence`'s layout: the taps-taps block
+        of the (mixed) `V` is written straight to its place in `out`, moved
+        back by one tap, and only the rows and columns of the loop and of
+        the applied tap are computed.
 
         Parameters
         ----------
@@ -360,55 +410,71 @@ class JumpLinearSystem:
         age : ndarray of int, shape (S,), entries 1 .. K
             Age of each slice's mode.
         out : ndarray, shape (S, nx, nx), optional
-            Where to write the result (not `V` itself).
+            Where to write the result (C-contiguous, not `V` itself).
+        mix : callable, optional
+            ``mix(src, dst)`` writes :math:`\sum_j P_{sj}\, src_j` into
+            ``dst[s]`` for 2-D arrays of shape (S, n), applied to `V` before
+            the congruence; default the identity.
 
         Returns
         -------
         ndarray, shape (S, nx, nx)
-            The products :math:`A_s^T V_s A_s` (in `out` if given).
+            The products :math:`A_s^T V_s A_s` (of the mixed `V` if `mix`
+            is given; in `out` if given).
 
         """
         nl, m = self.nl, self.m
         S, nx, _ = V.shape
-        nn = nl + m
-        rows = self._tap_rows(age)
-        ar = np.arange(S)[:, None]
-
-        U = slice(nl, nx - m)                        # old taps 1 .. K-1
+        nn, n2, off = nl + m, nx * nx, m * (nx + 1)
         if out is V:
             raise ValueError("out must not be the input V")
-        if out is None:
-            Out = np.zeros_like(V)
-        else:
-            Out = out
-            Out.fill(0.0)
-        Out[:, U, U] = V[:, nn:, nn:]
-        # V_UN R and its transpose: R's nonzero columns are the loop and tap d
-        VUN = V[:, nn:, :nn]
-        loopcols = np.matmul(VUN[:, :, :nl], self.Al) + np.matmul(VUN[:, :, nl:], self.Cu)
-        tapcols = np.matmul(VUN[:, :, :nl], self.Bz)            # (S, r, m)
-        Out[:, U, :nl] += loopcols
-        Out[:, :nl, U] += np.swapaxes(loopcols, 1, 2)
-        r = VUN.shape[1]
+        mix = _copy_rows if mix is None else mix
+        V = np.ascontiguousarray(V)
+        Out = np.empty_like(V) if out is None else out
+        if not Out.flags.c_contiguous:
+            raise ValueError("out must be C-contiguous")
+        H, F, Ht, Ft = self._new_rows()
+        Of = Out.reshape(S, n2)
+        # Out[nl + a, nl + b] = W[nn + a, nn + b] (W the mixed V), in place
+        mix(V.reshape(S, n2)[:, off:], Of[:, :n2 - off])
+        # W's first nn rows: the first m(nx + 1) entries mixed apart, the
+        # rest read from where the pass above put them
+        Wn = np.empty((S, nn * nx))
+        mix(V.reshape(S, n2)[:, :off], Wn[:, :off])
+        Wn[:, off:] = Of[:, :nn * nx - off]
+        Wn = Wn.reshape(S, nn, nx)
+        U = slice(nl, nx - m)                        # old taps 1 .. K-1
+        Out[:, :nl, nx - m:] = 0.0
+        Out[:, U, nx - m:] = 0.0
+        Out[:, nx - m:, :] = 0.0
+        rows = self._tap_rows(age)
+        ar = np.arange(S)[:, None]
+        # W_UN R and its transpose: R's nonzero columns are the loop and tap d
+        WUN = np.swapaxes(Wn[:, :, nn:], 1, 2)                  # (S, r, nn)
+        loopcols = np.matmul(WUN, H)
+        tapcols = np.matmul(WUN, F)                             # (S, r, m)
+        Out[:, U, :nl] = loopcols
+        Out[:, :nl, U] = np.swapaxes(loopcols, 1, 2)
+        r = WUN.shape[1]
         ri = np.arange(nl, nl + r)[None, :, None]
         Out[ar[:, :, None], ri, rows[:, None, :]] += tapcols
         Out[ar[:, :, None], rows[:, None, :], ri] += tapcols
-        # R^T V_NN R: rows and columns of the loop and tap d only
-        VNN = V[:, :nn, :nn]
-        C_l = np.matmul(VNN[:, :, :nl], self.Al) + np.matmul(VNN[:, :, nl:], self.Cu)
-        C_t = np.matmul(VNN[:, :, :nl], self.Bz)                # (S, nn, m)
-        # left-multiply by R^T: rows loop = Al^T (.)_l + Cu^T (.)_t1; rows tap d = Bz^T (.)_l
-        # R^T V_NN R computed as a symmetric matrix (lower blocks the
-        # transposes of the upper ones), as in :meth:`congruence`
-        ll = np.matmul(self.Al.T, C_l[:, :nl]) + np.matmul(self.Cu.T, C_l[:, nl:])
-        ll = (ll + np.swapaxes(ll, 1, 2)) / 2
-        lt = np.matmul(self.Al.T, C_t[:, :nl]) + np.matmul(self.Cu.T, C_t[:, nl:])
-        tl = np.swapaxes(lt, 1, 2)
-        tt = np.matmul(self.Bz.T, C_t[:, :nl])
+        # R^T W_NN R: rows and columns of the loop and tap d only, computed
+        # as a symmetric matrix (lower blocks the transposes of the upper
+        # ones), as in :meth:`congruence`
+        WNN = Wn[:, :, :nn]
+        C_l = np.matmul(WNN, H)
+        C_t = np.matmul(WNN, F)                                 # (S, nn, m)
+        ll = np.matmul(Ht, C_l)
+        ll += np.swapaxes(ll, 1, 2)
+        ll *= 0.5
+        lt = np.matmul(Ht, C_t)
+        tt = np.matmul(Ft, C_t)
         tt = (tt + np.swapaxes(tt, 1, 2)) / 2
-        Out[:, :nl, :nl] += ll
+        Out[:, :nl, :nl] = ll
         Out[ar[:, :, None], np.arange(nl)[None, :, None], rows[:, None, :]] += lt
-        Out[ar[:, :, None], rows[:, :, None], np.arange(nl)[None, None, :]] += tl
+        Out[ar[:, :, None], rows[:, :, None], np.arange(nl)[None, None, :]] += \
+            np.swapaxes(lt, 1, 2)
         Out[ar[:, :, None], rows[:, :, None], rows[:, None, :]] += tt
         return Out
 
@@ -459,11 +525,9 @@ class JumpLinearSystem:
                 'e': xl @ self.Ce.T + W @ self.De.T, 'fhat': xl @ self.Cf.T}
 
 
-def _symmetrize_block(Y, nn):
-    """Replace the leading (nn, nn) block of each slice by its symmetric part."""
-    blk = Y[:, :nn, :nn]
-    blk += np.swapaxes(blk, 1, 2).copy()
-    blk *= 0.5
+def _copy_rows(src, dst):
+    """The identity mixing: ``dst[:] = src`` (2-D arrays, rows may be strided)."""
+    np.copyto(dst, src)
 
 
 def _exogenous_labels(model, q):

@@ -18,8 +18,13 @@ certificate is a set of :math:`V_i \succ 0` with
 
     V_i - A_i^T \Big(\sum_j P_{ij} V_j\Big) A_i \succ 0 \quad \forall i,
 
-the coupled Lyapunov inequalities, built here as
-:math:`V = \sum_{k<N} \mathcal T^{*k}(I)` and re-checked by eigenvalues.
+the coupled Lyapunov inequalities, built here as the short series
+:math:`V = \sum_{k<N} \mathcal T^{*k}(I)` when :math:`\rho` is small, else
+as the solution of :math:`V - \mathcal T^*(V) = I` (preconditioned GMRES),
+and re-checked by eigenvalues either way.  The solves
+(:mod:`~ncsftc_control.analysis._momentsolve`) use a two-level
+preconditioner: the mean-field Stein equation on the mode-independent
+moments, then a few fixed-point steps.
 
 Stationary cost (the idea of Jitterbug, Lincoln and Cervin, for this loop):
 a sinusoid :math:`w_k = \mathrm{Re}(\hat W e^{j \omega k h})` gives
@@ -41,317 +46,56 @@ phasors and :math:`e = C X + D w`.
 
 Every operator works on the structure of
 :class:`~ncsftc_control.analysis.jumpsystem.JumpLinearSystem` (a loop plus a shift
-register of past inputs), never on the dense :math:`A_s`.
+register of past inputs), never on the dense :math:`A_s`.  The operator lives
+in :mod:`~ncsftc_control.analysis.momentop`, its spectral radius in
+:mod:`~ncsftc_control.analysis.perron` (both also importable from here).
 """
 
-import numpy as np
-from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator, eigs
+import bisect
 
-from ._momentsolve import _dense_operator, _fixed_point, _krylov_solve, _stationary_residual
+import numpy as np
+
+from ._momentsolve import (
+    _dense_operator,
+    _fixed_point,
+    _solve_equation,
+    _stationary_residual,
+)
+from .momentop import DENSE_MAX, MomentOperator, _single_blas_thread
+from .perron import DENSE_EIG_MAX, RHO_METHODS, spectral_radius
 
 __all__ = ['MomentOperator', 'spectral_radius', 'lyapunov_certificate',
-           'stationary_moments', 'top_lyapunov_exponent', 'DENSE_MAX']
+           'stationary_moments', 'top_lyapunov_exponent', 'DENSE_MAX',
+           'DENSE_EIG_MAX', 'RHO_METHODS']
 
-#: Largest operator (``S * nx**2`` unknowns) solved or diagonalised densely
-#: when the iterative methods fail.
-DENSE_MAX = 2500
+#: Series steps :func:`lyapunov_certificate` tries before its solve.
+_SERIES_TRIAL = 50
 
-
-def _renewal_form(P, rtol=1e-13):
-    """``(a, sup)`` if ``P[i, j] = a[j]`` for ``i >= j`` and only a superdiagonal above."""
-    S = P.shape[0]
-    a = np.diag(P).copy()
-    sup = np.diag(P, 1).copy()
-    low = np.tril(np.broadcast_to(a, (S, S)))
-    rebuilt = low + np.diag(sup, 1)
-    if np.allclose(rebuilt, P, rtol=0, atol=rtol):
-        return a, sup
-    return None
+#: Fixed-point steps :func:`stationary_moments` tries before its solve.
+_FIXED_POINT_TRIAL = 60
 
 
-class MomentOperator:
-    r"""The second-moment operator :math:`\mathcal T` of a jump system and its adjoint.
-
-    Parameters
-    ----------
-    jls : JumpLinearSystem
-        The modes' structure.
-    P : ndarray, shape (S, S)
-        Row-stochastic transition matrix of the mode chain.
-    age : ndarray of int, shape (S,)
-        Age (buffer tap, 1 .. K) each chain state applies.
-
-    """
-
-    def __init__(self, jls, P, age):
-        P = np.asarray(P, dtype=float)
-        age = np.asarray(age)
-        S = P.shape[0]
-        if P.shape != (S, S) or not np.allclose(P.sum(axis=1), 1, atol=1e-9):
-            raise ValueError(f"P must be a square row-stochastic matrix; "
-                             f"received shape {P.shape}")
-        if age.shape != (S,) or np.any(age < 1) or np.any(age > jls.K):
-            raise ValueError(f"age must hold {S} ages in 1 .. K={jls.K}; "
-                             f"received {age!r}")
-        self.jls, self.P, self.age = jls, P, age.astype(np.int64)
-        self.S, self.nx = S, jls.nx
-        self.applications = 0
-        self._renewal = _renewal_form(P)
-        self._scratch = None
-
-    def products(self, Q):
-        r"""Compute :math:`A_s Q_s A_s^T` for every mode.
-
-        Parameters
-        ----------
-        Q : ndarray, shape (S, nx, nx)
-            Stacked matrices, one per state of the chain.
-
-        Returns
-        -------
-        ndarray, shape (S, nx, nx)
-            The products, stacked.
-        """
-        return self.jls.congruence(Q, self.age)
-
-    def _buffer(self, like):
-        if self._scratch is None or self._scratch.shape != like.shape \
-                or self._scratch.dtype != like.dtype:
-            self._scratch = np.empty_like(like)
-        return self._scratch
-
-    def mix(self, Y, out=None):
-        r"""Compute :math:`\sum_i P_{ij} Y_i` for every j.
-
-        Parameters
-        ----------
-        Y : ndarray, shape (S, ...)
-            Stacked arrays, one per state of the chain (first axis).
-        out : ndarray, shape (S, ...), optional
-            Where to write the result.
-
-        Returns
-        -------
-        ndarray, shape (S, ...)
-            The mixtures, stacked on the first axis (`out` if given).
-        """
-        S = self.S
-        Yf = Y.reshape(S, -1)
-        res = np.empty_like(Y) if out is None else out
-        if self._renewal is None:
-            np.matmul(self.P.T, Yf, out=res.reshape(S, -1))
-            return res
-        a, sup = self._renewal
-        # P_ij = a_j for i >= j, P_{j-1, j} = sup_{j-1}: a reverse running sum
-        out = res.reshape(S, -1)
-        acc = np.zeros(Yf.shape[1], dtype=Yf.dtype)
-        for j in range(S - 1, -1, -1):
-            acc += Yf[j]
-            np.multiply(acc, a[j], out=out[j])
-            if j:
-                out[j] += sup[j - 1] * Yf[j - 1]
-        return res
-
-    def mix_transpose(self, V, out=None):
-        r"""Compute :math:`\sum_j P_{ij} V_j` for every i.
-
-        Parameters
-        ----------
-        V : ndarray, shape (S, ...)
-            Stacked arrays, one per state of the chain (first axis).
-        out : ndarray, shape (S, ...), optional
-            Where to write the result.
-
-        Returns
-        -------
-        ndarray, shape (S, ...)
-            The mixtures, stacked on the first axis (`out` if given).
-        """
-        S = self.S
-        Vf = V.reshape(S, -1)
-        res = np.empty_like(V) if out is None else out
-        if self._renewal is None:
-            np.matmul(self.P, Vf, out=res.reshape(S, -1))
-            return res
-        a, sup = self._renewal
-        out = res.reshape(S, -1)
-        acc = np.zeros(Vf.shape[1], dtype=Vf.dtype)
-        for i in range(S):
-            acc += a[i] * Vf[i]
-            out[i] = acc
-            if i < S - 1:
-                out[i] += sup[i] * Vf[i + 1]
-        return res
-
-    def __call__(self, Q, out=None):
-        r"""Apply :math:`\mathcal T` to stacked matrices of shape (S, nx, nx).
-
-        Parameters
-        ----------
-        Q : ndarray, shape (S, nx, nx)
-        out : ndarray, shape (S, nx, nx), optional
-            Where to write the result (not `Q`); reusing buffers avoids
-            allocating (and faulting in) large arrays at every application.
-
-        Returns
-        -------
-        ndarray, shape (S, nx, nx)
-
-        """
-        self.applications += 1
-        Y = self.jls.congruence(Q, self.age, out=self._buffer(Q))
-        return self.mix(Y, out=out)
-
-    def adjoint(self, V, out=None):
-        r"""Apply :math:`\mathcal T^*(V)_i = A_i^T (\sum_j P_{ij} V_j) A_i`.
-
-        Parameters
-        ----------
-        V : ndarray, shape (S, nx, nx)
-            Stacked symmetric matrices, one per state of the chain.
-        out : ndarray, shape (S, nx, nx), optional
-            Where to write the result (not `V`).
-
-        Returns
-        -------
-        ndarray, shape (S, nx, nx)
-            :math:`\mathcal T^*(V)`, stacked (`out` if given).
-
-        """
-        self.applications += 1
-        Vb = self.mix_transpose(V, out=self._buffer(V))
-        return self.jls.congruence_transpose(Vb, self.age, out=out)
-
-
-def spectral_radius(op, *, pi=None, lift=25, warm=150, tol=1e-10, maxiter=400,
-                    ncv=16, k=1, v0=None):
-    r"""Perron root :math:`\rho(\mathcal T)` of a second-moment operator.
-
-    :math:`\mathcal T` is positive, so its spectral radius is a real
-    eigenvalue with a positive semidefinite eigenvector.  With a small step
-    all eigenvalues crowd the unit circle, so the Arnoldi iteration runs on
-    the lifted operator :math:`\mathcal T^{L}` (`lift`), started from `warm`
-    steps of the normalised power iteration from :math:`I`.
-
-    Parameters
-    ----------
-    op : MomentOperator
-        The second-moment operator.
-    pi : ndarray, shape (S,), optional
-        Stationary distribution; the power iteration starts from
-        :math:`Q_s = \pi_s I` (uniform if omitted).
-    lift : int, optional
-        Lifting power :math:`L`.
-    warm : int, optional
-        Power-iteration steps of the warm start.
-    tol : float, optional
-        Relative tolerance of ARPACK (on the Ritz residual: with the
-        clustered top of the spectrum, 1e-6 left rho off by 3e-6 relative
-        on a random loop; 1e-10 gives about 1e-9).
-    maxiter : int, optional
-        ARPACK restarts.
-    ncv : int, optional
-        Arnoldi basis size.
-    k : int, optional
-        Ritz values sought: a few, so that a cluster of nearly equal
-        leading eigenvalues (weakly coupled modes) converges as a subspace.
-    v0 : ndarray, shape (S, nx, nx), optional
-        Start of the power iteration (e.g. the eigenvector of a nearby
-        operator); default :math:`Q_s = \pi_s I`.
-
-    Returns
-    -------
-    rho : float
-        The spectral radius (per step).
-    info : dict
-        ``eigvec`` (the Perron eigenvector, stacked (S, nx, nx)), ``method``,
-        ``applications``.
-
-    """
-    S, nx = op.S, op.nx
-    w = np.full(S, 1.0 / S) if pi is None else np.asarray(pi, dtype=float)
-    Q = np.eye(nx)[None] * w[:, None, None] if v0 is None else \
-        np.array(v0, dtype=float).reshape(S, nx, nx)
-    start = op.applications
-    log_growth = 0.0
-    spare = np.empty_like(Q)
-    for _ in range(warm):
-        Q, spare = op(Q, out=spare), Q
-        nrm = np.abs(Q).max()
-        log_growth += np.log(nrm)
-        Q /= nrm
-    shape = (S, nx, nx)
-
-    def matvec(v):
-        M = v.reshape(shape).real
-        M = (M + np.swapaxes(M, 1, 2)) / 2   # T on the symmetric matrices
-        buf = np.empty_like(M)
-        for _ in range(lift):
-            M, buf = op(M, out=buf), M
-        return M.ravel()
-
-    lin = LinearOperator((S * nx * nx,) * 2, matvec=matvec, dtype=float)
-    try:
-        vals, vecs = eigs(lin, k=k, which='LR', v0=Q.ravel(), tol=tol,
-                          maxiter=maxiter, ncv=min(ncv, S * nx * nx - 1))
-        method = f'arnoldi on T^{lift}'
-    except (ArpackNoConvergence, ArpackError, ValueError) as exc:
-        vals = getattr(exc, 'eigenvalues', np.empty(0))
-        if vals.size:
-            vecs = exc.eigenvectors
-            method = f'arnoldi on T^{lift} (not converged)'
-        elif S * nx * nx <= DENSE_MAX:
-            return _dense_spectral_radius(op, start)
-        else:
-            return _power_spectral_radius(op, Q, start, maxiter * ncv)
-    top = int(np.argmax(vals.real))
-    lam, vecs = vals[top], vecs[:, top:top + 1]
-    rho = float(abs(lam)) ** (1.0 / lift)
-    vec = vecs[:, 0].real.reshape(shape)
-    vec = vec / np.sign(np.trace(vec.sum(axis=0)) or 1.0)
-    return rho, {'eigvec': vec, 'method': method,
-                 'applications': op.applications - start,
-                 'power_estimate': float(np.exp(log_growth / max(warm, 1)))}
-
-
-def _dense_spectral_radius(op, start):
-    """The Perron root by dense eigenvalues (small operators)."""
-    S, nx = op.S, op.nx
-    vals, vecs = np.linalg.eig(_dense_operator(op))
-    top = int(np.argmax(np.abs(vals)))
-    vec = vecs[:, top].real.reshape(S, nx, nx)
-    vec = vec / np.sign(np.trace(vec.sum(axis=0)) or 1.0)
-    return float(abs(vals[top])), {'eigvec': vec, 'method': 'dense eigenvalues',
-                                   'applications': op.applications - start,
-                                   'power_estimate': None}
-
-
-def _power_spectral_radius(op, Q, start, steps):
-    """The Perron root by the normalised power iteration (ARPACK failed)."""
-    logs = np.empty(steps)
-    spare = np.empty_like(Q)
-    for k in range(steps):
-        Q, spare = op(Q, out=spare), Q
-        nrm = np.abs(Q).max()
-        logs[k] = np.log(nrm)
-        Q /= nrm
-    rho = float(np.exp(logs[steps // 2:].mean()))
-    return rho, {'eigvec': Q, 'method': f'power iteration ({steps} steps)',
-                 'applications': op.applications - start, 'power_estimate': rho}
-
-
+@_single_blas_thread
 def lyapunov_certificate(op, *, check_every=25, maxiter=20000, target=0.5,
-                         solve=True, tol=1e-10):
+                         solve=True, tol=1e-10, rho=None, series=None):
     r"""Coupled Lyapunov certificate :math:`V_i \succ 0`, :math:`V_i - \mathcal T^*(V)_i \succ 0`.
 
     Builds :math:`V = \sum_{k<N} \mathcal T^{*k}(I)`, for which
     :math:`V - \mathcal T^*(V) = I - \mathcal T^{*N}(I)`, and stops at the
     first checked `N` with :math:`\mathcal T^{*N}(I) \preceq (1 - target) I`.
-    When that series is slow (:math:`\rho` near 1) or its check fails, the
-    limit itself, the solution of :math:`V - \mathcal T^*(V) = I`, is
-    computed by a Krylov solve (GMRES, BiCGSTAB; a dense solve for small
-    operators).  Either way the inequalities are re-checked on the computed
+    That series costs about :math:`\log(1/2) / \log\rho` applications, so
+    with `solve` it is tried for at most `series` steps (default 50, none
+    when `rho` says it would need more, or that it diverges); then the
+    limit itself, the
+    solution of :math:`V - \mathcal T^*(V) = I`, is computed by GMRES
+    preconditioned with the two-level (mean-field Stein) approximation of
+    :math:`(I - \mathcal T^*)^{-1}` (robot over Exp(1), 64 modes: about 170
+    applications instead of the series' 800), or densely for small
+    operators.  Either way the inequalities are re-checked on the computed
     :math:`V` by eigenvalues, so the verdict does not rest on the iteration.
+    The margin of the solved :math:`V` (the exact limit, whose gap is
+    :math:`I`) is larger than a partial sum's (gap
+    :math:`I - \mathcal T^{*N}(I)`).
 
     Parameters
     ----------
@@ -361,13 +105,20 @@ def lyapunov_certificate(op, *, check_every=25, maxiter=20000, target=0.5,
     check_every : int, optional
         Iterations between checks.
     maxiter : int, optional
-        Largest number of series iterations (then the direct solve).
+        Largest number of series iterations (then the direct solve); the
+        solve gets ``max(maxiter, 2000)`` operator applications.
     target : float, optional
         Required :math:`\lambda_{min}(I - \mathcal T^{*N}(I))`.
     solve : bool, optional
-        Fall back on the direct solve when the series gives no certificate.
+        Fall back on the direct solve when the series gives no certificate
+        (without it the series runs up to `maxiter`).
     tol : float, optional
         Relative residual of the direct solve.
+    rho : float, optional
+        The spectral radius, if known: skips a series that would be long.
+    series : int, optional
+        Series steps tried before the solve (default 50; `maxiter` without
+        `solve`).
 
     Returns
     -------
@@ -377,14 +128,27 @@ def lyapunov_certificate(op, *, check_every=25, maxiter=20000, target=0.5,
         ``min_margin`` (the smallest eigenvalue of
         :math:`V_i - \mathcal T^*(V)_i` over the modes, divided by
         :math:`\max_i \lambda_{max}(V_i)`), ``min_eig_V`` (likewise for
-        :math:`V_i`), ``iterations``, ``V`` (stacked, or None).
+        :math:`V_i`), ``iterations`` (of the series), ``applications``
+        (operator applications in all), ``V`` (stacked, or None).
 
     """
-    V, it, why = _certificate_series(op, check_every, maxiter, target)
-    out = _check_certificate(op, V, it, 'series')
-    if out['ok'] or not solve:
-        out['reason'] = why if out['ok'] else f"{why}; {out['reason']}"
-        return out
+    start = op.applications
+    trial = steps = maxiter if not solve else \
+        min(maxiter, _SERIES_TRIAL if series is None else int(series))
+    if solve and series is None and rho is not None and (
+            rho >= 1 or (0 < rho and np.log(1.0 - target) / np.log(rho) > steps)):
+        steps = 0
+    if steps > 0:
+        V, it, why = _certificate_series(op, check_every, steps, target)
+        out = _check_certificate(op, V, it, 'series')
+        if out['ok'] or not solve:
+            out['reason'] = why if out['ok'] else f"{why}; {out['reason']}"
+            out['applications'] = op.applications - start
+            return out
+    else:
+        V, it = None, 0
+        why = (f'rho = {rho:.6g} >= 1: the series diverges' if rho >= 1 else
+               f'the series would need more than {trial} steps (rho = {rho:.6g})')
     S, nx = op.S, op.nx
     eye = np.broadcast_to(np.eye(nx), (S, nx, nx)).copy()
     if S * nx * nx <= DENSE_MAX:
@@ -392,10 +156,11 @@ def lyapunov_certificate(op, *, check_every=25, maxiter=20000, target=0.5,
         Vs = np.linalg.solve(np.eye(Tt.shape[0]) - Tt, eye.ravel()).reshape(S, nx, nx)
         Vs, method = (Vs + np.swapaxes(Vs, 1, 2)) / 2, 'dense'
     else:
-        start = V if V is not None and np.all(np.isfinite(V)) else eye
-        Vs, _ = _krylov_solve(op.adjoint, eye, start, tol, max(maxiter, 2000))
-        method = 'krylov'
+        x0 = V if V is not None and np.all(np.isfinite(V)) else eye
+        Vs, _, method = _solve_equation(op, eye, x0, tol, max(maxiter, 2000),
+                                        adjoint=True)
     alt = _check_certificate(op, Vs, it, method)
+    alt['applications'] = op.applications - start
     if alt['ok']:
         alt['reason'] = f"{why}; solved V - T*(V) = I ({method})"
         return alt
@@ -433,11 +198,16 @@ def _check_certificate(op, V, it, method):
     if V is None or not np.all(np.isfinite(V)):
         return {'ok': False, 'reason': 'V is not finite', 'method': method,
                 'min_margin': None, 'min_eig_V': None, 'iterations': it, 'V': None}
-    scale = np.linalg.eigvalsh(V)[:, -1].max()
+    ev = np.linalg.eigvalsh(V)
+    # the largest |eigenvalue|: a negative definite V must not flip the signs
+    scale = np.abs(ev).max()
+    if not scale > 0:
+        return {'ok': False, 'reason': 'V is zero', 'method': method,
+                'min_margin': None, 'min_eig_V': None, 'iterations': it, 'V': None}
     gap = V - op.adjoint(V)
     gap = (gap + np.swapaxes(gap, 1, 2)) / 2
     margin = float(np.linalg.eigvalsh(gap)[:, 0].min() / scale)
-    veig = float(np.linalg.eigvalsh(V)[:, 0].min() / scale)
+    veig = float(ev[:, 0].min() / scale)
     ok = bool(margin > 1e-9 and veig > 1e-9)
     reason = ('certified' if ok else
               f'the re-check failed: min_margin {margin:.3g}, min_eig_V '
@@ -484,8 +254,8 @@ def _renewal_phasors(op, jls, pi, c, beta):
         if j:
             q += sup[j - 1] * y_prev
         q /= c
-        y = (jls.apply(q.real[None], op.age[j:j + 1])[0]
-             + 1j * jls.apply(q.imag[None], op.age[j:j + 1])[0])
+        yri = jls.apply(np.stack([q.real, q.imag]), op.age[[j, j]])
+        y = yri[0] + 1j * yri[1]
         if j == 0:
             qs = np.empty((S, nx, nx + 1), dtype=complex)
         qs[j] = q
@@ -526,6 +296,7 @@ def _mean_phasors(op, jls, pi, omega, What, M=None):
     return q, 1
 
 
+@_single_blas_thread
 def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
                        tol=1e-9, maxiter=20000, Q0=None, rho=None,
                        outputs=None):
@@ -552,11 +323,16 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
     costs no accuracy in a small variance.  Constant terms (``omega = 0``)
     are summed before (constants add coherently).
 
-    :math:`\tilde Q` is found by the fixed-point iteration; when it
-    converges slowly (:math:`\rho` near 1) or stalls, by a Krylov solve of
-    :math:`(I - \mathcal T^{100})\tilde Q = \sum_{k<100} \mathcal T^k \tilde R`
-    (GMRES, BiCGSTAB; the same solution, polynomially preconditioned), and
-    by a dense solve for small operators.
+    :math:`\tilde Q` is found by the fixed-point iteration when that is
+    short (about :math:`\log(10^{-3} tol) / \log\rho` steps: when `rho` says
+    so, or for at most 60 steps when it is not given); otherwise, or when
+    it converges slowly or stalls, by GMRES preconditioned with the
+    two-level (mean-field Stein plus fixed-point) approximation of
+    :math:`(I - \mathcal T)^{-1}` (robot over Exp(1), 64 modes: about 130
+    applications instead of the fixed point's 1720), falling back on the
+    lifted Krylov solve of :math:`(I - \mathcal T^{100})\tilde Q =
+    \sum_{k<100} \mathcal T^k \tilde R`; by a dense solve for small
+    operators.
 
     Parameters
     ----------
@@ -575,12 +351,14 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
     tol : float, optional
         Relative accuracy of :math:`\tilde Q`.
     maxiter : int, optional
-        Fixed-point iterations before the dense solve (small operators) or
-        the Krylov solve (which gets as many operator applications again).
+        Largest number of fixed-point iterations before the dense solve
+        (small operators) or the Krylov solve (which gets
+        ``max(maxiter, 2000)`` operator applications).
     Q0 : ndarray, shape (S, nx, nx), optional
-        Start (e.g. the ``moments`` of a nearby design).
+        Start of either iteration (e.g. the ``moments`` of a nearby design).
     rho : float, optional
-        The operator's spectral radius.  If given, the iteration stops when
+        The operator's spectral radius: decides whether the fixed point is
+        tried.  If given and it is, the iteration stops when
         the geometric tail of the error covariance, estimated from the last
         increment as :math:`\delta \rho / (1 - \rho)`, is below `tol`
         relative, and the result includes that tail (an extrapolation that
@@ -599,7 +377,8 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
         :math:`\sum_j E[X X^T 1\{s=j\}]`, ``moments`` (the stacked
         centred :math:`\tilde Q_j`), ``iterations``, ``method``
         (``'fixed point'``, ``'krylov'``, ``'dense'``), ``residual`` (relative
-        residual of the stationary equation).
+        residual of the stationary equation), ``applications`` (operator
+        applications of the solve).
 
     Raises
     ------
@@ -623,6 +402,7 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
         R += pi[:, None, None] * (Bw @ Sig @ Bw.T)[None]
     Qb, sol = _solve_stationary(op, R, Q0=Q0, tol=tol, maxiter=maxiter,
                                 rho=rho, Cx=Cx)
+    sol_apps = sol['applications']
     Qtot = Qb.sum(axis=0)
 
     def second_moment(Co, Do):
@@ -640,7 +420,8 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
                        for _om, k, _W, q in means)
     return {'error_cov': Ee, 'error_mean_phasors': phasors, 'output_covs': extra,
             'state_moment': state, 'iterations': sol['iterations'], 'moments': Qb,
-            'method': sol['method'], 'residual': sol['residual']}
+            'method': sol['method'], 'residual': sol['residual'],
+            'applications': sol_apps}
 
 
 def _coherent_terms(sinusoids):
@@ -669,13 +450,22 @@ def _mean_spread(op, jls, pi, q, BW):
 
 
 def _solve_stationary(op, R, *, Q0, tol, maxiter, rho, Cx):
-    """Centred moment: fixed point, then Krylov, then dense (small operators)."""
+    """Centred moment: fixed point when cheap, else Krylov (dense for small operators)."""
     Q = R.copy() if Q0 is None else np.array(Q0, dtype=float)
-    Q, it, tail, why = _fixed_point(op, R, Q, tol, maxiter, rho, Cx)
-    resid = _stationary_residual(op, R, Q)
-    if why is None:
-        return Q, {'iterations': it, 'method': 'fixed point', 'tail': tail,
-                   'residual': resid}
+    start = op.applications
+    # the fixed point needs about log(tol)/log(rho) steps: tried only when
+    # that is short, or for at most _FIXED_POINT_TRIAL steps if rho is unknown
+    steps = min(maxiter, _FIXED_POINT_TRIAL)
+    if rho is not None and 0 < rho < 1:
+        need = np.log(tol * 1e-3) / np.log(rho)
+        steps = min(maxiter, int(np.ceil(need)) + 20) if need <= _FIXED_POINT_TRIAL else 0
+    it, why = 0, f'the fixed point would need more than {_FIXED_POINT_TRIAL} steps'
+    if steps > 0:
+        Q, it, tail, why = _fixed_point(op, R, Q, tol, steps, rho, Cx)
+        if why is None:
+            return Q, {'iterations': it, 'method': 'fixed point', 'tail': tail,
+                       'residual': _stationary_residual(op, R, Q),
+                       'applications': op.applications - start}
     if not np.all(np.isfinite(Q)):
         Q = R.copy()
     if R.size <= DENSE_MAX:
@@ -683,16 +473,17 @@ def _solve_stationary(op, R, *, Q0, tol, maxiter, rho, Cx):
         Qk = np.linalg.solve(np.eye(Tm.shape[0]) - Tm, R.ravel()).reshape(R.shape)
         Qk, method = (Qk + np.swapaxes(Qk, 1, 2)) / 2, 'dense'
     else:
-        Qk, _ = _krylov_solve(op, R, Q, tol * 1e-2, max(maxiter, 2000), lift=100)
-        method = 'krylov'
+        Qk, _, method = _solve_equation(op, R, Q, tol * 1e-1, max(maxiter, 2000))
     res = _stationary_residual(op, R, Qk)
     if not np.isfinite(res) or res > max(tol, 1e-8):
         raise ArithmeticError(
             f"the stationary second moment did not converge: {why}, then the "
             f"{method} solve left a relative residual {res:.3g}")
-    return Qk, {'iterations': it, 'method': method, 'tail': 0.0, 'residual': res}
+    return Qk, {'iterations': it, 'method': method, 'tail': 0.0, 'residual': res,
+                'applications': op.applications - start}
 
 
+@_single_blas_thread
 def top_lyapunov_exponent(jls, chain_P, age, pi, *, steps=20000, paths=16,
                           seed=0, burn=2000):
     r"""Top Lyapunov exponent of :math:`X_{k+1} = A_{s_k} X_k` (per step).
@@ -731,14 +522,113 @@ def top_lyapunov_exponent(jls, chain_P, age, pi, *, steps=20000, paths=16,
     s = rng.choice(S, size=paths, p=pi / pi.sum())
     X = rng.standard_normal((paths, jls.nx, 1))
     X /= np.linalg.norm(X, axis=1, keepdims=True)
-    total = np.zeros(paths)
-    u = rng.random((steps + burn, paths))
-    for k in range(steps + burn):
-        X = jls.apply(X, age[s])
-        nrm = np.linalg.norm(X, axis=1)[:, 0]
-        if k >= burn:
-            total += np.log(nrm)
-        X /= nrm[:, None, None]
-        s = np.minimum((cum[s] < u[k][:, None]).sum(axis=1), S - 1)
+    N = steps + burn
+    u = rng.random((N, paths))
+    age = np.asarray(age)
+    total = _lyapunov_sums(jls, X[:, :, 0], age[_mode_paths(cum, s, u)], burn)
     per = total / steps
     return float(per.mean()), float(per.std(ddof=1) / np.sqrt(paths))
+
+
+def _mode_paths(cum, s0, u):
+    """Mode of every path at every step: ``s <- #{j: cum[s, j] < u_k}`` (capped at S - 1).
+
+    The paths do not depend on the state, so they are drawn first.  A
+    renewal chain (the 'newest' channel: ``cum[s, j]`` the same for every
+    row ``s >= j``) steps by ``s <- min(c_k, s + 1)`` with ``c_k`` the
+    count of that common prefix below ``u_k``, i.e. ``s_k - k`` is a running
+    minimum: every path at once, with no loop over the steps.  Each step so
+    found is checked against the definition (``cum[s, n - 1] < u_k <=
+    cum[s, n]`` for the step to ``n``); otherwise, or for another chain,
+    a binary search per step finds the count.
+    """
+    out = _renewal_paths(cum, s0, u)
+    if out is not None:
+        return out
+    N, paths = u.shape
+    last = cum.shape[0] - 1
+    rows = cum.tolist()
+    out = np.empty((paths, N), dtype=np.int64)
+    find = bisect.bisect_left
+    for p, draws in enumerate(u.T.tolist()):
+        s = int(s0[p])
+        seq = [0] * N
+        for k, x in enumerate(draws):
+            seq[k] = s
+            s = find(rows[s], x)     # <= S - 1: the last entry is 1 > x
+        out[p] = seq
+    return np.minimum(out.T, last)
+
+
+def _renewal_paths(cum, s0, u):
+    """The mode paths of a renewal chain by a running minimum, or None (see :func:`_mode_paths`)."""
+    S = cum.shape[0]
+    N, paths = u.shape
+    if S < 2 or N == 0:
+        return None
+    prefix = cum[-1]                       # row S - 1 holds the common prefix whole
+    if not np.all(np.diff(prefix) >= 0):
+        return None
+    c = np.searchsorted(prefix, u, side='left')        # (N, paths)
+    k = np.arange(N)[:, None]
+    t = np.minimum.accumulate(np.concatenate(
+        [np.asarray(s0, dtype=np.int64)[None, :], c[:-1] - k[:-1] - 1]), axis=0)
+    s = np.minimum(t + k, S - 1)
+    nxt = np.minimum(np.minimum(c, s + 1), S - 1)
+    # the definition, step by step: cum[s, n - 1] < u <= cum[s, n]
+    below = np.where(nxt > 0, cum[s, np.maximum(nxt - 1, 0)], -np.inf)
+    above = np.where(nxt < S, cum[s, np.minimum(nxt, S - 1)], np.inf)
+    if not (np.all(below < u) and np.all(u <= above)) \
+            or not np.array_equal(s[1:], nxt[:-1]):
+        return None
+    return s
+
+
+def _lyapunov_sums(jls, X0, ages, burn, block=32):
+    r"""Per path, :math:`\sum_{burn \le k < N} \log |X_{k+1}| / |X_k|` for :math:`A_{d_k}`.
+
+    The shift register is a history of the inputs (row ``j + K`` holds
+    :math:`u_j`, the initial taps below; paths along the last axis), so a
+    step is one product :math:`[x_{k+1}; u_k] = M [x_k; u_{k - d_k}]` and
+    the applied input a gather; the state is renormalised every `block`
+    steps (and at `burn`) instead of every step: the sum of the logarithms
+    of the per-step growths telescopes to the logarithms of the growths
+    between renormalisations.
+    """
+    nl, m, K = jls.nl, jls.m, jls.K
+    N, paths = ages.shape
+    # history rows: K initial taps, the N inputs, one row of zeros (age 0)
+    H = np.zeros((K + N + 1, m, paths))
+    H[:K] = X0[:, nl:].reshape(paths, K, m)[:, ::-1].transpose(1, 2, 0)
+    rows = np.where(ages > 0, np.arange(N)[:, None] + K - ages, K + N)
+    idx = (rows[:, None, :] * m + np.arange(m)[None, :, None]) * paths \
+        + np.arange(paths)[None, None, :]                 # (N, m, paths)
+    Hf = H.reshape(-1)
+    M = np.zeros((nl + m, nl + m))
+    M[:nl, :nl] = jls.Al
+    M[:nl, nl:] = jls.Bz
+    M[nl:, :nl] = jls.Cu
+    Z, Zn = np.empty((nl + m, paths)), np.empty((nl + m, paths))
+    Z[:nl] = X0[:, :nl].T
+    total = np.zeros(paths)
+
+    def norm_at(k):
+        # |X_k|: the loop state and the K inputs u_{k-1} .. u_{k-K}
+        win = H[k:k + K]
+        return np.sqrt(np.einsum('ip,ip->p', Z[:nl], Z[:nl])
+                       + np.einsum('kmp,kmp->p', win, win))
+
+    take, dot = Hf.take, np.dot
+    for k in range(N):
+        if k and (k == burn or k % block == 0):
+            nrm = norm_at(k)
+            if k > burn:
+                total += np.log(nrm)
+            Z[:nl] /= nrm
+            H[k:k + K] /= nrm
+        take(idx[k], out=Z[nl:], mode='clip')
+        dot(M, Z, out=Zn)
+        H[k + K] = Zn[nl:]
+        Z, Zn = Zn, Z
+    total += np.log(norm_at(N))
+    return total

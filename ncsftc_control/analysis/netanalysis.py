@@ -43,6 +43,7 @@ from .agechain import age_chain
 from .jumpsystem import _check_linearization, loop_jump_system
 from .msanalysis import (
     MomentOperator,
+    _single_blas_thread,
     lyapunov_certificate,
     spectral_radius,
     stationary_moments,
@@ -325,6 +326,7 @@ def stationary_inputs(model, gains, jls, scenario='case2-disturbed', *,
     return sins, cov
 
 
+@_single_blas_thread
 def analyze_network(model, gains, network, *, scenario='case2-disturbed',
                     variant='small-signal', compensation=True, tail=1e-9,
                     certificate=True, cost=True, lyapunov=True,
@@ -441,7 +443,7 @@ def _certificate(op, rho, wanted):
     if rho >= 1:
         return {**none, 'reason': f'rho = {rho:.6g} >= 1: no certificate exists'}
     steps = int(min(1e6, max(20000, 2 * np.log(1e-12) / np.log(rho))))
-    cert = lyapunov_certificate(op, maxiter=steps)
+    cert = lyapunov_certificate(op, maxiter=steps, rho=rho, tol=1e-8)
     return {k: v for k, v in cert.items() if k != 'V'}
 
 
@@ -457,11 +459,12 @@ def _stationary_cost(model, gains, jls, op, pi, rho, scenario):
     # enough fixed-point steps for rho**k to fall by 1e-12, whatever rho < 1
     steps = int(min(1e6, max(20000, 2 * np.log(1e-12) / np.log(rho))))
     mom = stationary_moments(op, jls, pi, sinusoids=sins, noise_cov=cov,
-                             outputs={'fault': (Cfx, Df)}, maxiter=steps)
+                             outputs={'fault': (Cfx, Df)}, maxiter=steps, rho=rho)
     rms = [float(v) for v in np.sqrt(np.maximum(np.diag(mom['error_cov']), 0))]
     frms = [float(v) for v in
             np.sqrt(np.maximum(np.diag(mom['output_covs']['fault']), 0))]
     return rms, {'cost_iterations': mom['iterations'],
+                 'cost_applications': mom['applications'],
                  'cost_method': mom['method'], 'cost_residual': mom['residual'],
                  'error_mean_phasors': mom['error_mean_phasors'],
                  'predicted_fault_rms': frms}

@@ -191,12 +191,12 @@ class _Evaluator:
         self.model, self.network, self.chain = model, network, chain
         self.scenario, self.variant = scenario, variant
         self.weights = weights
-        self.vec = None
+        self.vec = self.left = None
         self.Q = None
 
     def forget(self):
         """Drop the warm starts (after a failed evaluation)."""
-        self.vec = self.Q = None
+        self.vec = self.left = self.Q = None
 
     def __call__(self, gains, *, warm=True, rho_only=False, rho_limit=1.0):
         """``(rho, cost, rms)``; the cost only when ``rho <= rho_limit < 1``."""
@@ -204,10 +204,13 @@ class _Evaluator:
                                h=self.network.h, variant=self.variant)
         op = MomentOperator(jls, self.chain.P, self.chain.age)
         pi = np.asarray(self.chain.pi)
-        v0 = self.vec if warm else None
-        rho, info = spectral_radius(op, pi=pi, v0=v0, warm=40 if v0 is not None
+        v0, w0 = (self.vec, self.left) if warm else (None, None)
+        # the previous candidate's right and left Perron vectors start both
+        # iterations; a search needs a few digits of rho (the certifying
+        # analysis recomputes it to full accuracy)
+        rho, info = spectral_radius(op, pi=pi, v0=v0, w0=w0, warm=40 if v0 is not None
                                     else 150, tol=1e-6, ncv=8)
-        self.vec = info['eigvec']
+        self.vec, self.left = info['eigvec'], info.get('left_eigvec')
         if not (rho < 1 and rho <= rho_limit) or rho_only:
             return rho, np.inf, None
         sins, cov = stationary_inputs(self.model, gains, jls, self.scenario)
