@@ -216,8 +216,16 @@ def _check_certificate(op, V, it, method):
             'min_eig_V': veig, 'iterations': it, 'V': V if ok else None}
 
 
+def _first_moment(op, jls, q):
+    r""":math:`\mathcal M(q)_j = \sum_i P_{ij} A_i q_i` on the structure (no matrix built)."""
+    return op.mix(jls.apply(q[:, :, None], op.age))[:, :, 0]
+
+
 def _first_moment_matrix(op):
-    r"""Sparse :math:`\mathcal M` with :math:`\mathcal M(q)_j = \sum_i P_{ij} A_i q_i`."""
+    r"""Sparse :math:`\mathcal M(q)_j = \sum_i P_{ij} A_i q_i` (cached on `op`)."""
+    cached = getattr(op, '_first_moment_sparse', None)
+    if cached is not None:
+        return cached
     from scipy import sparse
     jls, S, nx = op.jls, op.S, op.nx
     rows, cols, vals = [], [], []
@@ -229,8 +237,10 @@ def _first_moment_matrix(op):
             rows.append(j * nx + Ai.row)
             cols.append(i * nx + Ai.col)
             vals.append(P[i, j] * Ai.data)
-    return sparse.csc_matrix((np.concatenate(vals), (np.concatenate(rows),
-                              np.concatenate(cols))), shape=(S * nx, S * nx))
+    op._first_moment_sparse = sparse.csc_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(S * nx, S * nx))
+    return op._first_moment_sparse
 
 
 def _renewal_phasors(op, jls, pi, c, beta):
@@ -265,30 +275,34 @@ def _renewal_phasors(op, jls, pi, c, beta):
     return qs[:, :, :nx] @ C1 + qs[:, :, nx]
 
 
-def _mean_phasors(op, jls, pi, omega, What, M=None):
+def _mean_phasors(op, jls, pi, omega, What):
     r"""Mode-conditioned mean phasors :math:`q_j` of a sinusoid.
 
     An exact sweep for the renewal chains of 'newest' without burst loss,
     else a sparse direct solve; the residual of the full system is checked
-    either way.
+    either way (on the structure, :func:`_first_moment`).
     """
     from scipy import sparse
     from scipy.sparse.linalg import spsolve
     S, nx = op.S, op.nx
-    M = _first_moment_matrix(op) if M is None else M
     c = np.exp(1j * omega * jls.dt)
     beta = jls.Bw @ What
     rhs = (pi[:, None] * beta[None, :]).ravel()
+
+    def residual(q):
+        return np.abs(c * q.ravel() - _first_moment(op, jls, q).ravel() - rhs).max()
+
     q = None
     if op._renewal is not None:
         q = _renewal_phasors(op, jls, pi, c, beta)
-        resid = np.abs(c * q.ravel() - M @ q.ravel() - rhs).max()
+        resid = residual(q)
         if not np.isfinite(resid) or resid > 1e-10 * max(1.0, np.abs(rhs).max()):
             q = None
     if q is None:
+        M = _first_moment_matrix(op)
         lhs = (c * sparse.identity(S * nx, format='csc') - M).astype(complex)
         q = spsolve(lhs.tocsc(), rhs.astype(complex)).reshape(S, nx)
-    resid = np.abs(c * q.ravel() - M @ q.ravel() - rhs).max()
+    resid = residual(q)
     if not np.isfinite(resid) or resid > 1e-8 * max(np.abs(rhs).max(), np.abs(q).max()):
         raise ArithmeticError(f"the mean phasors at omega={omega:g} are "
                               f"singular (residual {resid:.3g}): the loop's "
@@ -391,10 +405,9 @@ def stationary_moments(op, jls, pi, *, sinusoids=(), noise_cov=None,
     sinusoids = _coherent_terms(sinusoids)
     R = np.zeros((S, nx, nx))
     means = []                  # (omega, kappa, What, q) per term
-    M = _first_moment_matrix(op) if len(sinusoids) else None
     for omega, What in sinusoids:
         kappa = 1.0 if omega == 0 else 0.5
-        q, _ = _mean_phasors(op, jls, pi, omega, What, M)
+        q, _ = _mean_phasors(op, jls, pi, omega, What)
         R += kappa * _mean_spread(op, jls, pi, q, Bw @ What)
         means.append((omega, kappa, What, q))
     Sig = None if noise_cov is None else np.asarray(noise_cov, dtype=float)

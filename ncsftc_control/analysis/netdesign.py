@@ -84,6 +84,11 @@ _START_ERRORS = (LMIInfeasibleError, ValueError, np.linalg.LinAlgError)
 _TARGET_MARGIN = 0.002
 #: Largest number of full analyses spent on certifying candidates.
 _MAX_CERTIFY = 5
+#: Eigen-residual of the search's rho (right and left Perron vectors): the
+#: two-sided quotient errs by about the product of the two residuals times
+#: the eigenvalue's condition number (1e-10 * 3500 on a random loop), far
+#: below the search's margin; the certifying analysis recomputes rho fully.
+_SEARCH_TOL = 1e-5
 
 
 def effective_rate_model(model, rate):
@@ -209,7 +214,7 @@ class _Evaluator:
         # iterations; a search needs a few digits of rho (the certifying
         # analysis recomputes it to full accuracy)
         rho, info = spectral_radius(op, pi=pi, v0=v0, w0=w0, warm=40 if v0 is not None
-                                    else 150, tol=1e-6, ncv=8)
+                                    else 150, tol=_SEARCH_TOL, ncv=8)
         self.vec, self.left = info['eigvec'], info.get('left_eigvec')
         if not (rho < 1 and rho <= rho_limit) or rho_only:
             return rho, np.inf, None
