@@ -49,7 +49,9 @@ c0, w0 = time.process_time(), time.perf_counter()
 des = design_for_network(model, net)
 cpu, wall = time.process_time() - c0, time.perf_counter() - w0
 a = des.analysis
+import ncsftc_control
 print(json.dumps({'case': case, 'cpu_s': cpu, 'wall_s': wall,
+                  'package': ncsftc_control.__file__,
                   'evaluations': len(des.history), 'rho': a.rho,
                   'certified': bool(a.certificate['ok']),
                   'rms': a.predicted_tracking_rms,
@@ -60,8 +62,11 @@ print(json.dumps({'case': case, 'cpu_s': cpu, 'wall_s': wall,
 def run(tree, case):
     """One design in a subprocess on `tree`; its JSON record."""
     env = dict(os.environ, PYTHONPATH=str(tree))
+    # cwd = the tree: a script's own folder comes first on sys.path, before
+    # PYTHONPATH and an editable install of another tree
     out = subprocess.run([sys.executable, '-c', _CHILD, case, str(ROOT / 'tests')],
-                         env=env, capture_output=True, text=True, check=False)
+                         env=env, capture_output=True, text=True, check=False,
+                         cwd=str(tree))
     if out.returncode:
         raise RuntimeError(f"the {case} design on {tree} failed:\n{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])

@@ -345,7 +345,7 @@ def progress_bar(progress, total, desc):
 
 
 def default_chunk_size(runs):
-    """Runs per chunk of a study of `runs` runs per case (the API's and the CLI's default).
+    """Choose the runs per chunk of a study of `runs` runs per case (the default).
 
     One chunk below 256 runs; otherwise at least two chunks (two workers
     busy) of at most 512 runs, of equal width rounded up to a multiple of 4.
