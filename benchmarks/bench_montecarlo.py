@@ -22,6 +22,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 
@@ -79,14 +80,19 @@ def _pss_mb(pid):
 def measure(tree, runs, duration, workers):
     """One study in a subprocess; its record, with the peak PSS of its process tree."""
     env = dict(os.environ, PYTHONPATH=tree)
-    proc = subprocess.Popen([sys.executable, '-c', CHILD, str(runs), str(duration),
-                             str(workers)], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd='/')
-    peak = 0.0
-    while proc.poll() is None:
-        peak = max(peak, sum(_pss_mb(p) for p in _tree(proc.pid)))
-        time.sleep(0.25)
-    out, err = proc.communicate()
+    # the child's output goes to files: a full pipe would block it while
+    # this process samples its memory
+    with tempfile.TemporaryFile('w+') as fo, tempfile.TemporaryFile('w+') as fe:
+        proc = subprocess.Popen([sys.executable, '-c', CHILD, str(runs), str(duration),
+                                 str(workers)], env=env, stdout=fo, stderr=fe,
+                                text=True, cwd='/')
+        peak = 0.0
+        while proc.poll() is None:
+            peak = max(peak, sum(_pss_mb(p) for p in _tree(proc.pid)))
+            time.sleep(0.25)
+        fo.seek(0)
+        fe.seek(0)
+        out, err = fo.read(), fe.read()
     if proc.returncode:
         raise RuntimeError(f"the study failed:\n{err[-2000:]}")
     rec = json.loads(out.strip().splitlines()[-1])
