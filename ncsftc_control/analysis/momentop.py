@@ -13,6 +13,8 @@ import functools
 
 import numpy as np
 
+from .._threads import one_blas_thread as _one_blas_thread
+
 __all__ = ['MomentOperator', 'DENSE_MAX']
 
 #: Largest operator (``S * nx**2`` unknowns) solved or diagonalised densely
@@ -22,17 +24,6 @@ DENSE_MAX = 2500
 #: Below this many entries (S * n) a mixing is one small matrix product
 #: (fewer Python steps than the renewal chain's running sum).
 _SMALL_MIX = 20000
-
-_BLAS = []
-
-
-def _one_blas_thread():
-    """Context limiting BLAS to one thread (its threads cost more than they save here)."""
-    if not _BLAS:
-        from threadpoolctl import ThreadpoolController
-        _BLAS.append(ThreadpoolController())
-    return _BLAS[0].limit(limits=1, user_api='blas')
-
 
 def _renewal_form(P, rtol=1e-13):
     """``(a, sup)`` if ``P[i, j] = a[j]`` for ``i >= j`` and only a superdiagonal above."""

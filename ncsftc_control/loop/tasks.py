@@ -26,6 +26,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
+from .._threads import one_blas_thread
+
 __all__ = ['TaskResults', 'run_tasks', 'connect_scheduler', 'local_jobs', 'blas_threads',
            'progress_bar', 'default_chunk_size']
 
@@ -120,13 +122,13 @@ def _run_here(fn, arglists, collect, progress):
     return results, failures
 
 
+#: The limits of a pool worker (kept: the limit lasts as long as its limiter).
+_WORKER_LIMITS = []
+
+
 def _one_blas_thread():
     """Limit a worker process to one BLAS thread (the workers share the cores)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl comes with scipy
-        return
-    threadpool_limits(limits=1, user_api='blas')
+    _WORKER_LIMITS.append(one_blas_thread())
 
 
 def _run_pool(fn, arglists, jobs, collect, progress):
@@ -286,7 +288,6 @@ def local_jobs(workers, scheduler, ntasks):
     return max(1, min(n, ntasks))
 
 
-@contextlib.contextmanager
 def blas_threads(local):
     """Context manager: one BLAS thread in this process while a local study runs.
 
@@ -298,19 +299,12 @@ def blas_threads(local):
     local : bool
         Apply the limit (False: do nothing).
 
-    Yields
-    ------
-    None
+    Returns
+    -------
+    contextlib.AbstractContextManager
+        The limit, or a null context.
     """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl comes with scipy
-        local = False
-    if not local:
-        yield
-        return
-    with threadpool_limits(limits=1, user_api='blas'):
-        yield
+    return one_blas_thread() if local else contextlib.nullcontext()
 
 
 class _NoBar:
