@@ -149,10 +149,7 @@ class MomentOperator:
         ndarray, shape (S, ...)
             The mixtures, stacked on the first axis (`out` if given).
         """
-        Y = np.ascontiguousarray(Y)
-        res = np.empty_like(Y) if out is None else out
-        self._mix_rows(Y.reshape(self.S, -1), res.reshape(self.S, -1))
-        return res
+        return self._mix_stack(self._mix_rows, Y, out)
 
     def mix_transpose(self, V, out=None):
         r"""Compute :math:`\sum_j P_{ij} V_j` for every i.
@@ -169,9 +166,13 @@ class MomentOperator:
         ndarray, shape (S, ...)
             The mixtures, stacked on the first axis (`out` if given).
         """
-        V = np.ascontiguousarray(V)
-        res = np.empty_like(V) if out is None else out
-        self._mix_rows_transpose(V.reshape(self.S, -1), res.reshape(self.S, -1))
+        return self._mix_stack(self._mix_rows_transpose, V, out)
+
+    def _mix_stack(self, rows, X, out):
+        """Apply a row mixing (:meth:`_mix_rows` or its transpose) to a stack (S, ...)."""
+        X = np.ascontiguousarray(X)
+        res = np.empty_like(X) if out is None else out
+        rows(X.reshape(self.S, -1), res.reshape(self.S, -1))
         return res
 
     def __call__(self, Q, out=None):
