@@ -356,13 +356,7 @@ class JumpLinearSystem:
         nl, m = self.nl, self.m
         S, nx, _ = Q.shape
         nn, n2, off = nl + m, nx * nx, m * (nx + 1)
-        if out is Q:
-            raise ValueError("out must not be the input Q")
-        mix = _copy_rows if mix is None else mix
-        Q = np.ascontiguousarray(Q)
-        Y = np.empty_like(Q) if out is None else out
-        if not Y.flags.c_contiguous:
-            raise ValueError("out must be C-contiguous")
+        Q, Y, mix = _congruence_buffers(Q, out, mix, 'Q')
         H, F, Ht, Ft = self._new_rows()
         # the shifted taps: Y[nn + a, nn + b] = Q[nl + a, nl + b], mixed
         mix(Q.reshape(S, n2)[:, :n2 - off], Y.reshape(S, n2)[:, off:])
@@ -426,13 +420,7 @@ class JumpLinearSystem:
         nl, m = self.nl, self.m
         S, nx, _ = V.shape
         nn, n2, off = nl + m, nx * nx, m * (nx + 1)
-        if out is V:
-            raise ValueError("out must not be the input V")
-        mix = _copy_rows if mix is None else mix
-        V = np.ascontiguousarray(V)
-        Out = np.empty_like(V) if out is None else out
-        if not Out.flags.c_contiguous:
-            raise ValueError("out must be C-contiguous")
+        V, Out, mix = _congruence_buffers(V, out, mix, 'V')
         H, F, Ht, Ft = self._new_rows()
         Of = Out.reshape(S, n2)
         # Out[nl + a, nl + b] = W[nn + a, nn + b] (W the mixed V), in place
@@ -523,6 +511,17 @@ class JumpLinearSystem:
         xl = Xs[:, :nl]
         return {'X': Xs, 'z': z, 'u': xl @ self.Cu.T + W @ self.Du.T,
                 'e': xl @ self.Ce.T + W @ self.De.T, 'fhat': xl @ self.Cf.T}
+
+
+def _congruence_buffers(X, out, mix, name):
+    """The input (C-contiguous), the output buffer and the mixing of a congruence."""
+    if out is X:
+        raise ValueError(f"out must not be the input {name}")
+    X = np.ascontiguousarray(X)
+    res = np.empty_like(X) if out is None else out
+    if not res.flags.c_contiguous:
+        raise ValueError("out must be C-contiguous")
+    return X, res, (_copy_rows if mix is None else mix)
 
 
 def _copy_rows(src, dst):
