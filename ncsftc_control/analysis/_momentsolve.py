@@ -44,8 +44,19 @@ _FLOOR = 1e-12
 #: Restart length of :func:`_gmres` (its basis is read at every step).
 _RESTART = 20
 
-#: Largest basis of :func:`_davidson_perron` before a thick restart.
-_DAVIDSON_BASIS = 10
+#: Largest basis of :func:`_davidson_perron` before a thick restart (two
+#: pendulums over Exp(2), the certified design, rho to 1e-10: a basis of 10
+#: kept 1 vector and spent its budget of 4000 applications; 30 keeping 5
+#: took 540), and the memory its two bases may take at most (bytes): a
+#: larger operator gets a smaller basis, never below 10.
+_DAVIDSON_BASIS = 30
+_DAVIDSON_MEMORY = 256e6
+
+#: Harmonic Ritz vectors kept at a thick restart of :func:`_davidson_perron`
+#: (real and imaginary parts of the pairs nearest the shift): with a cluster
+#: of leading eigenvalues, a restart to the one selected vector throws away
+#: the directions that separate it from its neighbours.
+_DAVIDSON_KEEP = 5
 
 #: Fixed-point steps of the preconditioner of :func:`_davidson_perron`
 #: (robot over Exp(1), rho to 1e-10: 4 -> 141 applications, 6 -> 162,
@@ -530,7 +541,8 @@ def _davidson_perron(op, v0, tol, budget, *, pi=None, adjoint=False):
     apply = op.adjoint if adjoint else op
     shape = v0.shape
     N = v0.size
-    kmax = int(min(_DAVIDSON_BASIS, N))
+    kmax = int(min(N, max(10, min(_DAVIDSON_BASIS, _DAVIDSON_MEMORY // (16 * N)))))
+    keep = min(_DAVIDSON_KEEP, kmax - 2)
     w = _weights(op, pi)
     start = op.applications
     V = np.empty((kmax, N))
@@ -572,7 +584,8 @@ def _davidson_perron(op, v0, tol, budget, *, pi=None, adjoint=False):
         good = np.isfinite(dl)
         if not good.any():
             return theta, u.reshape(shape), res, 'the projected eigenproblem failed'
-        j = int(np.argmin(np.where(good, np.abs(dl), np.inf)))
+        order = np.argsort(np.where(good, np.abs(dl), np.inf), kind='stable')
+        j = _perron_harmonic(dl, good, order, Y, VW[:k, :k], WW[:k, :k])
         y = Y[:, j].real
         y /= np.linalg.norm(y)
         # Rayleigh quotient of u = V y, and the residual itself (its norm
@@ -597,9 +610,63 @@ def _davidson_perron(op, v0, tol, budget, *, pi=None, adjoint=False):
             if pre is None:
                 return theta, u.reshape(shape), res, 'no preconditioner'
         v = pre(r.reshape(shape)).ravel()
-        if k == kmax:                                    # thick restart on u
-            V[0] = u
-            W[0] = Tu
-            VW[0, 0] = V[0] @ W[0]
-            WW[0, 0] = W[0] @ W[0]
-            k = 1
+        if k == kmax:                # thick restart on u and its nearest neighbours
+            C = _restart_basis(Y, y, j, order, good, keep)
+            kk = C.shape[1]
+            V[:kk] = C.T @ V[:k]
+            W[:kk] = C.T @ W[:k]
+            VW[:kk, :kk] = V[:kk] @ W[:kk].T
+            WW[:kk, :kk] = W[:kk] @ W[:kk].T
+            k = kk
+
+
+def _perron_harmonic(dl, good, order, Y, VW, WW):
+    r"""Index of the harmonic Ritz pair that approximates the Perron root.
+
+    `dl` holds the harmonic values :math:`\sigma - \lambda`, `order` their
+    indices by increasing modulus, `Y` the vectors' coefficients and `VW`,
+    `WW` the projected matrices.  The Perron root is real with a real
+    eigenvector: of the real pairs, those whose residual
+    :math:`\|\mathcal T u - \theta u\|` lies within ten times the
+    smallest (or below :math:`10^{-7} |\theta|`, where the projected
+    estimate cancels) are kept, and the one nearest the shift is taken; the
+    nearest of any kind only when no pair is real.  The nearest of any kind
+    alone picks complex pairs (whose real part is no eigenvector) and the
+    spurious values of a clustered spectrum (two pendulums: a residual of
+    6e-3 chosen over one of 3e-5).
+    """
+    real = [int(i) for i in order
+            if good[i] and abs(dl[i].imag) <= 1e-10 * abs(dl[i])]
+    if not real:
+        return int(order[0])
+    res = np.empty(len(real))
+    for n, i in enumerate(real):
+        y = Y[:, i].real
+        y = y / np.linalg.norm(y)
+        theta = y @ VW @ y
+        res[n] = np.sqrt(max(y @ WW @ y - theta * theta, 0.0)) / max(abs(theta), 1e-300)
+    limit = max(10 * res.min(), 1e-7)
+    return next(i for i, r in zip(real, res, strict=True) if r <= limit)
+
+
+def _restart_basis(Y, y, j, order, good, keep):
+    """Orthonormal coefficients of the `keep` kept vectors: `y` first, then its neighbours'.
+
+    `order` lists the harmonic Ritz pairs by distance to the shift; a
+    complex pair contributes its real and its imaginary part.  Returns a
+    (k, kept) matrix with orthonormal columns, the first one `y` (already
+    normalised); at most `keep` columns, fewer when some are dependent.
+    """
+    cols = [y]
+    for i in order:
+        if len(cols) >= keep:
+            break
+        if i == j or not good[i]:
+            continue
+        cols.append(Y[:, i].real)
+        if np.abs(Y[:, i].imag).max() > 1e-12 * np.abs(Y[:, i]).max():
+            cols.append(Y[:, i].imag)
+    Q, R = np.linalg.qr(np.array(cols[:keep]).T)
+    d = np.abs(np.diag(R))
+    Q = Q[:, d > 1e-10 * d[0]]               # drop dependent columns
+    return Q * np.sign(Q[:, 0] @ y)
