@@ -23,7 +23,16 @@ functions:
 
 A system without the mark (a user's own ``ct.nlsys``) is batched one run at
 a time: correct, but at the speed of a Python loop over runs.
+
+:func:`mark_compiled` records the block's *compiled form* for the compiled
+engine (:mod:`~ncsftc_control.loop.compiled`): a function
+``emit(cx, params)`` that writes the block's output and update as source
+text through the generator's context ``cx``, from the same matrices and
+parameters its numpy functions use.  A block without it makes a compiled
+loop fall back to the numpy engine.
 """
+
+import math
 
 import numpy as np
 
@@ -77,6 +86,44 @@ def mark_batched(sys, *, feedthrough=None, state_norm=None, runs=None):
     if runs is not None:
         set_mark(sys, 'runs', int(runs))
     return sys
+
+
+def mark_compiled(sys, emit):
+    """Declare a block's compiled form (for ``engine='compiled'``).
+
+    Parameters
+    ----------
+    sys : control.NonlinearIOSystem
+        The block.
+    emit : callable
+        ``emit(cx, params)``: writes the block's outputs through the
+        generator's context `cx`
+        (:class:`~ncsftc_control.loop.compiled.codegen.BlockContext`) for the
+        block's parameters `params` (``cx.set_outputs``), reading only the
+        inputs with a direct feedthrough, and returns, for a block with
+        states, a function ``update()`` that writes the next state
+        (``cx.set_next``; every input may be read then), else None.  The
+        generator calls every block's `emit` in evaluation order, then every
+        ``update``.  It raises :class:`NotCompilableError` when the block, as
+        built, has no compiled form (a user's plant, a nonlinearity numba
+        cannot compile).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        `sys` itself, marked.
+    """
+    set_mark(sys, 'compiled', emit)
+    return sys
+
+
+def compiled_form(sys):
+    """The block's ``emit(cx, params)`` (:func:`mark_compiled`), else None."""
+    return get_mark(sys, 'compiled')
+
+
+class NotCompilableError(Exception):
+    """A block, or a function it calls, that has no compiled form."""
 
 
 def is_batched(sys):
@@ -139,3 +186,37 @@ def stack_runs(signals):
     if all(type(s) is kind for s in signals) and hasattr(kind, 'stack'):
         return kind.stack(signals)
     return ColumnStack(signals)
+
+
+def lit(v):
+    """The literal of float `v` (round-trip exact; inf and nan by name)."""
+    v = float(v)
+    if math.isnan(v):
+        return 'NAN'
+    if math.isinf(v):
+        return 'INF' if v > 0 else '(-INF)'
+    return repr(v) if v >= 0 else f'({v!r})'
+
+
+def lincomb(coefs, names):
+    """Source of ``sum_j coefs[j] * names[j]``, zero terms skipped.
+
+    A coefficient 1 or -1 adds or subtracts the name itself (exact); an
+    empty sum is ``0.0``.
+    """
+    terms = []
+    for c, name in zip(coefs, names, strict=True):
+        c = float(c)
+        if c == 0.0 or name == '0.0':
+            continue
+        if c == 1.0 or c == -1.0:
+            body = name
+        else:
+            body = f'{abs(c)!r}*{name}' if math.isfinite(c) else f'{lit(abs(c))}*{name}'
+        terms.append(('-' if c < 0 else '+', body))
+    if not terms:
+        return '0.0'
+    text = ('-' if terms[0][0] == '-' else '') + terms[0][1]
+    for sign, body in terms[1:]:
+        text += f' {sign} {body}'
+    return text

@@ -4,13 +4,21 @@
 The one mechanism by which the package writes result files (the command
 line's JSON, figures, tables and archives; the diagnosis study's writers):
 a failure leaves no partial output and never truncates an existing file.
+
+JSON is strict (RFC 8259): a non-finite number (NaN, infinity) is written
+as ``null``.  A path that is a symbolic link is written through: the link
+stays, its target is replaced.  A file that exists keeps its permission
+bits; a new file gets ``0666`` less the umask.
 """
 
 import json
 import os
+import stat
 import tempfile
 
 import numpy as np
+
+from ._validation import finite_or_none
 
 __all__ = []
 
@@ -22,6 +30,39 @@ def json_default(obj):
     if isinstance(obj, np.generic):
         return obj.item()
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def dumps(data):
+    """`data` as strict JSON text (indent 2): non-finite numbers become null.
+
+    Parameters
+    ----------
+    data : object
+        Dicts, lists, numbers, strings, numpy arrays and scalars.
+
+    Returns
+    -------
+    str
+        JSON that every parser accepts (no ``NaN`` or ``Infinity``).
+    """
+    return json.dumps(finite_or_none(data), indent=2, default=json_default,
+                      allow_nan=False)
+
+
+def target_path(path):
+    """The file a write to `path` replaces: the final target of a symbolic link.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        An output path.
+
+    Returns
+    -------
+    str
+        The absolute path, symbolic links resolved (:func:`os.path.realpath`).
+    """
+    return os.path.realpath(os.fspath(path))
 
 
 class StagedOutputs:
@@ -40,7 +81,8 @@ class StagedOutputs:
         self._create = create_folders
 
     def _temp(self, path):
-        folder = os.path.dirname(os.path.abspath(path))
+        path = target_path(path)
+        folder = os.path.dirname(path)
         if not os.path.isdir(folder):
             if not self._create:
                 raise FileNotFoundError(f"no such folder: {folder!r}")
@@ -49,7 +91,7 @@ class StagedOutputs:
         suffix = os.path.splitext(path)[1]
         fd, tmp = tempfile.mkstemp(prefix='.ncsftc-', suffix=suffix, dir=folder)
         os.close(fd)
-        self._staged.append((tmp, os.fspath(path)))
+        self._staged.append((tmp, path))
         return tmp
 
     def text(self, path, text):
@@ -58,10 +100,9 @@ class StagedOutputs:
             fh.write(text)
 
     def json(self, path, data):
-        """Stage `data` as JSON (serialised first: an error writes nothing)."""
+        """Stage `data` as strict JSON, non-finite numbers as null (serialised first)."""
         if path is not None:
-            self.text(path, json.dumps(data, indent=2, default=json_default)
-                      + '\n')
+            self.text(path, dumps(data) + '\n')
 
     def npz(self, path, **arrays):
         """Stage arrays as an ``.npz`` archive written to exactly `path`."""
@@ -78,13 +119,25 @@ class StagedOutputs:
         os.replace(src, self._temp(path))
 
     def commit(self):
-        """Rename every staged file into place."""
+        """Rename every staged file into place (an existing file keeps its mode).
+
+        If a rename fails (or is interrupted), the files not yet renamed
+        are removed and the error goes on.
+        """
         umask = os.umask(0)
         os.umask(umask)
-        for tmp, final in self._staged:
-            os.chmod(tmp, 0o666 & ~umask)
-            os.replace(tmp, final)
-        self._staged, self._made = [], []
+        try:
+            while self._staged:
+                tmp, final = self._staged[0]
+                try:
+                    mode = stat.S_IMODE(os.stat(final).st_mode)
+                except FileNotFoundError:
+                    mode = 0o666 & ~umask
+                os.chmod(tmp, mode)
+                os.replace(tmp, final)
+                self._staged.pop(0)
+        finally:
+            self.discard()
 
     def discard(self):
         """Remove the staged files (and the folders made for them)."""

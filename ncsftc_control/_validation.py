@@ -100,6 +100,122 @@ def as_scalar(value, name, *, positive=False, nonnegative=False,
     return float(value)
 
 
+def as_indices(value, name, size, *, what='output'):
+    """Return `value` as a non-empty list of distinct integer indices in ``[0, size)``.
+
+    Floats are refused, also integral ones (``(0.7,)`` would silently be
+    output 0); so are bools, strings and a bare integer (a sequence is due).
+
+    Parameters
+    ----------
+    value : sequence of int
+        The indices.
+    name : str
+        Argument name for the error message.
+    size : int
+        Number of items indexed (``p`` for outputs).
+    what : str, optional
+        What is indexed, for the message (default ``'output'``).
+
+    Returns
+    -------
+    list of int
+    """
+    expected = f"{name} must list {what} indices in [0, {size})"
+    kind = "a non-empty sequence of distinct integers"
+    if isinstance(value, (str, bytes, numbers.Number)) or not hasattr(value, '__iter__'):
+        raise ControlArgument(f"{expected}; received {value!r} "
+                              f"({type(value).__name__}; expected {kind})")
+    items = list(value)
+    bad = [v for v in items if isinstance(v, (bool, np.bool_))
+           or not isinstance(v, numbers.Integral)]
+    if bad:
+        raise ControlArgument(f"{expected}; received {items!r} ({bad[0]!r} is "
+                              f"{type(bad[0]).__name__}; expected {kind})")
+    rows = [int(v) for v in items]
+    if not rows or any(i < 0 or i >= size for i in rows) or len(set(rows)) < len(rows):
+        raise ValueError(f"{expected}; received {value!r} (expected {kind})")
+    return rows
+
+
+def as_later(value, earlier, name, earlier_name):
+    """Return `value` (None allowed) as a finite float after `earlier`.
+
+    Parameters
+    ----------
+    value : float or None
+        An end time, such as a fault's ``stop``.
+    earlier : float
+        The time it must come after.
+    name, earlier_name : str
+        Argument names for the error message.
+
+    Returns
+    -------
+    float or None
+    """
+    value = as_scalar(value, name, allow_none=True)
+    if value is not None and not value > earlier:
+        raise ValueError(f"{name} must be > {earlier_name}={earlier!r}; "
+                         f"received {value!r}")
+    return value
+
+
+def as_reals(value, name):
+    """Return `value` as a float array of any shape; strings and other objects are refused.
+
+    Parameters
+    ----------
+    value : array_like
+        Real numbers.
+    name : str
+        Argument name for the error message.
+
+    Returns
+    -------
+    ndarray of float
+    """
+    raw = None if isinstance(value, (str, bytes)) else np.asarray(value)
+    if raw is None or raw.dtype.kind not in 'biuf':
+        raise ControlArgument(f"{name} must be real numbers; received {value!r} "
+                              f"({type(value).__name__})")
+    return raw.astype(float)
+
+
+def as_poles(value, name, size, *, stable=True):
+    """Return `value` as `size` finite poles in the open left half-plane (complex array).
+
+    Parameters
+    ----------
+    value : array_like
+        The poles: numbers (real or complex), not strings.
+    name : str
+        Argument name for the error message.
+    size : int or None
+        Number of poles due (None: any number, a 1-D list).
+    stable : bool, optional
+        Require the open left half-plane (default True).
+
+    Returns
+    -------
+    ndarray of complex, shape (size,)
+    """
+    raw = np.asarray(value) if not isinstance(value, str) else None
+    if raw is None or raw.dtype.kind not in 'biufc':
+        raise ControlArgument(f"{name} must be {size or 'a list of'} numbers (real or "
+                              f"complex poles); received {value!r} ({type(value).__name__})")
+    arr = np.atleast_1d(raw.astype(complex))
+    if size is not None and arr.shape != (size,):
+        raise ValueError(f"{name} must list {size} poles; received {arr.size}"
+                         + ('' if raw.ndim <= 1 else f" (shape {raw.shape})"))
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite; received {arr}")
+    if stable and np.any(arr.real >= 0):
+        raise ValueError(f"{name} must lie in the open left half plane; "
+                         f"received {arr}")
+    return arr
+
+
 #: Blocks of the package that may take ``dt=None`` (no state: they fit
 #: either timebase).  Every block with a state needs ``dt=0`` or ``dt > 0``.
 STATIC_BLOCKS = ('ftc', 'fault', 'reference', 'residual')

@@ -15,14 +15,19 @@ import pytest
 
 import ncsftc_control as nc
 from ncsftc_control import network
+from ncsftc_control.actuators import create_allocation_iosystem
 from ncsftc_control.blocks import faults, scenarios
+from ncsftc_control.blocks.controllers import create_pi_ftc_iosystem
 from ncsftc_control.cli import _Outputs, _write_json, main
 from ncsftc_control.design import fault_dc_gain, regulator_feedforward
+from ncsftc_control.design.baseline import design_adaptive_observer, design_pi_tracking
 from ncsftc_control.design.lmi import certify_decay_rate, design_lmi
 from ncsftc_control.diagnosis import create_evaluator_iosystem, fault_signature
 from ncsftc_control.loop.batch import simulate_batch, simulate_interconnect
+from ncsftc_control.loop.metrics import tracking_rms
 from ncsftc_control.loop.simulation import run_scenario, time_vector
-from ncsftc_control.network.delaymodels import create_delay_model_iosystem
+from ncsftc_control.loop.tasks import run_tasks
+from ncsftc_control.network.delaymodels import create_delay_model_iosystem, effective_delay_samples
 
 ROBOT = nc.single_link_robot()
 GAINS = nc.design_pole_placement(ROBOT)
@@ -497,6 +502,78 @@ API_CASES = [
      r'gain_bound must be > 0; received 0'),
     ('lmi-hinf-bound', lambda: design_lmi(ROBOT, hinf_bound=-1), ValueError,
      r'hinf_bound must be > 0'),
+    # --- strings where numbers are due ----------------------------------------
+    ('pole-placement-poles-str', lambda: nc.design_pole_placement(
+        ROBOT, observer_poles='abc'), TypeError,
+     r"observer_poles must be 6 numbers \(real or complex poles\); received 'abc' "
+     r"\(str\)"),
+    ('pole-placement-poles-str-list', lambda: nc.design_pole_placement(
+        ROBOT, controller_poles=['-1'] * NB), TypeError,
+     r'controller_poles must be 5 numbers .*received \[.-1.'),
+    ('pi-tracking-poles-str', lambda: design_pi_tracking(ROBOT, poles='abc'),
+     TypeError, r"poles must be a list of numbers \(real or complex poles\); "
+     r"received 'abc'"),
+    ('adaptive-observer-poles-str', lambda: design_adaptive_observer(
+        ROBOT, observer_poles='fast'), TypeError,
+     r"observer_poles must be a list of numbers .*received 'fast'"),
+    ('plant-divergence-bound-str', lambda: nc.create_plant_iosystem(
+        ROBOT, divergence_bound='1e6'), TypeError,
+     r"divergence_bound must be a real number; received '1e6' \(str\)"),
+    ('batch-divergence-bound-str', lambda: simulate_batch(
+        ROBOT, gains=GAINS, duration=0.1, divergence_bound='big'), TypeError,
+     r"divergence_bound must be a real number; received 'big'"),
+    ('fit-delay-str', lambda: network.fit_delay('abc'), TypeError,
+     r"samples must be real numbers; received 'abc' \(str\)"),
+    ('fit-delay-str-list', lambda: network.fit_delay(['0.1', '0.2']), TypeError,
+     r"samples must be real numbers; received \['0\.1', '0\.2'\]"),
+    ('tracking-rms-t0-str', lambda: tracking_rms(np.arange(3.0), np.zeros(3),
+                                                 np.zeros(3), 'a', 2.0),
+     TypeError, r"t0 must be a real number; received 'a'"),
+    # --- float indices (never truncated) --------------------------------------
+    ('pi-tracking-tracked-float', lambda: design_pi_tracking(ROBOT, tracked=(0.7,)),
+     TypeError, rf'tracked must list output indices in \[0, {P}\); received \[0\.7\] '
+     r'\(0\.7 is float; expected a non-empty sequence of distinct integers\)'),
+    ('pi-tracking-tracked-int', lambda: design_pi_tracking(ROBOT, tracked=0),
+     TypeError, r'tracked must list output indices .*received 0 \(int; expected a '
+     r'non-empty sequence'),
+    ('pi-tracking-tracked-repeated', lambda: design_pi_tracking(ROBOT, tracked=(0, 0)),
+     ValueError, r'tracked must list output indices .*received \(0, 0\) \(expected '
+     r'a non-empty sequence of distinct integers\)'),
+    ('pi-law-tracked-float', lambda: create_pi_ftc_iosystem(
+        ROBOT, np.zeros((M, NB)), np.zeros((M, 1)), np.zeros((M, L)),
+        tracked=[0.0]), TypeError, r'tracked must list .*received \[0\.0\] '
+     r'\(0\.0 is float;'),
+    ('tasks-jobs-float', lambda: run_tasks(abs, [(1,)], jobs=1.5), ValueError,
+     r'jobs must be a positive integer \(local processes; a float is not truncated\); '
+     r'received 1\.5'),
+    # --- bounds in the wrong order, negative lengths --------------------------
+    ('intermittent-stop-before-start', lambda: faults.Intermittent(
+        5.0, 1.0, 0.5, 1.0, stop=2.0), ValueError,
+     r'stop must be > start=5\.0; received 2\.0'),
+    ('tracking-rms-reversed', lambda: tracking_rms(np.arange(3.0), np.zeros(3),
+                                                   np.zeros(3), 2.0, 1.0),
+     ValueError, r't1 must be >= t0=2\.0; received 1\.0'),
+    ('delay-samples-skip-negative', lambda: effective_delay_samples(
+        network.network_spec('exp'), model=ROBOT, duration=2.0, skip=-1.0),
+     ValueError, r'skip must be >= 0; received -1\.0'),
+    ('delay-samples-skip-too-long', lambda: effective_delay_samples(
+        network.network_spec('exp'), model=ROBOT, duration=2.0, skip=5.0),
+     ValueError, r'skip must be <= duration=2\.0 \(s\); received 5\.0'),
+    # --- library messages: passed on with the argument's name -----------------
+    ('pi-tracking-poles-repeated', lambda: design_pi_tracking(
+        ROBOT, poles=[-1.0] * (NB + 1)), ValueError,
+     r'poles cannot be placed: at least one of the requested pole is repeated '
+     r'more than rank\(B\) times; received \[-1'),
+    ('pole-placement-controller-poles-repeated', lambda: nc.design_pole_placement(
+        ROBOT, controller_poles=[-2.0] * NB), ValueError,
+     r'controller_poles cannot be placed: .*repeated'),
+    ('lmi-solver-options-unknown', lambda: design_lmi(
+        ROBOT, solver_options={'bogus_option': 1}), TypeError,
+     r"solver_options: the CLARABEL solver refused them \(.*'bogus_option'.*\); "
+     r"received \{'bogus_option': 1\}"),
+    ('allocation-solver-options-unknown', lambda: create_allocation_iosystem(
+        np.eye(2), solver_options={'bogus': 1}), ValueError,
+     r"solver_options: OSQP refused them \(Unrecognized settings \['bogus'\]\)"),
 ]
 
 

@@ -18,7 +18,7 @@ PKG = pathlib.Path(__file__).resolve().parents[1] / 'ncsftc_control'
 #: layer of each top-level module or subpackage; lower layers never import
 #: higher ones.
 LAYERS = {
-    '_validation': 0, '_batching': 0, '_docs': 0, '_integrate': 0, '_outputs': 0,
+    '_validation': 0, '_batching': 0, '_docs': 0, '_integrate': 0, '_outputs': 0, '_resources': 0,
     '_compat': 0, '_tasks': 0, '_deprecated': 0, '_frames': 0, 'errors': 0, '_threads': 0,
     'defaults': 0, '_plantfit': 0,
     'model': 1,

@@ -388,6 +388,12 @@ class _OSQPAllocator:
             settings['polishing'] = settings.pop('polish')
         self.solve_kwargs = {'raise_error': False} if major >= 1 else {}
         self.settings = settings
+        try:        # settings OSQP refuses: now, naming the argument, not mid-run
+            one = sparse.identity(1, format='csc')
+            osqp.OSQP().setup(one, np.zeros(1), one, -np.ones(1), np.ones(1), **settings)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"solver_options: OSQP refused them ({exc}); received "
+                             f"{settings!r}") from None
         self.stats = stats
         self.osqp = osqp
         self.prob = None

@@ -48,7 +48,7 @@ import numbers
 import numpy as np
 from control import nlsys
 
-from .._batching import mark_batched
+from .._batching import NotCompilableError, lit, mark_batched, mark_compiled
 from .._docs import inherit_docstrings
 from .._validation import (
     as_scalar,
@@ -270,6 +270,10 @@ class ActuatorFault:
         """
         raise NotImplementedError
 
+    def _source(self, t, ua, held):
+        # the compiled form: the text of `deliver` for one run (names ua, held)
+        raise NotCompilableError(f"actuator fault {self!r} declares no compiled form")
+
     def active(self, t):
         """True at and after the onset.
 
@@ -313,6 +317,9 @@ class LossOfEffectiveness(ActuatorFault):
         """Deliver ``(1 - k(t)) ua``."""
         return (1.0 - self.k.at(t)) * ua
 
+    def _source(self, t, ua, held):
+        return f'(1.0 - {self.k._source(t)})*{ua}'
+
     def __repr__(self):
         return f"LossOfEffectiveness({self.actuator}, {self.time:g}, {self.k!r})"
 
@@ -334,6 +341,9 @@ class LockInPlace(ActuatorFault):
     def deliver(self, t, ua, held):
         """Deliver the value held at the onset."""
         return held + 0.0 * ua
+
+    def _source(self, t, ua, held):
+        return f'{held} + 0.0*{ua}'
 
     def __repr__(self):
         return f"LockInPlace({self.actuator}, {self.time:g})"
@@ -361,6 +371,9 @@ class StuckAt(ActuatorFault):
         """Deliver the stuck value."""
         return self.value + 0.0 * ua
 
+    def _source(self, t, ua, held):
+        return f'{lit(self.value)} + 0.0*{ua}'
+
     def __repr__(self):
         return f"StuckAt({self.actuator}, {self.time:g}, {self.value:g})"
 
@@ -380,6 +393,9 @@ class Float(ActuatorFault):
     def deliver(self, t, ua, held):
         """Deliver zero."""
         return 0.0 * ua
+
+    def _source(self, t, ua, held):
+        return f'0.0*{ua}'
 
     def __repr__(self):
         return f"Float({self.actuator}, {self.time:g})"
@@ -594,6 +610,43 @@ class ActuatorStage:
             return xa[:0]
         return np.concatenate(parts)
 
+    # -- the compiled form (docs/compiled.md): received, deliver and advance
+    # as names of a generated kernel (cx its context; xa, z, ua lists of names)
+
+    def _received_source(self, cx, xa, z):
+        lim = self.limits
+        out = []
+        for j in range(self.m):
+            lo, hi = lit(lim.umin[j]), lit(lim.umax[j])
+            if self.rate:
+                step = lit(lim.rate[j] * self.dt)
+                hi = cx.let(f'min({hi}, {xa[j]} + {step})')
+                lo = cx.let(f'min(max({lo}, {xa[j]} - {step}), {hi})')
+            out.append(cx.let(f'min({hi}, max({lo}, {z[j]}))'))
+        return out
+
+    def _deliver_source(self, cx, ua, xa):
+        held = xa[self.nr:self.nr + self.nl] if self.lock else ua
+        out = list(ua)
+        for flt in self.faults.faults:
+            on = cx.let(f't >= {lit(flt.time)}', step=True)
+            j = flt.actuator
+            out[j] = cx.let(f'({flt._source("t", out[j], held[j])} if {on} '
+                            f'else {out[j]})')
+        return out
+
+    def _advance_source(self, cx, ua, xa):
+        parts = list(ua) if self.rate else []
+        if self.lock:
+            held, mem = xa[self.nr:self.nr + self.nl], list(ua)
+            for flt in self.faults.faults:
+                if flt.needs_memory:
+                    on = cx.let(f't >= {lit(flt.time)}', step=True)
+                    mem[flt.actuator] = cx.let(f'({held[flt.actuator]} if {on} '
+                                               f'else {mem[flt.actuator]})')
+            parts += mem
+        return parts
+
 
 def actuator_stage(m, limits=None, faults=None, dt=0):
     """Validate limits and faults for `m` inputs and return their :class:`ActuatorStage`.
@@ -717,7 +770,15 @@ def create_actuator_iosystem(m, *, limits=None, faults=None, inputs=None,
     else:
         sys = nlsys(None, outfcn, inputs=inputs, outputs=outputs, name=name,
                     dt=None, params=defaults)
+    def emit(cx, params):
+        # the compiled form: the stage's own sources
+        xa = cx.x
+        ua = stage._received_source(cx, xa, cx.u[:m])
+        cx.set_outputs(ua + stage._deliver_source(cx, ua, xa))
+        return lambda: cx.set_next(stage._advance_source(cx, ua, xa))
+
     mark_batched(sys, feedthrough=range(m))
+    mark_compiled(sys, emit)
     sys.limits = stage.limits
     sys.actuator_faults = stage.faults
     return sys

@@ -26,10 +26,10 @@ the paper compares against ([24]), with the same signal names as
 import numpy as np
 from control import nlsys
 
-from .._batching import mark_batched
+from .._batching import lit, mark_batched, mark_compiled
 from .._validation import (
+    as_indices,
     as_matrix,
-    as_vector,
     bind_params,
     block_params,
     check_dt,
@@ -116,6 +116,10 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
     def outfcn(t, x, u, params):
         return law_of(params) @ u
 
+    def emit(cx, params):
+        # the compiled form: the same law, its entries as literals
+        cx.set_outputs(cx.lin(law_of(params), cx.u))
+
     inputs = signal_labels(inputs, 'inputs', _controller_inputs(nb, l, p, q))
     outputs = signal_labels(outputs, 'outputs', [f'u[{k}]' for k in range(m)])
     schema = {'ftc_L2': param_matrix((m, nb)), 'ftc_L3': param_matrix((m, l)),
@@ -126,6 +130,7 @@ def create_ftc_iosystem(model, L2, L3, *, D=None, feedforward=None,
     sys = nlsys(None, outfcn, inputs=inputs, outputs=outputs,
                 name=name, dt=dt, params=defaults)
     declare_params(sys, schema)
+    mark_compiled(sys, emit)
     return mark_batched(sys, feedthrough=range(sys.ninputs))
 
 
@@ -195,10 +200,7 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
     dt = check_dt(dt, block='PI law')
     aug = model.augmented()
     nb, m, p, l = aug.nbar, model.m, model.p, model.l
-    rows = [int(i) for i in as_vector(tracked, 'tracked')]
-    if not rows or any(i < 0 or i >= p for i in rows):
-        raise ValueError(f"tracked must list output indices in [0, {p}); "
-                         f"received {list(tracked)}")
+    rows = as_indices(tracked, 'tracked', p)
     r = len(rows)
     Kp0 = as_matrix(Kp, 'Kp', (m, nb))
     Ki0 = as_matrix(Ki, 'Ki', (m, r))
@@ -230,6 +232,24 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
             out = out + params.get('pi_N', N0) @ u[i_w:i_w + q]
         return out
 
+    def emit(cx, params):
+        # the compiled form: outfcn's terms in its order, then updfcn
+        x, u = cx.x, cx.u
+        a = cx.lin(-params.get('pi_Kp', Kp0), u[:nb])
+        b = cx.lin(params.get('pi_Ki', Ki0), x)
+        c = cx.lin(params.get('pi_L3', L30), u[i_f:i_y])
+        out = [cx.let(f'{ai} - {bi} - {ci}') for ai, bi, ci in zip(a, b, c, strict=True)]
+        if q:
+            out = cx.add(out, cx.lin(params.get('pi_N', N0), u[i_w:i_w + q]))
+        cx.set_outputs(out)
+
+        def update():
+            u = cx.u
+            err = [cx.let(f'{u[i_y + i]} - {u[i_yd + i]}') for i in rows]
+            cx.set_next(err if dt == 0 else
+                        [cx.let(f'{xi} + {lit(dt)}*{e}') for xi, e in zip(x, err, strict=True)])
+        return update
+
     inputs = signal_labels(inputs, 'inputs', _controller_inputs(nb, l, p, q))
     schema = {'pi_Kp': param_matrix((m, nb)), 'pi_Ki': param_matrix((m, r)),
               'pi_L3': param_matrix((m, l)), 'pi_N': param_matrix((m, q))}
@@ -244,6 +264,7 @@ def create_pi_ftc_iosystem(model, Kp, Ki, L3, *, feedforward=None,
                 name=name, dt=dt, params=defaults)
     # u depends directly on xhat, fhat and w; ym and yd enter only q
     declare_params(sys, schema)
+    mark_compiled(sys, emit)
     return mark_batched(sys, feedthrough=[*range(nb + l), *range(i_w, i_w + q)])
 
 

@@ -8,7 +8,7 @@ signal :math:`z = E[u(t-\tau)]` obeys :math:`\dot z = -\lambda z +
 
 from control import nlsys
 
-from .._batching import mark_batched
+from .._batching import lit, mark_batched, mark_compiled
 from .._integrate import exp_filter_coefficients
 from .._validation import (
     as_scalar,
@@ -89,6 +89,25 @@ def create_delay_iosystem(model, *, lam=None, inputs=None, outputs=None,
     def outfcn(t, z, u, params):
         return z.copy()
 
+    def emit(cx, params):
+        # the compiled form: the same filter, the same coefficients
+        z = cx.x
+        cx.set_outputs(z)
+
+        def update():
+            u = cx.u
+            if dt == 0:
+                lam = lam_of(params)
+                cx.set_next([cx.let(f'{lit(lam)}*({b} - {a})') for a, b in zip(z, u, strict=True)])
+                return
+            lam = params.get('delay_lam', lam0)
+            if lam not in cache:
+                cache[lam] = exp_filter_coefficients(lam, dt)
+            a, b = cache[lam]
+            cx.set_next([cx.let(f'{lit(a)}*{zi} + {lit(b)}*{ui}')
+                         for zi, ui in zip(z, u, strict=True)])
+        return update
+
     labels = [f'z[{k}]' for k in range(m)]
     schema = {'delay_lam': param_scalar(positive=True)}
     defaults = block_params(schema, {'delay_lam': lam0}, params, 'delay')
@@ -99,4 +118,5 @@ def create_delay_iosystem(model, *, lam=None, inputs=None, outputs=None,
                 states=signal_labels(states, 'states', labels),
                 name=name, dt=dt, params=defaults)
     declare_params(sys, schema)
+    mark_compiled(sys, emit)
     return mark_batched(sys, feedthrough=())

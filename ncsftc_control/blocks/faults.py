@@ -19,9 +19,10 @@ import numbers
 import numpy as np
 from control import nlsys
 
-from .._batching import mark_batched
+from .._batching import NotCompilableError, lit, mark_batched, mark_compiled
 from .._docs import inherit_docstrings
 from .._validation import (
+    as_later,
     as_matrix,
     as_scalar,
     as_vector,
@@ -33,6 +34,7 @@ from .._validation import (
     reject_kwargs,
     signal_labels,
 )
+from ._forms import disturbance_source, fault_block_form, noise_source
 
 __all__ = ['FaultProfile', 'Constant', 'Step', 'Ramp', 'ExponentialApproach',
            'Sinusoid', 'Intermittent', 'SumProfile', 'ScaledProfile',
@@ -82,6 +84,12 @@ class FaultProfile:
         """
         return float(self(t))
 
+    def _source(self, t):
+        # the compiled form (docs/compiled.md): the text of `at` at the time
+        # expression t of a generated kernel
+        raise NotCompilableError(f"fault profile {self!r} ({type(self).__name__}) "
+                                 "declares no compiled form")
+
     def __add__(self, other):
         if not isinstance(other, FaultProfile):
             return NotImplemented
@@ -120,6 +128,9 @@ class Constant(FaultProfile):
         """See :meth:`FaultProfile.at`."""
         return self.value
 
+    def _source(self, t):
+        return lit(self.value)
+
     def __repr__(self):
         return f"Constant({self.value:g})"
 
@@ -149,6 +160,9 @@ class Step(FaultProfile):
         """See :meth:`FaultProfile.at`."""
         return self.value if t >= self.time else 0.0
 
+    def _source(self, t):
+        return f'({lit(self.value)} if {t} >= {lit(self.time)} else 0.0)'
+
     def __repr__(self):
         return f"Step({self.time:g}, {self.value:g})"
 
@@ -170,10 +184,7 @@ class Ramp(FaultProfile):
     def __init__(self, start, slope, stop=None):
         self.start = as_scalar(start, 'start', nonnegative=True)
         self.slope = as_scalar(slope, 'slope')
-        self.stop = as_scalar(stop, 'stop', allow_none=True)
-        if self.stop is not None and self.stop <= self.start:
-            raise ValueError(f"stop must be > start={self.start}; received "
-                             f"{self.stop}")
+        self.stop = as_later(stop, self.start, 'stop', 'start')
         self.change_times = (self.start,)
 
     def __call__(self, t):
@@ -181,6 +192,11 @@ class Ramp(FaultProfile):
         t = np.asarray(t, dtype=float)
         end = np.inf if self.stop is None else self.stop
         return self.slope * np.clip(t - self.start, 0.0, end - self.start)
+
+    def _source(self, t):
+        end = np.inf if self.stop is None else self.stop
+        return (f'({lit(self.slope)}*min(max({t} - {lit(self.start)}, 0.0), '
+                f'{lit(end - self.start)}))')
 
     def __repr__(self):
         return f"Ramp({self.start:g}, {self.slope:g}, stop={self.stop})"
@@ -219,6 +235,10 @@ class ExponentialApproach(FaultProfile):
             return 0.0
         return self.value * (1.0 - math.exp(-self.rate * (t - self.start)))
 
+    def _source(self, t):
+        return (f'(0.0 if {t} < {lit(self.start)} else {lit(self.value)}*(1.0 - '
+                f'math.exp({lit(-self.rate)}*({t} - {lit(self.start)}))))')
+
     def __repr__(self):
         return (f"ExponentialApproach({self.start:g}, {self.value:g}, "
                 f"{self.rate:g})")
@@ -253,6 +273,11 @@ class Sinusoid(FaultProfile):
         val = self.amplitude * np.sin(self.omega * (t - self.start) + self.phase)
         return np.where(t >= self.start, val, 0.0)
 
+    def _source(self, t):
+        return (f'({lit(self.amplitude)}*math.sin({lit(self.omega)}*({t} - '
+                f'{lit(self.start)}) + {lit(self.phase)}) if {t} >= '
+                f'{lit(self.start)} else 0.0)')
+
     def __repr__(self):
         return f"Sinusoid({self.amplitude:g}, {self.omega:g})"
 
@@ -282,7 +307,7 @@ class Intermittent(FaultProfile):
         if self.duty > 1:
             raise ValueError(f"duty must be in (0, 1]; received {self.duty}")
         self.value = as_scalar(value, 'value')
-        self.stop = as_scalar(stop, 'stop', allow_none=True)
+        self.stop = as_later(stop, self.start, 'stop', 'start')
         self.change_times = (self.start,)
 
     def __call__(self, t):
@@ -293,6 +318,13 @@ class Intermittent(FaultProfile):
         if self.stop is not None:
             on &= t < self.stop
         return np.where(on, self.value, 0.0)
+
+    def _source(self, t):
+        on = (f'{t} >= {lit(self.start)} and ({t} - {lit(self.start)}) % '
+              f'{lit(self.period)} < {lit(self.duty * self.period)}')
+        if self.stop is not None:
+            on += f' and {t} < {lit(self.stop)}'
+        return f'({lit(self.value)} if {on} else 0.0)'
 
     def __repr__(self):
         return (f"Intermittent({self.start:g}, {self.period:g}, "
@@ -326,6 +358,9 @@ class SumProfile(FaultProfile):
         """See :meth:`FaultProfile.at`."""
         return sum(term.at(t) for term in self.terms)
 
+    def _source(self, t):
+        return '(0.0' + ''.join(f' + {term._source(t)}' for term in self.terms) + ')'
+
     def __repr__(self):
         return " + ".join(repr(term) for term in self.terms)
 
@@ -353,6 +388,9 @@ class ScaledProfile(FaultProfile):
     def at(self, t):
         """See :meth:`FaultProfile.at`."""
         return self.gain * self.profile.at(t)
+
+    def _source(self, t):
+        return f'({lit(self.gain)}*{self.profile._source(t)})'
 
     def __repr__(self):
         return f"{self.gain:g} * ({self.profile!r})"
@@ -607,9 +645,13 @@ class GaussianNoise:
             One realisation, or R of them as columns (:meth:`stack`).
 
         """
-        k = max(int(np.floor(t / self.period + 1e-9)), 0)
-        c, off = divmod(k, self._CHUNK)
+        c, off = divmod(int(self._index(t)), self._CHUNK)
         return self._chunk(c, off + 1)[off]
+
+    def _index(self, t):
+        # the sample in force at time(s) t (sample k covers [k h, (k + 1) h))
+        k = np.floor(np.asarray(t, dtype=float) / self.period + 1e-9)
+        return np.maximum(k, 0).astype(np.int64)
 
 
 def fault_change_times(profiles):
@@ -749,4 +791,7 @@ def create_fault_iosystem(l=1, fault='case1', *, disturbance=None, noise=None,
     sys.fault_profiles = profiles
     sys.disturbance = disturbance
     sys.noise = noise
+    mark_compiled(sys, fault_block_form(name, profiles, {
+        SinusoidalDisturbance: disturbance_source, GaussianNoise: noise_source},
+        disturbance, noise))
     return mark_batched(sys, feedthrough=(), runs=R)

@@ -26,7 +26,7 @@ learning observer in the standard loop.
 import numpy as np
 from control import nlsys
 
-from .._batching import mark_batched
+from .._batching import lit, mark_batched, mark_compiled
 from .._integrate import rk4_step
 from .._validation import (
     as_matrix,
@@ -161,14 +161,19 @@ def create_learning_observer_iosystem(
     defaults = block_params(schema, {'obs_L': L0, 'obs_K1': K10, 'obs_K2': K20},
                             params, 'learning observer')
     if dt == 0:
-        updfcn, state_labels = _continuous_learning_update(
+        updfcn, state_labels, emit_update = _continuous_learning_update(
             model, aug, L0, K10, K20, tau1, applied_input)
     else:
-        updfcn, state_labels = _sampled_learning_update(
+        updfcn, state_labels, emit_update = _sampled_learning_update(
             model, aug, L0, K10, K20, tau1, dt, held_innovation, applied_input)
 
     def outfcn(t, x, u, params):
         return x[:nb + l].copy()
+
+    def emit(cx, params):
+        # the compiled form: outputs as outfcn, the next state as updfcn
+        cx.set_outputs(cx.x[:nb + l])
+        return lambda: emit_update(cx, params)
 
     inputs, outputs = _observer_labels(inputs, outputs, nb, m, p, l,
                                        applied=applied_input)
@@ -176,7 +181,16 @@ def create_learning_observer_iosystem(
                 states=signal_labels(states, 'states', state_labels),
                 name=name, dt=dt, params=defaults)
     declare_params(sys, schema)
+    mark_compiled(sys, emit)
     return mark_batched(sys, feedthrough=())
+
+
+def _g_names(cx, model, s, xs):
+    # the names of gbar(s, xs) = [g(s, xs[:n]); 0] (AugmentedModel.g)
+    n = model.n
+    if model._g is None:
+        return ['0.0'] * len(xs)
+    return cx.g(model._g, s, xs[:n]) + ['0.0'] * (len(xs) - n)
 
 
 def _plant_row_coupling(model, Ab):
@@ -220,9 +234,16 @@ def _continuous_learning_update(model, aug, L0, K10, K20, tau1, applied_input):
         if g is not None:
             out[:n] += g(t, x[:n])
         return out
+
+    def emit_update(cx, params):
+        Mx, Mu = joint_of(params)
+        out = cx.lin(Mx, cx.x, add=cx.lin(Mu, cx.u))
+        if g is not None:
+            out = cx.add(out[:n], cx.g(model._g, 't', cx.x[:n])) + out[n:]
+        cx.set_next(out)
     state_labels = ([f'xhat[{i}]' for i in range(aug.nbar)]
                     + [f'Z[{j}]' for j in range(l)])
-    return updfcn, state_labels
+    return updfcn, state_labels, emit_update
 
 
 def _sampled_learning_update(model, aug, L0, K10, K20, tau1, dt, held_innovation,
@@ -263,10 +284,41 @@ def _sampled_learning_update(model, aug, L0, K10, K20, tau1, dt, held_innovation
         xh_next = rk4_step(rhs, t, xh, dt)
         Z_next = Zn if (k + 1) % N == 0 else Z
         return np.concatenate([xh_next, Z_next, Zn])
+
+    def emit_update(cx, params):
+        # the compiled form of updfcn: the same terms, summed in the same order
+        Lg = params.get('obs_L', L0)
+        K1g, K2g = params.get('obs_K1', K10), params.get('obs_K2', K20)
+        x, u = cx.x, cx.u
+        xh, Z, Zn = x[:nb], x[nb:nb + l], x[nb + l:]
+        ym, uu = u[:p], u[p:p + m]
+        Bz = (cx.lin(A_z, xh) if not applied_input
+              else cx.lin(A_z[:, n:], u[p + m:]))
+        k = cx.let(f'int(round(t / {lit(dt)}))', step=True)
+        learn = cx.let(f'{k} % {N} == 0', step=True)
+        advance = cx.let(f'({k} + 1) % {N} == 0', step=True)
+        eps = [cx.let(f'{a} - {b}') for a, b in zip(ym, cx.lin(Cb, xh), strict=True)]
+        Zn = [cx.let(f'({a} if {learn} else {b})')
+              for a, b in zip(cx.lin(K1g, Z, add=cx.lin(K2g, eps)), Zn, strict=True)]
+        if held_innovation:
+            held = cx.add(cx.add(cx.add(Bz, cx.lin(Bb, uu)), cx.lin(Eb, Z)),
+                          cx.lin(Lg, eps))
+            M = A_0
+        else:
+            held = cx.add(cx.add(cx.lin(Bb, uu), cx.lin(Eb, Z)), cx.lin(Lg, ym))
+            if applied_input:
+                held = cx.add(held, Bz)
+            M = (A_0 if applied_input else Ab) - Lg @ Cb
+
+        def rhs(s, xs):
+            return cx.add(cx.add(cx.lin(M, xs), _g_names(cx, model, s, xs)), held)
+        xh_next = cx.rk4(xh, rhs)
+        Z_next = [cx.let(f'({a} if {advance} else {b})') for a, b in zip(Zn, Z, strict=True)]
+        cx.set_next(xh_next + Z_next + Zn)
     state_labels = ([f'xhat[{i}]' for i in range(nb)]
                     + [f'Z[{j}]' for j in range(l)]
                     + [f'Zn[{j}]' for j in range(l)])
-    return updfcn, state_labels
+    return updfcn, state_labels, emit_update
 
 
 def create_adaptive_observer_iosystem(
@@ -373,6 +425,32 @@ def create_adaptive_observer_iosystem(
         fh = x[nb:] + GF @ (u[:p] - Cb @ xh)
         return np.concatenate([xh, fh])
 
+    def emit(cx, params):
+        # the compiled form: outfcn, then rhs integrated as updfcn does
+        Lg = params.get('aobs_L', L0)
+        GF = params.get('aobs_Gamma', G0) @ params.get('aobs_F', F0)
+        sg = params.get('aobs_sigma', s0)
+
+        def innovation(xs, ym):
+            return [cx.let(f'{a} - {b}') for a, b in zip(ym, cx.lin(Cb, xs[:nb]), strict=True)]
+        x = cx.x
+        cx.set_outputs(x[:nb] + cx.add(x[nb:], cx.lin(GF, innovation(x, cx.u[:p]))))
+
+        def update():
+            ym, uu = cx.u[:p], cx.u[p:]
+            bu = cx.lin(Bb, uu)             # held over the step
+
+            def rhs(s, xs):
+                xh, eta = xs[:nb], xs[nb:]
+                ey = innovation(xs, ym)
+                GFe = cx.lin(GF, ey)
+                fh = cx.add(eta, GFe)
+                d = cx.add(cx.lin(Ab, xh), _g_names(cx, model, s, xh))
+                d = cx.add(cx.add(cx.add(d, bu), cx.lin(Eb, fh)), cx.lin(Lg, ey))
+                return d + [cx.let(f'{lit(sg)}*{e}') for e in GFe]
+            cx.set_next(rhs('t', x) if dt == 0 else cx.rk4(x, rhs))
+        return update
+
     inputs, outputs = _observer_labels(inputs, outputs, nb, m, p, l)
     states = signal_labels(states, 'states',
                            [f'xhat[{i}]' for i in range(nb)]
@@ -386,6 +464,7 @@ def create_adaptive_observer_iosystem(
     sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
                 states=states, name=name, dt=dt, params=defaults)
     declare_params(sys, schema)
+    mark_compiled(sys, emit)
     return mark_batched(sys, feedthrough=range(p))    # fhat <- ym directly
 
 

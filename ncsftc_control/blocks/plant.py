@@ -17,7 +17,7 @@ It outputs the true output ``y[i]`` and the measurement ``ym[i] = y + v``.
 import numpy as np
 from control import nlsys
 
-from .._batching import mark_batched
+from .._batching import NotCompilableError, mark_batched, mark_compiled
 from .._integrate import rk4_step
 from .._validation import (
     as_scalar,
@@ -137,8 +137,9 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
                                                      bound0))
 
     def state_norm(t, x, params):
-        """State norm(s) and the divergence bound in force."""
-        return np.sqrt(np.einsum('i...,i...->...', x, x)), bound_of(params)
+        """State norm(s) and the divergence bound in force (inf for a state that is not finite)."""
+        nrm = np.sqrt(np.einsum('i...,i...->...', x, x))
+        return np.where(np.isfinite(nrm), nrm, np.inf), bound_of(params)
 
     def check(t, x, params):
         # One run raises here; a batch is checked by the engine (the same
@@ -166,10 +167,14 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
         def outfcn(t, x, u, params):
             return CC @ x
 
+    emit = _model_form(truth, plant_name, A, BE, CC, model._g, bound_of,
+                       (n, p, nv, i_v), dt)
+
     ft = range(i_v, i_v + nv)
     if stage is not None:
         updfcn, outfcn = _with_actuators(stage, updfcn, outfcn, n, m)
         ft = [*range(m), *ft]      # ua[k] <- z[k] directly
+    emit = _plain_emit(emit) if stage is None else _stage_emit(stage, emit, n, m)
     inputs = signal_labels(
         inputs, 'inputs',
         [f'z[{k}]' for k in range(m)] + [f'f[{j}]' for j in range(l)]
@@ -186,7 +191,62 @@ def create_plant_iosystem(model, *, disturbance=False, noise=False,
     sys = nlsys(updfcn, outfcn, inputs=inputs, outputs=outputs,
                 states=states, name=plant_name, dt=dt, params=defaults)
     declare_params(sys, schema)
+    mark_compiled(sys, emit)
     return mark_batched(sys, feedthrough=ft, state_norm=state_norm)
+
+
+def _model_form(truth, plant_name, A, BE, CC, g, bound_of, dims, dt):
+    # the compiled form of the plant (1): its outputs, and its update for
+    # the inputs given (the same matrices, the same order of sums)
+    n, p, nv, i_v = dims
+
+    def emit(cx, params):
+        if truth is not None:
+            raise NotCompilableError(
+                f"block {plant_name!r} integrates the model's true plant "
+                "(model.truth), which has no compiled form")
+        x = cx.x[:n]
+        cx.divergence_test(bound_of(params))
+        out = cx.lin(CC, x)
+        if nv:
+            out = out[:p] + cx.add(out[p:], cx.u[i_v:i_v + nv])
+
+        def rhs(s, xs, held):
+            xdot = cx.lin(A, xs, add=held)
+            return xdot if g is None else cx.add(xdot, cx.g(g, s, xs))
+
+        def update(u):
+            held = cx.lin(BE, u[:i_v])           # the held input, once per step
+            if dt == 0:
+                return rhs('t', x, held)
+            return cx.rk4(x, lambda s, xs: rhs(s, xs, held))
+        return out, update
+    return emit
+
+
+def _plain_emit(emit):
+    # the plant without an actuator stage: outputs, then the next state
+    def declare(cx, params):
+        out, update = emit(cx, params)
+        cx.set_outputs(out)
+        return lambda: cx.set_next(update(cx.u))
+    return declare
+
+
+def _stage_emit(stage, emit, n, m):
+    # the plant behind its actuator stage (limits, faults), as _with_actuators
+    def declare(cx, params):
+        out, update = emit(cx, params)
+        xa = cx.x[n:]
+        ua = stage._received_source(cx, xa, cx.u[:m])
+        cx.set_outputs(out + ua)
+
+        def next_state():
+            u = list(cx.u)
+            u[:m] = stage._deliver_source(cx, ua, xa)
+            cx.set_next(update(u) + stage._advance_source(cx, ua, xa))
+        return next_state
+    return declare
 
 
 def _truth_of(model, dynamics):

@@ -14,7 +14,7 @@ import numpy as np
 import scipy.linalg
 from control import nlsys
 
-from .._batching import mark_batched
+from .._batching import NotCompilableError, mark_batched, mark_compiled
 from .._validation import (
     as_matrix,
     as_vector,
@@ -92,6 +92,11 @@ def create_reference_iosystem(S=None, Q=None, w0=None, *, inputs=None,
         def outfcn(t, x, u, params):
             s, c = math.sin(t), math.cos(t)
             return np.array([s, c, s, c])
+
+        def emit(cx, params):
+            s = cx.let('math.sin(t)', step=True)
+            c = cx.let('math.cos(t)', step=True)
+            cx.set_outputs([s, c, s, c])
     else:
         evals, evecs = np.linalg.eig(S)
         diag = np.linalg.cond(evecs) < 1e8
@@ -100,13 +105,29 @@ def create_reference_iosystem(S=None, Q=None, w0=None, *, inputs=None,
 
             def w_of_t(t):
                 return (evecs @ (np.exp(evals * t) * coef)).real
+
+            def w_source(cx):
+                # w(t) as w_of_t writes it, the complex entries as literals
+                e = [cx.let(f'cmath.exp({complex(lam)!r}*t)*{complex(c)!r}', step=True)
+                     for lam, c in zip(evals, coef, strict=True)]
+                return [cx.let(f'({_complex_sum(row, e)}).real', step=True)
+                        for row in evecs]
         else:
             def w_of_t(t):
                 return scipy.linalg.expm(S * t) @ w0
 
+            def w_source(cx):
+                raise NotCompilableError(f"block {cx.name!r}: a reference with a "
+                                    "defective S (no eigenvector basis) has no "
+                                    "compiled form")
+
         def outfcn(t, x, u, params):
             w = w_of_t(t)
             return np.concatenate([Q @ w, w])
+
+        def emit(cx, params):
+            w = w_source(cx)
+            cx.set_outputs(cx.lin(Q, w, step=True) + w)
 
     outputs = signal_labels(outputs, 'outputs',
                             [f'yd[{i}]' for i in range(p)]
@@ -114,5 +135,12 @@ def create_reference_iosystem(S=None, Q=None, w0=None, *, inputs=None,
     sys = nlsys(None, outfcn, inputs=0, outputs=outputs, name=name, dt=dt,
                 params=block_params({}, {}, params, 'reference'))
     declare_params(sys, {})      # no run-time parameters
+    mark_compiled(sys, emit)
     return mark_batched(sys, feedthrough=())
+
+
+def _complex_sum(coefs, names):
+    # sum_j coefs[j] * names[j] with complex coefficients (zeros skipped)
+    terms = [f'{complex(c)!r}*{name}' for c, name in zip(coefs, names, strict=True) if c != 0]
+    return ' + '.join(terms) or '0j'
 

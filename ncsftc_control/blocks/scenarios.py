@@ -18,6 +18,7 @@ scenario names.  The profiles, disturbance and noise themselves live in
 import numpy as np
 from control.exception import ControlArgument
 
+from .._batching import lit
 from .._validation import as_scalar, as_vector
 from ..defaults import DEFAULT_H
 from .faults import (
@@ -125,6 +126,10 @@ class _Delayed(FaultProfile):
     def at(self, t):
         """See :meth:`FaultProfile.at`."""
         return self.profile.at(t - self.delay)
+
+    def _source(self, t):
+        # the compiled form: the profile's, at the delayed time
+        return self.profile._source(f'({t} - {lit(self.delay)})')
 
     def __repr__(self):
         return f"({self.profile!r}) delayed {self.delay:g} s"

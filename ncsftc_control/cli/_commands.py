@@ -1,7 +1,6 @@
 # _commands.py - ncsftc design, analyze, diagnose and reproduce
 """The ``design``, ``analyze``, ``diagnose`` and ``reproduce`` commands."""
 
-import json
 import os
 import shutil
 import sys
@@ -10,7 +9,7 @@ import tempfile
 import numpy as np
 
 from .._outputs import StagedOutputs as _Outputs
-from .._outputs import json_default as _json_default
+from .._outputs import dumps as _dumps
 from .._validation import finite_or_none
 from ..analysis.agechain import ChainTooLargeError
 from ..analysis.netanalysis import analyze_network
@@ -21,9 +20,10 @@ from ..diagnosis.report import diagnosis_report, plot_detection_time, plot_roc
 from ..diagnosis.runs import Diagnoser
 from ..loop.montecarlo import Case, run_monte_carlo
 from ..network.spec import network_spec
-from ..studies.reproduce import CONFIGS, design_report, reproduce
+from ..studies.reproduce import CONFIGS, FIGURES, design_report, reproduce
 from ._common import (
     _base_model,
+    _check_distinct,
     _check_file,
     _check_folder,
     _check_timebase,
@@ -33,6 +33,7 @@ from ._common import (
     _loop_gains,
     _model_and_gains,
     _model_label,
+    _out_files,
     _tau1_of,
     _tracked_outputs,
     _usage_error,
@@ -41,6 +42,9 @@ from ._common import (
 )
 
 __all__ = []
+
+#: The plots ``diagnose --out DIR`` writes.
+DIAGNOSIS_PLOTS = ('roc.png', 'detection_time.png')
 
 
 def _cmd_diagnose(args):
@@ -52,6 +56,8 @@ def _cmd_diagnose(args):
                      "(case1, case2, case2-disturbed); received 'nofault'")
     _check_folder(args.out, '--out')
     _check_file(args.json, '--json', created=[args.out])
+    _check_distinct(('--json', args.json),
+                    *_out_files(args.out, DIAGNOSIS_PLOTS))
     for name in ('hold', 'isolation_delay'):
         val = getattr(args, name)
         if not np.isfinite(val) or val < 0:
@@ -84,19 +90,19 @@ def _cmd_diagnose(args):
             matplotlib.use('Agg')
             import matplotlib.pyplot as plt
 
-            for name, plot in (('roc.png', plot_roc),
-                               ('detection_time.png', plot_detection_time)):
+            for name, plot in zip(DIAGNOSIS_PLOTS, (plot_roc, plot_detection_time),
+                                  strict=True):
                 ax = plot(study)
                 ax.set_title(f"{args.scenario}/{args.network}: {args.runs} runs")
                 out.figure(ax.figure, os.path.join(args.out, name), dpi=120,
                            bbox_inches='tight')
                 plt.close(ax.figure)
             report['plots'] = [os.path.join(args.out, n)
-                               for n in ('roc.png', 'detection_time.png')]
+                               for n in DIAGNOSIS_PLOTS]
         out.json(args.json, finite_or_none(report))
-    print(json.dumps({k: report[k] for k in (
+    print(_dumps({k: report[k] for k in (
         'runs', 'threshold', 'false_alarm_rate_per_hour',
-        'detection_probability', 'detection_time_s', 'wall_s')}, indent=2))
+        'detection_probability', 'detection_time_s', 'wall_s')}))
     return 0
 
 
@@ -133,12 +139,13 @@ def _cmd_design(args):
                        'design_wall_s': des.wall_s})
     report['model'] = _model_label(args)
     _write_json(args.json, report)
-    print(json.dumps(report, indent=2, default=_json_default))
+    print(_dumps(report))
     return 0
 
 
 def _cmd_analyze(args):
     _check_file(args.json, '--json')
+    _check_distinct(('--gains', args.gains), ('--json', args.json))
     if args.network == 'mean':
         return _usage_error('analyze', "argument --network: the analysis needs "
                             "a packet channel; received 'mean'")
@@ -168,6 +175,7 @@ def _cmd_analyze(args):
         report.update({'certificate': {'ok': False, 'min_margin': None},
                        'wall_s': mc.wall_s, 'exact': False, 'note': str(exc),
                        'monte_carlo': {'runs': args.fallback_runs,
+                                       'completed_runs': len(mc.per_run),
                                        'duration_s': args.fallback_duration,
                                        'stable_fraction': mc.stable_fraction()}})
     report.update({'network': args.network, 'mean_delay_s': args.mean_delay,
@@ -176,10 +184,9 @@ def _cmd_analyze(args):
                    'model': _model_label(args)})
     report.setdefault('exact', True)
     _write_json(args.json, report)
-    print(json.dumps({k: report[k] for k in (
+    print(_dumps({k: report[k] for k in (
         'rho', 'ms_rate_per_s', 'mean_square_stable', 'certificate',
-        'predicted_tracking_rms', 'lyapunov_exponent_per_s', 'wall_s')},
-        indent=2, default=_json_default))
+        'predicted_tracking_rms', 'lyapunov_exponent_per_s', 'wall_s')}))
     return 0
 
 
@@ -189,6 +196,8 @@ def _cmd_reproduce(args):
 
     _check_folder(args.out, '--out')
     _check_file(args.json, '--json', created=[args.out])
+    _check_distinct(('--json', args.json),
+                    *_out_files(args.out, (*FIGURES, 'results.md')))
     with _Outputs() as staged:
         root = os.path.abspath(args.out)
         if not os.path.isdir(root):

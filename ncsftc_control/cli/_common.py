@@ -12,17 +12,19 @@ import inspect
 import json
 import os
 import re
+import stat
 import sys
 from dataclasses import dataclass
 
 import numpy as np
 
 from .._outputs import StagedOutputs as _Outputs
+from .._outputs import target_path
 from .._validation import multiple_of
 from ..analysis.netdesign import design_from_dict
 from ..design.lmi_loop import default_gains, design_lmi
 from ..design.placement import default_exosystem, regulator_feedforward
-from ..loop.tasks import connect_scheduler
+from ..loop.tasks import close_client, connect_scheduler
 from ..model import NCSModel
 from ..robot import single_link_robot
 from ..studies.reproduce import PAPER_RMS_WINDOWS
@@ -54,8 +56,8 @@ def _check_file(path, option, *, created=()):
     if os.path.isdir(path):
         raise _UsageError(f"argument {option}: expected a file path; received the "
                      f"folder {path!r}")
-    folder = os.path.dirname(os.path.abspath(path))
-    if folder in [os.path.abspath(c) for c in created if c]:
+    folder = os.path.dirname(target_path(path))      # a link: its target's folder
+    if folder in [target_path(c) for c in created if c]:
         return
     if not os.path.isdir(folder):
         raise _UsageError(f"argument {option}: expected a file in an existing "
@@ -79,6 +81,33 @@ def _check_folder(path, option):
         raise _UsageError(f"argument {option}: expected a folder that exists or can "
                      f"be created in an existing, writable folder; received "
                      f"{path!r}")
+
+
+def _check_distinct(*paths):
+    """Raise _UsageError if two of the ``(option, path)`` pairs name one file.
+
+    Paths are compared after :func:`os.path.realpath` (symbolic links and
+    ``..`` resolved); None paths are skipped.  An input listed with the
+    outputs (``--gains``) may not be overwritten by them either.
+    """
+    seen = {}
+    for option, path in paths:
+        if path is None or path == '':
+            continue
+        real = target_path(path)
+        if real in seen:
+            why = ('the output would overwrite the input' if seen[real] == '--gains'
+                   else 'outputs would overwrite each other')
+            raise _UsageError(f"argument {option}: expected a path distinct "
+                              f"from {seen[real]} ({why}); both name {real!r}")
+        seen[real] = option
+
+
+def _out_files(folder, names):
+    """``('--out', FOLDER/name)`` pairs of the files a command writes in --out."""
+    if folder is None:
+        return []
+    return [('--out', os.path.join(folder, name)) for name in names]
 
 
 def _json_path_problem(path, option='--json'):
@@ -125,7 +154,7 @@ def _connect(command, address):
 
 def _close(client):
     if client is not None:
-        client.close(timeout=2)
+        close_client(client, timeout=2)
 
 
 def _check_timebase(dt, tau1, duration, network=None, *, step=0.01):
@@ -178,7 +207,7 @@ def _default_gains(args, model, tau1=None):
 def _model_and_gains(args):
     """The model and the gains of ``--gains FILE`` (None: default), or a str error."""
     model = _base_model(args)
-    if not getattr(args, 'gains', None):
+    if getattr(args, 'gains', None) is None:
         return model, None
     loaded = _load_design(args.gains, model, _model_label(args))
     if isinstance(loaded, str):
@@ -187,13 +216,80 @@ def _model_and_gains(args):
     return model, gains
 
 
+#: Largest JSON file an option reads (bytes); a design file is a few kB.
+MAX_INPUT_BYTES = 16 * 2**20
+
+#: Deepest nesting of arrays and objects in a JSON file an option reads (a
+#: design file has 6 levels).
+MAX_INPUT_DEPTH = 64
+
+
+def _read_json(path, option):
+    """The value of the JSON file `path`, or _UsageError (one line).
+
+    Refused: an empty path, a file that cannot be opened, anything but a
+    regular file (a folder, a FIFO, a device such as /dev/zero: opened
+    without blocking, checked before reading), a file of more than
+    :data:`MAX_INPUT_BYTES` bytes, nesting deeper than
+    :data:`MAX_INPUT_DEPTH`, text that is not UTF-8 JSON.
+    """
+    if not path:
+        raise _UsageError(f"argument {option}: expected the path of a JSON "
+                          f"file; received {path!r}")
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, 'O_NONBLOCK', 0))
+    except OSError as exc:
+        raise _UsageError(f"argument {option}: cannot open {path!r} "
+                          f"({exc.strerror or exc})") from None
+    info = os.fstat(fd)
+    mode = info.st_mode
+    if stat.S_ISREG(mode) and info.st_size > MAX_INPUT_BYTES:
+        os.close(fd)
+        raise _UsageError(f"argument {option}: expected a JSON file of at most "
+                          f"{MAX_INPUT_BYTES} bytes; {path!r} has {info.st_size}")
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        kind = ('a folder' if stat.S_ISDIR(mode) else 'a FIFO'
+                if stat.S_ISFIFO(mode) else 'a device or special file')
+        raise _UsageError(f"argument {option}: expected a regular JSON "
+                          f"file; received {path!r}, {kind}")
+    with os.fdopen(fd, 'rb') as fh:
+        try:
+            raw = fh.read(MAX_INPUT_BYTES + 1)
+        except OSError as exc:
+            raise _UsageError(f"argument {option}: cannot read {path!r} "
+                              f"({exc.strerror or exc})") from None
+    if len(raw) > MAX_INPUT_BYTES:
+        raise _UsageError(f"argument {option}: expected a JSON file of at most "
+                          f"{MAX_INPUT_BYTES} bytes; {path!r} is larger")
+    try:
+        text = raw.decode('utf-8')
+        depth = _json_depth(text)
+        if depth > MAX_INPUT_DEPTH:
+            raise _UsageError(f"argument {option}: expected JSON nested at most "
+                              f"{MAX_INPUT_DEPTH} deep; {path!r} is nested "
+                              f"{depth} deep")
+        return json.loads(text)
+    except ValueError as exc:
+        raise _UsageError(f"argument {option}: {path!r} is not JSON "
+                          f"({exc})") from None
+
+
+def _json_depth(text):
+    """Deepest nesting of ``[`` and ``{`` in JSON `text` (strings skipped)."""
+    bare = re.sub(r'"(?:[^"\\]|\\.)*"', '""', text)
+    codes = np.frombuffer(bare.encode('utf-8'), dtype=np.uint8)
+    step = (np.isin(codes, (ord('['), ord('{'))).astype(np.int64)
+            - np.isin(codes, (ord(']'), ord('}'))))
+    return int(np.cumsum(step).max(initial=0))
+
+
 def _load_design(path, model, label='robot'):
     """(gains, model) from a design JSON (``ncsftc design --json``), or a str error."""
     try:
-        with open(path, encoding='utf-8') as fh:
-            data = json.load(fh)
-    except (OSError, ValueError) as exc:
-        return f"argument --gains: cannot read a design JSON from {path!r} ({exc})"
+        data = _read_json(path, '--gains')
+    except _UsageError as exc:
+        return str(exc)
     try:
         return design_from_dict(data, model)
     except (ValueError, TypeError) as exc:

@@ -3,12 +3,13 @@
 a dask cluster, with the exact mean-square rho of the case when it exists.
 """
 
-import json
 import os
+import sys
 
 import numpy as np
 
 from .._outputs import StagedOutputs as _Outputs
+from .._outputs import dumps as _dumps
 from .._validation import finite_or_none
 from ..analysis.agechain import ChainTooLargeError
 from ..analysis.netanalysis import analyze_network
@@ -16,10 +17,12 @@ from ..blocks.actuator import ActuatorLimits
 from ..blocks.observers import create_learning_observer_iosystem
 from ..blocks.plant import create_plant_iosystem
 from ..loop.batch import simulate_batch
+from ..loop.compiled import check_engine
 from ..loop.montecarlo import Case, plot_bands, run_monte_carlo
 from ..network.spec import NetworkSpec, network_spec
 from ..studies.actuator_study import actuator_scenario_faults
 from ._common import (
+    _check_distinct,
     _check_file,
     _check_folder,
     _check_timebase,
@@ -28,6 +31,8 @@ from ._common import (
     _loop_gains,
     _model_and_gains,
     _model_label,
+    _one_line,
+    _out_files,
     _rms_windows,
     _tau1_of,
     _UsageError,
@@ -35,6 +40,9 @@ from ._common import (
 )
 
 __all__ = []
+
+#: The files ``--out DIR`` receives.
+BAND_FILES = ('track_err_bands.png', 'fhat_bands.png', 'bands.npz')
 
 
 def _network_rho(model, gains, net):
@@ -68,6 +76,8 @@ def _tracking_tol(args, model):
 def _cmd_montecarlo(args):
     _check_folder(args.out, '--out')
     _check_file(args.json, '--json', created=[args.out])
+    _check_distinct(('--gains', args.gains), ('--json', args.json),
+                    *_out_files(args.out, BAND_FILES))
     loaded = _model_and_gains(args)
     if isinstance(loaded, str):
         raise _UsageError(loaded)
@@ -81,6 +91,7 @@ def _cmd_montecarlo(args):
     if args.scheduler is not None and args.workers not in (None, 1):
         raise _UsageError("argument --workers: local worker processes exclude "
                           f"--scheduler; received --workers {args.workers}")
+    _check_engine(args.engine)
     client = _connect('montecarlo', args.scheduler)
     try:
         gains = _loop_gains(args, model, gains)
@@ -94,7 +105,7 @@ def _cmd_montecarlo(args):
                               chunk_size=args.chunk_size,
                               progress=not args.no_progress,
                               windows=_rms_windows(args),
-                              tracking_tol=tol)
+                              tracking_tol=tol, engine=args.engine)
     finally:
         _close(client)
     summary = res.summary(case.name)
@@ -110,6 +121,10 @@ def _cmd_montecarlo(args):
               'duration_s': args.duration, 'dt': args.dt, 'tau1': gains.tau1,
               'engine': res.engine, 'wall_s': res.wall_s,
               'simulated_s': res.simulated_s,
+              # the fractions are over the completed runs (a failed chunk's
+              # runs are listed in 'failed', not counted)
+              'completed_runs': summary['completed_runs'],
+              'failed_runs': sum(len(f['runs']) for f in res.failed),
               'stable_fraction': summary['stable_fraction'],
               'stable_runs': summary['stable_runs'],
               'diverged_runs': summary['diverged_runs'],
@@ -139,12 +154,24 @@ def _cmd_montecarlo(args):
             b = res.bands[case.name]
             out.npz(os.path.join(args.out, 'bands.npz'), t=b['t'],
                     track_err=b['track_err'], fhat=b['fhat'])
-    print(json.dumps({k: report[k] for k in ('runs', 'seed', 'scenario',
-                                             'network', 'wall_s',
-                                             'stable_fraction',
-                                             'tracking_fraction', 'rho')},
-                     indent=2))
+    print(_dumps({k: report[k] for k in ('runs', 'completed_runs', 'seed',
+                                         'scenario', 'network', 'wall_s',
+                                         'stable_fraction', 'tracking_fraction',
+                                         'rho')}))
+    if res.failed:
+        print(f"ncsftc montecarlo: {len(res.failed)} chunk(s) failed, "
+              f"{report['failed_runs']} of {args.runs} runs missing (listed "
+              f"in 'failed'); first: {_one_line(res.failed[0]['error'])}",
+              file=sys.stderr)
     return 0 if not res.failed else 1
+
+
+def _check_engine(engine):
+    # --engine compiled without numba: a usage error naming the extra
+    try:
+        return check_engine(engine)
+    except ImportError as exc:
+        raise _UsageError(f"argument --engine: {exc}") from None
 
 
 def _cmd_montecarlo_actuators(args, model, gains, net):
@@ -162,7 +189,8 @@ def _cmd_montecarlo_actuators(args, model, gains, net):
                                             applied_input=True)
     res = simulate_batch(model, runs=args.runs, seed=args.seed, scenario=base,
                          gains=gains, network=net, duration=args.duration,
-                         dt=args.dt, plant=plant, observer=obs, store=())
+                         dt=args.dt, plant=plant, observer=obs, store=(),
+                         engine=_check_engine(args.engine))
     names = [k for k in res.metrics[0] if k.startswith('track_rms')] + ['peak_u']
     metrics = {}
     for name in names:
@@ -179,12 +207,12 @@ def _cmd_montecarlo_actuators(args, model, gains, net):
         'limits': args.limits, 'network': args.network,
         'mean_delay_s': args.mean_delay, 'duration_s': args.duration,
         'dt': args.dt, 'engine': 'batch', 'wall_s': res.wall_s,
+        'completed_runs': args.runs,
         'stable_fraction': float(1.0 - np.mean(res.diverged)),
         'metrics': metrics,
         'per_run': [{k: row[k] for k in names} for row in res.metrics]})
     _write_json(args.json, report)
-    print(json.dumps({k: report[k] for k in ('runs', 'seed', 'scenario', 'limits',
-                                             'network', 'wall_s',
-                                             'stable_fraction')}, indent=2))
+    print(_dumps({k: report[k] for k in ('runs', 'seed', 'scenario', 'limits',
+                                         'network', 'wall_s', 'stable_fraction')}))
     return 0
 

@@ -83,10 +83,10 @@ def _add_simulate(sub):
     sim.add_argument('--json', metavar='F', help='write the metrics to F')
     sim.add_argument('--npz', metavar='F',
                      help='write t, y, fhat, u (shape (signals, samples)) to F')
-    sim.add_argument('--engine', choices=('interconnect', 'batch'),
+    sim.add_argument('--engine', choices=('interconnect', 'batch', 'compiled'),
                      default='interconnect',
-                     help='interconnect (default) or the batched engine '
-                          '(sampled: dt 0 becomes 0.01)')
+                     help='interconnect (default), the batched engine or the '
+                          'compiled one (needs numba; sampled: dt 0 becomes 0.01)')
     sim.add_argument('--network', choices=NETWORKS, default='mean',
                      help="mean: the mean-value filter (default); else a "
                           "packet channel with that delay (mean 1 s)")
@@ -194,6 +194,9 @@ def _add_montecarlo(sub):
     mc.add_argument('--workers', type=_positive_int, default=None, metavar='N',
                     help='local worker processes (default: every core; 1: '
                          'in-process); the results do not depend on it')
+    mc.add_argument('--engine', choices=('numpy', 'compiled'), default='numpy',
+                    help='the batched engine: numpy (default) or compiled '
+                         '(a kernel compiled by numba, extra ncsftc_control[fast])')
     mc.add_argument('--chunk-size', type=_positive_int, default=None,
                     metavar='RUNS',
                     help='runs simulated together per task (default: chosen '

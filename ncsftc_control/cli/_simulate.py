@@ -3,12 +3,10 @@
 engine, a packet channel, or the plant with actuator limits and faults.
 """
 
-import json
-
 import numpy as np
 
 from .._outputs import StagedOutputs as _Outputs
-from .._outputs import json_default as _json_default
+from .._outputs import dumps as _dumps
 from ..blocks.faults import fault_change_times
 from ..blocks.scenarios import scenario_exogenous
 from ..loop.batch import simulate_batch, simulate_interconnect
@@ -16,6 +14,7 @@ from ..loop.simulation import compute_metrics, run_scenario
 from ..network.spec import network_spec
 from ..studies.actuator_study import run_actuator_scenario
 from ._common import (
+    _check_distinct,
     _check_file,
     _check_timebase,
     _loop_gains,
@@ -25,6 +24,7 @@ from ._common import (
     _tau1_of,
     _UsageError,
 )
+from ._montecarlo import _check_engine
 
 __all__ = []
 
@@ -32,6 +32,8 @@ __all__ = []
 def _cmd_simulate(args):
     _check_file(args.json, '--json')
     _check_file(args.npz, '--npz')
+    _check_distinct(('--gains', args.gains), ('--json', args.json),
+                    ('--npz', args.npz))
     loaded = _model_and_gains(args)
     if isinstance(loaded, str):
         raise _UsageError(loaded)
@@ -60,7 +62,7 @@ def _cmd_simulate(args):
         if args.npz:
             out.npz(args.npz, t=res.t, y=res.y, fhat=res.fhat, u=res.u,
                     f=res.f, yd=res.yd)
-    print(json.dumps(metrics, indent=2, default=_json_default))
+    print(_dumps(metrics))
     return 1 if res.diverged else 0
 
 
@@ -84,7 +86,7 @@ def _cmd_simulate_actuators(args):
         if args.npz:
             out.npz(args.npz, **{k: res[k] for k in ('t', 'y', 'yd', 'fhat', 'u',
                                                      'ua')})
-    print(json.dumps(metrics, indent=2, default=_json_default))
+    print(_dumps(metrics))
     return 0
 
 
@@ -101,11 +103,13 @@ def _cmd_simulate_engine(args):
         note = (f"--engine {args.engine} --network {args.network} runs the "
                 "sampled loop: dt=0 was replaced by dt=0.01")
     net = network_spec(args.network)
-    if args.engine == 'batch':
+    if args.engine in ('batch', 'compiled'):
         res = simulate_batch(model, runs=[0], seed=args.seed,
                              scenario=args.scenario, gains=gains, network=net,
                              duration=args.duration, dt=dt,
-                             store=('y', 'yd', 'f', 'fhat', 'u'), metrics=False)
+                             store=('y', 'yd', 'f', 'fhat', 'u'), metrics=False,
+                             engine=_check_engine(
+                                 'numpy' if args.engine == 'batch' else 'compiled'))
         diverged = bool(res.diverged[0])
         nk = res.t.size if not diverged else max(2, int(
             np.sum(res.t < res.diverged_at[0])))
@@ -138,6 +142,6 @@ def _cmd_simulate_engine(args):
         if args.npz:
             staged.npz(args.npz, t=out['t'], y=out['y'], fhat=out['fhat'],
                        u=out['u'], f=out['f'], yd=out['yd'])
-    print(json.dumps(metrics, indent=2, default=_json_default))
+    print(_dumps(metrics))
     return 1 if diverged else 0
 

@@ -79,14 +79,13 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from control import place
 from scipy.optimize import minimize
 
-from .._validation import as_matrix, as_scalar, reject_kwargs
+from .._validation import as_indices, as_matrix, as_poles, as_scalar, reject_kwargs
 from ..errors import LMIInfeasibleError
 from ..model import check_model
 from .lmi_solve import certify_decay_rate, lipschitz_structure
-from .placement import default_exosystem, default_poles, regulator_feedforward
+from .placement import default_exosystem, default_poles, place_poles, regulator_feedforward
 
 __all__ = ['AdaptiveObserverGains', 'PIGains', 'design_adaptive_observer',
            'adaptive_joint_matrix', 'certify_adaptive_observer',
@@ -189,7 +188,7 @@ def adaptive_joint_matrix(model, L, Kp, sigma, *, linearized=True):
 
 
 def _as_poles(poles, name, size):
-    arr = np.atleast_1d(np.asarray(poles, dtype=complex))
+    arr = np.atleast_1d(as_poles(poles, name, None, stable=False))
     if arr.shape != (size,):
         raise ValueError(f"{name} must have {size} entries; received shape "
                          f"{arr.shape}")
@@ -322,7 +321,7 @@ def design_adaptive_observer(model, *, observer_poles=None, L=None,
         if observer_poles is None:
             observer_poles = default_poles(nb, 3.0, 5.0, nreal=p)
         observer_poles = _as_poles(observer_poles, 'observer_poles', nb)
-        L = place(aug.A_lin.T, aug.C.T, observer_poles).T
+        L = place_poles(aug.A_lin.T, aug.C.T, observer_poles, 'observer_poles').T
     else:
         L = as_matrix(L, 'L', (nb, p))
     if sigma is not None:
@@ -433,10 +432,7 @@ def design_pi_tracking(model, *, poles=None, tracked=(0,), S=None, Q=None,
     reject_kwargs(kwargs)
     aug = check_model(model).augmented()
     nb, m, p, l = aug.nbar, model.m, model.p, model.l
-    tracked = tuple(int(i) for i in tracked)
-    if not tracked or any(i < 0 or i >= p for i in tracked):
-        raise ValueError(f"tracked must list output indices in [0, {p}); "
-                         f"received {tracked}")
+    tracked = tuple(as_indices(tracked, 'tracked', p))
     r = len(tracked)
     Ai = np.block([[aug.A_lin, np.zeros((nb, r))],
                    [aug.C[list(tracked)], np.zeros((r, r))]])
@@ -448,7 +444,7 @@ def design_pi_tracking(model, *, poles=None, tracked=(0,), S=None, Q=None,
         # place()'s "convergence" refers to its robustness iteration, not to
         # where the poles land; that is checked just below
         warnings.simplefilter('ignore', UserWarning)
-        K = place(Ai, Bi, poles)
+        K = place_poles(Ai, Bi, poles, 'poles')
     got = np.sort_complex(np.linalg.eigvals(Ai - Bi @ K))
     if not np.allclose(got, np.sort_complex(poles), atol=1e-6 * max(
             1.0, np.abs(poles).max())):

@@ -29,6 +29,7 @@ from .lmi_solve import (
     _min_eig,
     _region_blocks,
     _scale_region,
+    _solve,
     _solve_certified,
     _solver_settings,
     _time_scale,
@@ -342,7 +343,7 @@ def _ellipsoid_scale(data, solver, solver_options):
         with warnings.catch_warnings():
             # an inaccurate answer only sets the scale; the design re-checks
             warnings.simplefilter('ignore', UserWarning)
-            prob.solve(solver=name, **opts)
+            _solve(prob, name, opts)
         status = prob.status
     except cp.error.SolverError as exc:
         status = f"solver error ({exc})"

@@ -266,6 +266,15 @@ def _solver_settings(name, options, user_chose, first):
     return opts, max(1e-6, _MARGIN_FACTOR * tol)
 
 
+def _solve(prob, name, opts):
+    """``prob.solve`` with `name`; a setting it refuses is an error naming solver_options."""
+    try:
+        prob.solve(solver=name, **opts)
+    except (TypeError, ValueError) as exc:
+        raise type(exc)(f"solver_options: the {name} solver refused them "
+                        f"({exc}); received {opts!r}") from None
+
+
 def _attempt(build, certify, name, opts, margin):
     """One build, solve and re-check at ``margin``: ``(result, failed, text)``
     with ``failed`` None when the solver returned no usable solution.
@@ -273,7 +282,7 @@ def _attempt(build, certify, name, opts, margin):
     t0 = time.perf_counter()
     prob, var = build(margin, ())
     try:
-        prob.solve(solver=name, **opts)
+        _solve(prob, name, opts)
     except cp.error.SolverError as exc:
         return None, None, f"solver error ({exc})"
     elapsed = time.perf_counter() - t0
@@ -534,7 +543,7 @@ def certify_decay_rate(J, alpha, *, Bphi=None, H=None, gamma=0.0, solver=None,
         with warnings.catch_warnings():
             # an inaccurate solution is re-checked in numpy below
             warnings.simplefilter('ignore', UserWarning)
-            prob.solve(solver=solvers[0], **(options or {}))
+            _solve(prob, solvers[0], options or {})
     except cp.error.SolverError:
         return None
     if P.value is None:

@@ -24,7 +24,7 @@ import numpy as np
 from control import disk_margins, margin, place, series, ss, stability_margins
 from control.exception import ControlMIMONotImplemented
 
-from .._validation import as_matrix, as_scalar, reject_kwargs
+from .._validation import as_matrix, as_poles, as_scalar, reject_kwargs
 from ..model import check_model, pbh_observable
 from .checks import peak_input_bound, warn_extreme_gains
 from .gains import LEARNING_PERIOD, LazyInfo, LoopGains, sine_exosystem
@@ -40,16 +40,32 @@ POLE_PLACEMENT_RATES = (3.0, 6.0)
 
 
 def _check_poles(poles, name, size):
-    poles = np.atleast_1d(np.asarray(poles, dtype=complex))
-    if poles.ndim != 1 or poles.size != size:
-        raise ValueError(f"{name} must list {size} poles; received "
-                         f"{poles.size}")
-    if not np.all(np.isfinite(poles)):
-        raise ValueError(f"{name} must be finite; received {poles}")
-    if np.any(poles.real >= 0):
-        raise ValueError(f"{name} must lie in the open left half plane; "
-                         f"received {poles}")
+    poles = as_poles(poles, name, size)
     return poles if np.any(poles.imag != 0) else poles.real
+
+
+def place_poles(A, B, poles, name):
+    """:func:`control.place`; its refusals (a pole repeated over rank B times) name `name`.
+
+    Parameters
+    ----------
+    A, B : array_like
+        The pair.
+    poles : array_like
+        The checked poles.
+    name : str
+        Argument name for the error message.
+
+    Returns
+    -------
+    ndarray
+        The gain.
+    """
+    try:
+        return place(A, B, poles)
+    except ValueError as exc:
+        raise ValueError(f"{name} cannot be placed: {exc}; received "
+                         f"{np.asarray(poles)}") from None
 
 
 def place_joint_observer(model, poles):
@@ -75,15 +91,19 @@ def place_joint_observer(model, poles):
         Learning rate of the fault estimate.
 
     """
+    return _place_observer(model, poles, 'poles')
+
+
+def _place_observer(model, poles, name):
     aug = check_model(model).augmented()
     Aa, Ca = aug.joint_matrices(linearized=True)
-    poles = _check_poles(poles, 'poles', Aa.shape[0])
+    poles = _check_poles(poles, name, Aa.shape[0])
     if not pbh_observable(Aa, Ca):
         raise ValueError("model: the joint state/fault pair "
                          "([[Abar_lin, Ebar], [0, 0]], [Cbar, 0]) on the "
                          "linearisation the poles are placed on is not "
                          "observable, so the fault cannot be estimated")
-    gain = place(Aa.T, Ca.T, poles).T
+    gain = place_poles(Aa.T, Ca.T, poles, name).T
     return gain[:aug.nbar], gain[aug.nbar:]
 
 
@@ -106,13 +126,17 @@ def place_state_feedback(model, poles):
         The state-feedback gain :math:`L_2`.
 
     """
+    return _place_feedback(model, poles, 'poles')
+
+
+def _place_feedback(model, poles, name):
     aug = check_model(model).augmented()
-    poles = _check_poles(poles, 'poles', aug.nbar)
+    poles = _check_poles(poles, name, aug.nbar)
     if not pbh_observable(aug.A_lin.T, aug.B.T):
         raise ValueError("model: (Abar_lin, Bbar) is not controllable "
                          "(Abar_lin: Abar plus the Jacobian of gbar at 0, "
                          "the linearisation the poles are placed on)")
-    return place(aug.A_lin, aug.B, poles)
+    return place_poles(aug.A_lin, aug.B, poles, name)
 
 
 def fault_matching_gain(model, L2):
@@ -287,8 +311,8 @@ def design_pole_placement(model, *, observer_poles=None, controller_poles=None,
         controller_poles = default_poles(nb, *POLE_PLACEMENT_RATES, nreal=m)
     else:
         controller_poles = _check_poles(controller_poles, 'controller_poles', nb)
-    L, Gamma = place_joint_observer(model, observer_poles)
-    L2 = place_state_feedback(model, controller_poles)
+    L, Gamma = _place_observer(model, observer_poles, 'observer_poles')
+    L2 = _place_feedback(model, controller_poles, 'controller_poles')
     L3 = fault_matching_gain(model, L2)
     S, Q = default_exosystem(model, S, Q)
     N, _ = regulator_feedforward(model, L2, S, Q, outputs)

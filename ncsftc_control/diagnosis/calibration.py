@@ -182,6 +182,14 @@ def calibrate_threshold(model, *, gains=None, far_per_hour=0.01,
     -------
     ThresholdResult
         The thresholds, their bootstrap intervals and the tail fits.
+
+    Raises
+    ------
+    MemoryError
+        Before any run, if the `runs` of `duration` (in chunks of
+        `chunk_size`) would not fit in memory
+        (:mod:`~ncsftc_control._resources`; runs estimated to take over a
+        minute warn first).
     """
     reject_kwargs(kwargs)
     t0 = time.perf_counter()

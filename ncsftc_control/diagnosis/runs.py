@@ -20,12 +20,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._resources import array_bytes, batch_seconds, require_memory, warn_long
 from .._validation import as_scalar
 from ..blocks.faults import Step, no_fault
 from ..blocks.scenarios import check_scenario
 from ..design.gains import LoopGains
 from ..design.lmi_loop import default_gains
-from ..loop.batch import simulate_batch
+from ..loop.batch import batch_memory, simulate_batch
+from ..loop.compiled import check_engine
 from ..loop.tasks import run_tasks
 from ..model import check_model
 from ..network.spec import FilterSpec, NetworkSpec
@@ -111,9 +113,10 @@ class _Setup:
     network: object
     dt: float
     diagnoser: Diagnoser
+    engine: str = 'numpy'
 
 
-def _check_setup(model, gains, scenario, network, dt, diagnoser):
+def _check_setup(model, gains, scenario, network, dt, diagnoser, engine='numpy'):
     if model is None:
         raise TypeError("model is required: pass the NCSModel to study; "
                         "received None")
@@ -134,7 +137,8 @@ def _check_setup(model, gains, scenario, network, dt, diagnoser):
     if not isinstance(diagnoser, Diagnoser):
         raise TypeError(f"diagnoser must be a Diagnoser; received "
                         f"{type(diagnoser).__name__}")
-    return _Setup(model, gains, scenario, network, dt, diagnoser)
+    return _Setup(model, gains, scenario, network, dt, diagnoser,
+                  check_engine(engine))
 
 
 def _fault_profiles(l, channel, size, onset):
@@ -152,7 +156,7 @@ def _chunk(setup, runs, seed, duration, channel, size, onset, window,
                          scenario=setup.scenario, gains=setup.gains,
                          network=setup.network, duration=duration, dt=dt,
                          store=('fhat',), metrics=False,
-                         chunk_size=max(1, len(runs)),
+                         chunk_size=max(1, len(runs)), engine=setup.engine,
                          fault=_fault_profiles(model.l, channel, size, onset))
     t = res.t
     theta = evaluate(res.fhat, setup.diagnoser.evaluator, dt)
@@ -190,6 +194,7 @@ def _collect(parts):
 def _simulate_set(setup, runs, seed, duration, *, channel=None, size=0.0,
                   onset=0.0, window=0.0, block_s=None, threshold=None,
                   chunk_size=100, scheduler=None):
+    _check_resources(setup, runs, duration, block_s, chunk_size)
     idx = list(range(runs))
     arglists = [(setup, idx[s:s + chunk_size], seed, duration, channel, size,
                  onset, window, block_s, threshold)
@@ -197,3 +202,26 @@ def _simulate_set(setup, runs, seed, duration, *, channel=None, size=0.0,
     done = run_tasks(_chunk, arglists, scheduler=scheduler, timeout=10.0,
                      retries=2, key='ncsftc-diag')
     return _collect(done.results), done.engine
+
+
+def _check_resources(setup, runs, duration, block_s, chunk):
+    """Refuse a set of runs that does not fit in memory, warn if it is long: before any run.
+
+    A chunk holds its batch (``fhat`` stored) and five arrays of the same
+    size (the evaluated and held residuals, the alarms and isolations);
+    the set keeps a few numbers per run and residual (one per block of
+    `block_s`).
+    """
+    steps = int(round(duration / setup.dt)) + 1
+    chunk = min(chunk, runs)
+    l = setup.model.l
+    nblocks = 0 if block_s is None else int(duration / block_s) + 1
+    kept, working = batch_memory(setup.model, chunk, steps, ('fhat',), None,
+                                 False, chunk)
+    need = (kept + working + array_bytes((5, chunk, l, steps))
+            + array_bytes((runs, l, 4 + nblocks), (runs, 4)))
+    knobs = (f"runs={runs}, duration={duration!r}, dt={setup.dt!r}, "
+             f"chunk_size={chunk}")
+    require_memory(need, 'the diagnosis runs', knobs)
+    warn_long(batch_seconds(runs, steps, chunk), 'the diagnosis runs', knobs,
+              stacklevel=5)

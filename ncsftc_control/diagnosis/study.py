@@ -212,7 +212,7 @@ def diagnosis_study(model, *, threshold, gains=None, runs=1000, seed=0,
                     onset=20.0, window=10.0, scenario='case2-disturbed',
                     network=None, duration=100.0, dt=0.01, diagnoser=None,
                     roc_scales=None, chunk_size=100, scheduler=None,
-                    **kwargs):
+                    engine='numpy', **kwargs):
     r"""False-alarm rate, detection, isolation and ROC of a diagnoser, by Monte Carlo.
 
     Fault-free runs (``runs`` of ``duration`` s, seeds from `seed`) give the
@@ -259,6 +259,9 @@ def diagnosis_study(model, *, threshold, gains=None, runs=1000, seed=0,
         Runs per task.
     scheduler : str or distributed.Client, optional
         Dask scheduler address or client; None (default) runs in-process.
+    engine : {'numpy', 'compiled'}, optional
+        The batch engine of the runs
+        (:func:`~ncsftc_control.loop.batch.simulate_batch`).
     **kwargs
         Unrecognised keywords raise ``TypeError``.
 
@@ -267,10 +270,18 @@ def diagnosis_study(model, *, threshold, gains=None, runs=1000, seed=0,
     DiagnosisStudy
         Rates, intervals, detection times, the confusion matrix and the ROC
         curve.
+
+    Raises
+    ------
+    MemoryError
+        Before any run, if a set of runs (`runs` or `faulty_runs` of
+        `duration`, in chunks of `chunk_size`) would not fit in memory
+        (:mod:`~ncsftc_control._resources`; a set estimated to take over a
+        minute warns first).
     """
     reject_kwargs(kwargs)
     t0 = time.perf_counter()
-    setup = _check_setup(model, gains, scenario, network, dt, diagnoser)
+    setup = _check_setup(model, gains, scenario, network, dt, diagnoser, engine)
     l = setup.model.l
     tau = _check_threshold(threshold, l)
     runs = as_scalar(runs, 'runs', integer=True, positive=True)

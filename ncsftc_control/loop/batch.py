@@ -32,8 +32,9 @@ import numpy as np
 from control import InputOutputSystem
 
 from .. import _compat
-from .._batching import mark_batched, stack_runs
+from .._batching import NotCompilableError, mark_batched, mark_compiled, stack_runs
 from .._frames import frame
+from .._resources import batch_bytes, batch_seconds, require_memory, warn_long
 from .._validation import as_scalar, multiple_of
 from ..blocks.faults import _as_profiles, fault_change_times
 from ..blocks.scenarios import check_scenario, output_ranges, scenario_exogenous
@@ -42,8 +43,16 @@ from ..errors import SimulationDivergedError
 from ..model import check_model
 from ..network.spec import FilterSpec, NetworkSpec
 from .closedloop import create_ncs_iosystem
+from .compiled import (
+    ENGINES,
+    build_step,
+    check_engine,
+    run_steps,
+    warn_fallback,
+)
 from .evaluator import LoopEvaluator
 from .metrics import (
+    FINAL_WINDOW_FRACTION,
     check_tracking_tol,
     flatten_metrics,
     run_tracking,
@@ -54,7 +63,8 @@ from .simulation import signal_block, simulate, time_vector
 from .streaming import StreamingMetrics
 
 __all__ = ['simulate_batch', 'simulate_interconnect', 'BatchResult',
-           'run_seeds', 'mark_batched', 'SIGNALS', 'BLOCKS']
+           'run_seeds', 'mark_batched', 'mark_compiled', 'SIGNALS', 'BLOCKS',
+           'ENGINES']
 
 #: Signals a batch can store, each of shape (runs, signals, samples).
 SIGNALS = ('y', 'yd', 'f', 'fhat', 'u', 'z')
@@ -253,6 +263,13 @@ class BatchResult:
         With ``simulate_batch(bands=k)``: ``t`` (every k-th sample time) and
         arrays (R, samples) ``track_err`` (``y[0] - yd[0]``) and ``fhat``
         (the first fault estimate).
+    engine : str
+        The engine that ran the batch: ``'numpy'``, or ``'compiled'`` (also
+        ``'numpy'`` when a compiled request fell back).
+    compile_s : float
+        With ``engine='compiled'``: the time of the kernel's first call
+        (numba's compilation, or loading it from the disk cache); 0 when the
+        kernel was already loaded in this process.
     """
 
     t: np.ndarray
@@ -269,6 +286,8 @@ class BatchResult:
     tracking: np.ndarray = None
     tracking_tol: np.ndarray = None
     bands: dict = None
+    engine: str = 'numpy'
+    compile_s: float = 0.0
 
     @property
     def stable_fraction(self):
@@ -351,7 +370,7 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
                    compensation=True, divergence_bound=1e6,
                    store=('y', 'fhat', 'u'), metrics=True, chunk_size=256,
                    progress=None, fault=None, windows=None, tracking_tol=None,
-                   bands=None, **blocks):
+                   bands=None, engine='numpy', **blocks):
     r"""Simulate many runs of a sampled loop at once.
 
     Parameters
@@ -412,6 +431,15 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
         output, ``y[0] - yd[0]``, and of the first fault estimate in
         :attr:`BatchResult.bands` (``t``, ``track_err`` and ``fhat`` of shape
         (R, samples); nan after a run diverges).  Default None: no bands.
+    engine : {'numpy', 'compiled'}, optional
+        ``'numpy'`` (default) steps every block's numpy functions;
+        ``'compiled'`` steps one kernel generated from the blocks'
+        declarations and compiled by numba (the extra
+        ``ncsftc_control[fast]``; without numba, ``ImportError``), equal to
+        the numpy engine to rounding (docs/compiled.md).  A loop with a
+        block that has no compiled form (a user's ``ct.nlsys``, a ``g``
+        numba cannot compile) runs on the numpy engine after one
+        :class:`~ncsftc_control.loop.compiled.CompiledFallbackWarning`.
     **blocks : InputOutputSystem, optional
         Replacements of the loop's ``plant``, ``delay``, ``observer``,
         ``controller``, ``reference`` or ``exogenous`` block, as in
@@ -424,6 +452,13 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
     -------
     BatchResult
         Times, divergence, stored signals and metrics of every run.
+
+    Raises
+    ------
+    MemoryError
+        Before any work, if the batch (`runs`, `duration`, `store`) would not
+        fit in the available memory (:mod:`~ncsftc_control._resources`; a
+        batch estimated to take over a minute warns first).
 
     Examples
     --------
@@ -447,22 +482,27 @@ def simulate_batch(model, *, runs=1, seed=0, scenario='case2-disturbed',
                      divergence_bound=divergence_bound, store=store,
                      metrics=metrics, chunk_size=chunk_size, progress=progress,
                      fault=fault, windows=windows, tracking_tol=tracking_tol,
-                     bands=bands, blocks=blocks)
+                     bands=bands, blocks=blocks, engine=engine,
+                     warn_time=True)
 
 
 def _simulate(model, *, runs, seed, scenario, gains, network, duration, dt,
               compensation, divergence_bound, store, metrics, chunk_size,
               progress, fault, windows, tracking_tol, bands, blocks,
-              metric_duration=None, profiles=None):
+              metric_duration=None, profiles=None, engine='numpy',
+              warn_time=False):
     """Run :func:`simulate_batch`.
 
     `metric_duration` (default ``T[-1] - T[0]``) is the duration the
     metrics' default windows derive from, `profiles` the fault profiles
-    whose change times the metrics use.
+    whose change times the metrics use.  The memory is always checked
+    (:func:`batch_memory`); the time estimate is reported with `warn_time`
+    (the studies report their own, for all their chunks).
     """
     t_start = time.perf_counter()
     model, gains, network, dt = _check_common(model, gains, scenario,
                                               network, dt, blocks)
+    engine = check_engine(engine)
     if isinstance(runs, (int, np.integer)) and not isinstance(runs, bool):
         runs = np.arange(as_scalar(runs, 'runs', integer=True, positive=True))
     else:
@@ -494,8 +534,10 @@ def _simulate(model, *, runs, seed, scenario, gains, network, duration, dt,
         raise ValueError("windows must hold at least one (t0, t1) (the "
                          "latest-ending is the steady window of the tracking "
                          "decision); received an empty sequence")
-    T = time_vector(duration, dt)
     R = runs.size
+    _check_resources(model, R, duration, dt, store, bands, metrics,
+                     chunk_size, warn_time)
+    T = time_vector(duration, dt)
     res = BatchResult(t=T, runs=runs, seed=seed,
                       scenario_seeds=seed + runs,
                       diverged=np.zeros(R, dtype=bool),
@@ -507,8 +549,7 @@ def _simulate(model, *, runs, seed, scenario, gains, network, duration, dt,
                     if fault is None else _as_profiles(fault, model.l))
     changes = fault_change_times(profiles)
     per_channel = [sorted(float(c) for c in prof.change_times) for prof in profiles]
-    sizes = {'y': model.p, 'yd': model.p, 'f': model.l, 'fhat': model.l,
-             'u': model.m, 'z': model.m}
+    sizes = signal_sizes(model)
     need = (('y', 'yd', 'f', 'fhat', 'u') if metrics else ()) \
         + (('y', 'yd', 'fhat') if bands is not None else ())
     kept = tuple(dict.fromkeys(store + need))
@@ -532,8 +573,12 @@ def _simulate(model, *, runs, seed, scenario, gains, network, duration, dt,
                                        else metric_duration),
             block=_BLOCK) if metrics else None)
         sink = _Sink(res, sel, kept, sizes, store, bands, stream, T.size)
-        _, kdiv, norms = _step_batch(clsys, T, nrun, bound, sink=sink,
-                                     block=_BLOCK)
+        if engine == 'compiled':
+            kdiv, norms, engine = _step_compiled(res, clsys, T, nrun, bound,
+                                                 dt, sink)
+        if engine == 'numpy':
+            _, kdiv, norms = _step_batch(clsys, T, nrun, bound, sink=sink,
+                                         block=_BLOCK)
         res.diverged_norm[sel] = norms
         res.diverged[sel] = kdiv >= 0
         res.diverged_at[sel] = np.where(kdiv >= 0, T[np.maximum(kdiv, 0)],
@@ -548,8 +593,60 @@ def _simulate(model, *, runs, seed, scenario, gains, network, duration, dt,
     if metrics:
         res.tracking = np.array(res.tracking, dtype=bool)
         res.tracking_tol = np.array(res.tracking_tol, dtype=float)
+    res.engine = engine
     res.wall_s = time.perf_counter() - t_start
     return res
+
+
+def _check_resources(model, R, duration, dt, store, bands, metrics, chunk,
+                     warn_time):
+    """Refuse a batch that does not fit in memory, warn if it is long: before any array."""
+    steps = int(round(as_scalar(duration, 'duration', positive=True) / dt)) + 1
+    knobs = f"runs={R}, duration={duration!r}, dt={dt!r}, store={store!r}"
+    require_memory(sum(batch_memory(model, R, steps, store, bands, metrics,
+                                    min(chunk, R))), 'simulate_batch', knobs)
+    if warn_time:
+        warn_long(batch_seconds(R, steps, chunk), 'simulate_batch', knobs,
+                  stacklevel=5)
+
+
+def batch_memory(model, runs, steps, store, bands, metrics, chunk):
+    """``(kept, working)`` bytes of a batch (:func:`~ncsftc_control._resources.batch_bytes`)."""
+    final = int(FINAL_WINDOW_FRACTION * steps) + 1 if metrics else None
+    return batch_bytes(signal_sizes(model), runs, steps, store, bands, chunk,
+                       min(_BLOCK, steps), final)
+
+
+def signal_sizes(model):
+    """Rows of each signal of :data:`SIGNALS` for `model`."""
+    return {'y': model.p, 'yd': model.p, 'f': model.l, 'fhat': model.l,
+            'u': model.m, 'z': model.m}
+
+
+def _step_compiled(res, clsys, T, R, bound, dt, sink):
+    """Step a chunk with the compiled engine.
+
+    Returns ``(kdiv, norms, 'compiled')``, or ``(None, None, 'numpy')``
+    after warning, when the loop has a block without a compiled form.
+    """
+    _compat.update_params(clsys, {'plant_divergence_bound': float(bound)})
+    try:
+        step = build_step(clsys, R, dt)
+    except NotCompilableError as exc:
+        warn_fallback(exc)
+        return None, None, 'numpy'
+    kdiv, norms = run_steps(step, T, R, bound,
+                            lambda k0, rec, kdiv: _flush(sink, k0, rec, kdiv),
+                            _BLOCK)
+    res.compile_s += step.compile_s
+    return kdiv, norms, 'compiled'
+
+
+def _flush(sink, k0, part, kdiv):
+    """Hand the samples ``k0 ..`` to `sink`, nan from each run's divergence step on."""
+    for j in np.flatnonzero(kdiv >= 0):
+        part[max(0, kdiv[j] - k0):, :, j] = np.nan
+    sink(k0, part, kdiv)
 
 
 #: Samples per block of the step loop's outputs (their memory: this many
@@ -646,10 +743,7 @@ def _step_batch(clsys, T, R, bound, sink=None, block=512):
     dead = None                      # runs already stopped (None: none yet)
 
     def flush(k0, n):
-        part = rec[:n]
-        for j in np.flatnonzero(kdiv >= 0):
-            part[max(0, kdiv[j] - k0):, :, j] = np.nan
-        sink(k0, part, kdiv)
+        _flush(sink, k0, rec[:n], kdiv)
 
     k0 = 0
     with np.errstate(over='ignore', invalid='ignore'):

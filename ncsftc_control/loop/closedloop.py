@@ -30,6 +30,7 @@ from ..blocks.plant import create_plant_iosystem
 from ..blocks.reference import create_reference_iosystem
 from ..blocks.scenarios import scenario_exogenous
 from ..defaults import DEFAULT_TAU1
+from ..design.checks import warn_extreme_gains
 from ..design.gains import LoopGains
 from ..design.lmi_loop import default_gains
 from ..design.placement import default_exosystem, design_pole_placement
@@ -82,6 +83,8 @@ def loop_blocks(model, gains, *, dt=0, tau1=None, compensation=True,
                                   dt=dt)
     observer = create_learning_observer_iosystem(
         model, gains.L, gains.K1, K2, tau1, dt=dt)
+    with np.errstate(all='ignore'):         # a huge gain's norm is inf: reported
+        warn_extreme_gains(model, gains, dt or None, stacklevel=4)
     S, Q = default_exosystem(model, gains.S, gains.Q)
     w0 = gains.loop_w0        # gains.w0, or [0, 1] for q = 2, zeros otherwise
     if _is_default_sine(S, Q) and np.array_equal(w0, [0.0, 1.0]):

@@ -282,6 +282,40 @@ class LoopEvaluator:
                 x[st['xs']] = new
         return x
 
+    def ordered_steps(self):
+        """The blocks in evaluation order, with where they read and write.
+
+        Returns
+        -------
+        list of dict
+            Per block: ``blk`` (the system), ``xs`` (its slice of the state),
+            ``osl`` (its slice of the output buffer) and ``src`` (for each of
+            its inputs, the buffer index it reads: a block output, an
+            external input, or the constant zero after them).  The compiled
+            engine (:mod:`~ncsftc_control.loop.compiled`) writes its kernel
+            in this order.
+        """
+        return [{key: st[key] for key in ('blk', 'xs', 'osl', 'src')}
+                for st in self._steps]
+
+    def output_sources(self):
+        """Buffer index of each of the system's outputs (unit connections only).
+
+        Returns
+        -------
+        ndarray of int
+            Index into the outputs of the blocks (see :meth:`ordered_steps`).
+
+        Raises
+        ------
+        ValueError
+            If the system's outputs are not unit selections of block outputs.
+        """
+        if self._omap_src is None:
+            raise ValueError("the system's outputs are not unit selections of "
+                             "block outputs")
+        return self._omap_src
+
     def state_norms(self, t, x):
         """Return the norms and bounds of the blocks that declare a divergence test.
 

@@ -196,6 +196,9 @@ def tracking_rms(t, y, yd, t0, t1):
     t = _check_t(t)
     y = _as_signals(y, t.size, 'y')
     yd = _as_signals(yd, t.size, 'yd')
+    t0 = as_scalar(t0, 't0')
+    if not as_scalar(t1, 't1') >= t0:
+        raise ValueError(f"t1 must be >= t0={t0!r}; received {t1!r}")
     sel = (t >= t0) & (t <= t1)
     if not sel.any():
         return [None] * y.shape[0]

@@ -44,7 +44,9 @@ from ..defaults import DEFAULT_DT
 from ..design.lmi_loop import default_gains
 from ..model import NCSModel
 from ..network.spec import FilterSpec, NetworkSpec
+from ._studyplan import plan_study
 from .batch import SIGNALS, _simulate
+from .compiled import check_engine
 from .metrics import (
     _check_window,
     check_tracking_tol,
@@ -56,7 +58,6 @@ from .metrics import (
 from .tasks import (  # noqa: F401 - connect_scheduler: its old path
     blas_threads,
     connect_scheduler,
-    default_chunk_size,
     local_jobs,
     progress_bar,
     run_tasks,
@@ -131,15 +132,11 @@ def grid(scenarios=('case2-disturbed',), networks=None, gains=None,
     networks = {'mean': None} if networks is None else dict(networks)
     gains = {'default': None} if gains is None else dict(gains)
     scenarios = check_scenarios(scenarios)
-    cases = []
-    for sc, (nname, net), (gname, gn) in itertools.product(
-            scenarios, networks.items(), gains.items()):
-        cases.append(Case(name=f"{sc}/{nname}/{gname}", scenario=sc,
-                          network=net, gains=gn, model=model,
-                          compensation=compensation,
-                          params={'scenario': sc, 'network': nname,
-                                  'gains': gname}))
-    return cases
+    return [Case(name=f"{sc}/{nname}/{gname}", scenario=sc, network=net,
+                 gains=gn, model=model, compensation=compensation,
+                 params={'scenario': sc, 'network': nname, 'gains': gname})
+            for sc, (nname, net), (gname, gn) in itertools.product(
+                scenarios, networks.items(), gains.items())]
 
 
 def summarize(values):
@@ -166,12 +163,8 @@ def summarize(values):
 
 
 def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None,
-               tracking_tol=None, store=None):
-    """Simulate one chunk of runs of a case (a picklable task).
-
-    The metrics are computed as the runs go (the batch engine's streaming
-    metrics): only the decimated bands and the signals of `store` are kept.
-    """
+               tracking_tol=None, store=None, engine='numpy'):
+    """One chunk of runs of a case (a picklable task); metrics streamed, bands and `store` kept."""
     model = case.model
     gains = default_gains(model) if case.gains is None else case.gains
     profiles = scenario_exogenous(model, case.scenario, seed)['fault']
@@ -182,7 +175,7 @@ def _run_chunk(case, runs, seed, duration, dt, keep_every, windows=None,
                     chunk_size=max(1, len(runs)), progress=None, fault=None,
                     windows=windows, tracking_tol=tracking_tol,
                     bands=keep_every, blocks={}, metric_duration=duration,
-                    profiles=profiles)
+                    profiles=profiles, engine=engine)
     per_run = []
     for j, r in enumerate(res.runs):
         row = {'case': case.name, 'run': int(r),
@@ -381,8 +374,8 @@ class MonteCarloResult(SummaryDisplay):
         Returns
         -------
         dict
-            ``runs``
-                Number of runs.
+            ``runs``, ``completed_runs``
+                Runs computed: the denominator of every fraction (``failed`` chunks' runs are not).
             ``stable_fraction``
                 Fraction of the runs that did not diverge.
             ``stable_runs``, ``diverged_runs``
@@ -420,10 +413,10 @@ class MonteCarloResult(SummaryDisplay):
                        and r['diverged_at'] is not None)
         n_div = len(rows) - len(stable)
         decisions, tols = self.tracking(case, tracking_tol)
-        out = {'runs': len(rows), 'stable_fraction': self.stable_fraction(case),
-               'stable_runs': len(stable), 'diverged_runs': n_div,
-               'diverged_fraction': (n_div / len(rows) if rows
-                                     else float('nan')),
+        out = {'runs': len(rows), 'completed_runs': len(rows),
+               'stable_fraction': self.stable_fraction(case), 'stable_runs': len(stable),
+               'diverged_runs': n_div,
+               'diverged_fraction': n_div / len(rows) if rows else float('nan'),
                'diverged_at_s': times,
                'tracking_fraction': (float(np.mean(decisions)) if rows
                                      else float('nan')),
@@ -450,7 +443,7 @@ class MonteCarloResult(SummaryDisplay):
         Returns
         -------
         list of dict
-            Keys ``case``, ``runs``, ``stable_fraction``, ``stable_runs``,
+            Keys ``case``, ``runs`` (= ``completed_runs``), ``stable_fraction``, ``stable_runs``,
             ``diverged_runs``, ``tracking_fraction``, ``tracking_runs``,
             ``'<rms key>[0] p50'`` and the case's params.
         """
@@ -460,7 +453,7 @@ class MonteCarloResult(SummaryDisplay):
         out = []
         for c in self.cases:
             s = self.summary(c.name)
-            row = {'case': c.name, 'runs': s['runs'],
+            row = {'case': c.name, 'runs': s['runs'], 'completed_runs': s['completed_runs'],
                    'stable_fraction': s['stable_fraction'],
                    'stable_runs': s['stable_runs'],
                    'diverged_runs': s['diverged_runs'],
@@ -551,7 +544,7 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
                     dt=DEFAULT_DT, scheduler=None, progress=True,
                     chunk_size=None, keep_every=10, retries=2, timeout=5.0,
                     windows=None, tracking_tol=None, workers=None, store=None,
-                    **kwargs):
+                    engine='numpy', **kwargs):
     """Run every case for `runs` seeds; locally or on a dask cluster.
 
     Parameters
@@ -576,17 +569,17 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
     chunk_size : int, optional
         Runs per task (the same locally and on a cluster).  Default None:
         :func:`~ncsftc_control.loop.tasks.default_chunk_size` of `runs`
-        (one chunk up to 255 runs, else at least two of at most 512; a wide
-        batch spreads the engine's fixed cost per step over more runs).  A run's row does not depend
-        on `workers`; in its last bits it may depend on the width of its
-        chunk (BLAS kernels differ by width), so the default depends on
-        `runs` alone.
+        (one chunk up to 255 runs, else at least two of at most 512),
+        halved while a chunk does not fit in memory
+        (:mod:`~ncsftc_control.loop._studyplan`).  A run's row does not
+        depend on `workers`; in its last bits it may depend on the width of
+        its chunk (BLAS kernels differ by width).
     keep_every : int, optional
         Decimation of the stored bands.
     retries : int, optional
         Retries of a failed task on the cluster.
     timeout : float, optional
-        Seconds to wait for the scheduler.
+        Deadline (s) of each wait on a cluster (:func:`~ncsftc_control.loop.tasks.run_tasks`).
     windows : sequence of (t0, t1), optional
         RMS windows of every run's metrics (s); default derived from
         `duration` and the fault change times
@@ -615,6 +608,8 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
         :attr:`MonteCarloResult.signals`.  Default None keeps none: the
         metrics are computed as the runs go, so memory does not grow with
         `duration` (only the bands, decimated by `keep_every`).
+    engine : {'numpy', 'compiled'}, optional
+        The engine of every chunk (:func:`~ncsftc_control.loop.batch.simulate_batch`).
     **kwargs
         Unrecognised keywords raise ``TypeError`` (as in python-control).
 
@@ -632,6 +627,9 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
         value per output of every case's model; if `workers` is not a
         positive integer, or is > 1 with a `scheduler`; if `store` names
         an unknown signal.
+    MemoryError
+        Before any run, if what the study keeps (`runs`, `duration`,
+        `store`, `keep_every`) does not fit in memory.
 
     Notes
     -----
@@ -640,9 +638,9 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
     :func:`~ncsftc_control.loop.simulation.compute_metrics` of the run's
     stored trajectory bit for bit, except, for a model with one output and
     a run that diverges inside an RMS window, that window's ``track_rms_*``
-    (equal to about 1e-16
-    relative: the sum of the window's squares with the samples after the
-    divergence as zeros, in the pairwise order of the whole window).
+    (equal to about 1e-16 relative: the sum of the window's squares with the
+    samples after the divergence as zeros, in the pairwise order of the
+    whole window).
     """
     reject_kwargs(kwargs)
     if cases is None:
@@ -672,8 +670,6 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
     seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
     duration = as_scalar(duration, 'duration', positive=True)
     dt = as_scalar(dt, 'dt', positive=True)
-    chunk_size = (default_chunk_size(runs) if chunk_size is None else
-                  as_scalar(chunk_size, 'chunk_size', integer=True, positive=True))
     keep_every = as_scalar(keep_every, 'keep_every', integer=True,
                            positive=True)
     if windows is not None:
@@ -689,13 +685,15 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
             if name not in SIGNALS:
                 raise ValueError(f"store must list names of {list(SIGNALS)}; "
                                  f"received {name!r}")
+    chunk_size = plan_study(cases, runs, duration, dt, store, keep_every,
+                            chunk_size, workers, scheduler)
     tasks = [(ci, list(range(s, min(runs, s + chunk_size))))
              for ci in range(len(cases)) for s in range(0, runs, chunk_size)]
     jobs = local_jobs(workers, scheduler, len(tasks))
     bar = progress_bar(progress, runs * len(cases), 'Monte Carlo')
     t0 = time.perf_counter()
     arglists = [(cases[ci], rr, seed, duration, dt, keep_every, windows,
-                 tracking_tol, store) for ci, rr in tasks]
+                 tracking_tol, store, check_engine(engine)) for ci, rr in tasks]
     fn = _run_chunk
     if jobs is not None and jobs > 1 \
             and multiprocessing.get_start_method() == 'fork':
@@ -712,7 +710,7 @@ def run_monte_carlo(cases=None, *, runs=100, seed=0, duration=100.0,
                              key='ncsftc-mc')
     finally:
         _FORKED.clear()
-    bar.close()
+        bar.close()             # also on an interrupt: the bar's line ends
     failed = [{'case': cases[tasks[f['task']][0]].name,
                'runs': tasks[f['task']][1], 'error': f['error']}
               for f in done.failures]

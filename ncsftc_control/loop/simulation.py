@@ -13,16 +13,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from control import InputOutputSystem, InterconnectedSystem, TimeResponseData, input_output_response
-from scipy.optimize import OptimizeResult
 
 from .. import _compat
+from .._batching import NotCompilableError
+from .._integrate import SOLVER_OPTIONS, SolverOptions, solve_piece
+from .._resources import array_bytes, require_memory
 from .._validation import as_scalar, check_dt, check_params, check_time_vector
 from ..blocks.faults import fault_change_times
 from ..blocks.scenarios import check_scenario
 from ..defaults import DEFAULT_STEP
 from ..errors import SimulationDivergedError
 from ..model import check_model
+from ._runchecks import check_size, stiff, warn_gain_params
 from .closedloop import create_ncs_iosystem
+from .compiled import CompiledEvaluator, CompiledStepper, check_engine, warn_fallback
 from .evaluator import LoopEvaluator
 from .metrics import (
     SETTLE_TOL,
@@ -61,7 +65,8 @@ def time_vector(duration, step):
     ------
     ValueError
         If `duration` is not a positive multiple of `step` (at least one
-        step), or either is not finite and > 0.
+        step), or either is not finite and > 0; a :class:`MemoryError` too
+        if the samples would not fit in memory.
 
     """
     duration = as_scalar(duration, 'duration', positive=True)
@@ -70,6 +75,8 @@ def time_vector(duration, step):
     if n < 1 or abs(n * step - duration) > 1e-9 * max(1.0, duration):
         raise ValueError(f"duration must be a positive multiple of the step "
                          f"{step}; received duration={duration}")
+    require_memory(array_bytes((3, n + 1)), 'time_vector',
+                   f"duration={duration!r}, step={step!r}")
     return check_time_vector(np.arange(n + 1) * step, 'T')
 
 
@@ -114,7 +121,7 @@ def exogenous_breaks(sys, T0=-np.inf, Tf=np.inf):
 
 def simulate(sys, T, U=0, X0=0, params=None, *, method=None, rtol=None,
              atol=None, max_step=None, breaks=None, solve_ivp_kwargs=None,
-             engine='fast'):
+             engine='fast', max_steps=None):
     r"""Simulate a loop: :func:`control.input_output_response`, accurate and fast.
 
     In continuous time the run is integrated in pieces between the times
@@ -148,16 +155,28 @@ def simulate(sys, T, U=0, X0=0, params=None, *, method=None, rtol=None,
         declares nothing (a user's own block, which may read any key).
     method, rtol, atol : optional
         Solver, relative and absolute tolerance; default
-        :data:`SOLVER_DEFAULTS` (DOP853, 1e-7, 1e-10).
+        :data:`SOLVER_DEFAULTS` (DOP853, 1e-7, 1e-10), with ``'Radau'``
+        for a loop stiff at `X0`
+        (:data:`~ncsftc_control._integrate.STIFF_RHO`).
     max_step : float, optional
         Largest solver step (default: none).
     breaks : array_like or False, optional
         Extra break times; ``False`` integrates in one piece.
     solve_ivp_kwargs : dict, optional
-        Further :func:`scipy.integrate.solve_ivp` options.
-    engine : {'fast', 'python-control'}, optional
+        Further solver options
+        (:data:`~ncsftc_control._integrate.SOLVER_OPTIONS`).
+    engine : {'fast', 'python-control', 'compiled'}, optional
         ``'python-control'`` runs :func:`control.input_output_response`
         on each piece instead (the reference path; same result, slower).
+        ``'compiled'`` integrates (or steps) the loop's kernel generated
+        from its blocks (:mod:`~ncsftc_control.loop.compiled`, numba; a loop
+        without a compiled form runs ``'fast'`` after a warning).
+    max_steps : int, optional
+        Solver-step budget of the run (``'fast'``, ``'compiled'``); default
+        the larger of 1e6 and 100 per sample and piece.  A run projected
+        to exceed it raises
+        :class:`~ncsftc_control._integrate.StepBudgetError`, after the
+        default explicit method has handed over to ``'Radau'``.
 
     Returns
     -------
@@ -169,7 +188,9 @@ def simulate(sys, T, U=0, X0=0, params=None, *, method=None, rtol=None,
     ValueError
         If `T` is not a finite, strictly increasing time vector of at
         least 2 samples (evenly spaced with step ``sys.dt`` for a sampled
-        system), or `U`, `X0` or `params` are not valid for `sys`.
+        system), or `U`, `X0`, `params` or `solve_ivp_kwargs` are not
+        valid for `sys`; a :class:`MemoryError` too if the outputs or the
+        exogenous jumps over `T` would not fit in memory.
     SimulationDivergedError
         If the state leaves the plant's divergence bound or a result is not
         finite.  Its ``response`` attribute holds the run up to the
@@ -188,9 +209,11 @@ def simulate(sys, T, U=0, X0=0, params=None, *, method=None, rtol=None,
     """
     T, X0, U, params, ivp = _check_simulate_args(
         sys, T, U, X0, params, engine, method, rtol, atol, max_step, breaks,
-        solve_ivp_kwargs)
+        solve_ivp_kwargs, max_steps)
     run = _simulate_ct if (engine == 'python-control' or not isinstance(
         sys, InterconnectedSystem)) else _simulate_fast
+    if engine == 'compiled' and run is _simulate_fast:
+        run = _simulate_compiled
     try:
         resp = run(sys, T, X0, U, params, ivp, breaks)
     except SimulationDivergedError as exc:
@@ -210,33 +233,50 @@ def simulate(sys, T, U=0, X0=0, params=None, *, method=None, rtol=None,
 
 
 def _check_simulate_args(sys, T, U, X0, params, engine, method, rtol, atol,
-                         max_step, breaks, solve_ivp_kwargs):
+                         max_step, breaks, solve_ivp_kwargs, max_steps):
     # Every argument of simulate checked before any work.
     if not isinstance(sys, InputOutputSystem):
         raise TypeError("sys must be a python-control system; received "
                         f"{type(sys).__name__}")
-    if engine not in ('fast', 'python-control'):
-        raise ValueError("engine must be 'fast' or 'python-control'; "
-                         f"received {engine!r}")
+    if engine not in ('fast', 'python-control', 'compiled'):
+        raise ValueError("engine must be 'fast' or 'python-control' (or "
+                         f"'compiled', numba's kernel); received {engine!r}")
+    if engine == 'compiled':
+        check_engine(engine)            # numba is installed
     sampled = sys.isdtime(strict=True)
     T = check_time_vector(T, 'T', dt=sys.dt if sampled else None)
     params = check_params(sys, params)
+    warn_gain_params(params, stacklevel=4)
     X0 = _state_vector(sys, X0)
-    if not np.all(np.isfinite(_input_array(sys, T, U))):
+    Uf = _input_array(sys, T, U)
+    if not np.all(np.isfinite(Uf)):
         raise ValueError("U must have finite entries; received non-finite "
                          "values")
-    ivp = dict(SOLVER_DEFAULTS)
+    ivp = SolverOptions(SOLVER_DEFAULTS)
     if solve_ivp_kwargs is not None and not isinstance(solve_ivp_kwargs, dict):
         raise TypeError("solve_ivp_kwargs must be a dict; received "
                         f"{type(solve_ivp_kwargs).__name__}")
+    unknown = sorted(set(solve_ivp_kwargs or {}) - set(SOLVER_OPTIONS), key=str)
+    if unknown:
+        raise ValueError(f"solve_ivp_kwargs must hold solver options of "
+                         f"{list(SOLVER_OPTIONS)}; received the unknown "
+                         f"key(s) {unknown}")
     ivp.update(solve_ivp_kwargs or {})
+    ivp.auto = method is None and 'method' not in (solve_ivp_kwargs or {})
     for key, val in (('method', method), ('rtol', rtol), ('atol', atol),
                      ('max_step', max_step)):
         if val is not None:
             ivp[key] = val
+    methods = _compat.ivp_methods()
+    if isinstance(ivp['method'], str) and ivp['method'] not in methods:
+        raise ValueError(f"method must be one of {sorted(methods)}; received "
+                         f"{ivp['method']!r}")
     for key in ('rtol', 'atol', 'max_step', 'first_step'):
         if key in ivp and not (key == 'atol' and np.ndim(ivp[key])):
             ivp[key] = as_scalar(ivp[key], key, positive=True)
+    if max_steps is not None:
+        ivp.max_steps = as_scalar(max_steps, 'max_steps', integer=True,
+                                  positive=True)
     if breaks is not None and breaks is not False:
         try:
             extra = np.asarray(breaks, dtype=float).reshape(-1)
@@ -245,6 +285,9 @@ def _check_simulate_args(sys, T, U, X0, params, engine, method, rtol, atol,
                             f"received {type(breaks).__name__}") from None
         if not np.all(np.isfinite(extra)):
             raise ValueError(f"breaks must be finite times; received {extra!r}")
+    check_size(sys, T, breaks)
+    if ivp.auto and sys.isctime() and stiff(sys, T[0], X0, Uf[:, 0], params):
+        ivp['method'] = 'Radau'
     return T, X0, U, params, ivp
 
 
@@ -352,12 +395,24 @@ def _simulate_ct(sys, T, X0, U, params, ivp, breaks):
         return_x=True)
 
 
-def _simulate_fast(sys, T, X0, U, params, ivp, breaks):
+def _simulate_compiled(sys, T, X0, U, params, ivp, breaks):
+    # engine='compiled': the loop's compiled kernel, evaluated as LoopEvaluator
+    def evaluator(loop):
+        try:
+            return (CompiledStepper if loop.isdtime(strict=True)
+                    else CompiledEvaluator)(loop)
+        except NotCompilableError as exc:
+            warn_fallback(exc)
+            return LoopEvaluator(loop)
+    return _simulate_fast(sys, T, X0, U, params, ivp, breaks, evaluator)
+
+
+def _simulate_fast(sys, T, X0, U, params, ivp, breaks, evaluator=LoopEvaluator):
     X0, _ = _compat.process_vector_argument(X0, "X0", sys.nstates)
     X0 = np.asarray(X0, dtype=float)
     Uf = _input_array(sys, T, U)
     _compat.update_params(sys, params)
-    ev = LoopEvaluator(sys)
+    ev = evaluator(sys)
     nu = sys.ninputs
 
     def ufun(t):      # python-control's interpolation of U, verbatim
@@ -388,6 +443,7 @@ def _simulate_fast(sys, T, X0, U, params, ivp, breaks):
         else:
             rhs = ev.rhs
         edges = _pieces(sys, T, breaks)
+        budget = ivp.budget(T[0], T[-1], T.size + len(edges))
         x = X0
         Xs = np.empty((sys.nstates, T.size))
         success, message = True, None
@@ -400,7 +456,7 @@ def _simulate_fast(sys, T, X0, U, params, ivp, breaks):
             elif not t_eval.size:
                 t_eval = np.array([b])
             try:
-                sol = _solve_piece(rhs, a, b, x, t_eval, ivp)
+                sol = solve_piece(rhs, a, b, x, t_eval, ivp, budget)
             except SimulationDivergedError as exc:
                 # keep the samples the solver had reached (all finite)
                 reached = min(exc.partial.shape[1], sel.size)
@@ -416,45 +472,6 @@ def _simulate_fast(sys, T, X0, U, params, ivp, breaks):
         return _outputs_of(sys, ev, T, Xs, Uf, ufun, nu, params,
                            success=success, message=message)
     return _response(sys, T, Y, Xs, Uf, params, success, message)
-
-
-def _solve_piece(rhs, a, b, x, t_eval, ivp):
-    """:func:`scipy.integrate.solve_ivp` on ``(a, b)``, step by step.
-
-    The same solver, steps and dense-output interpolation as
-    :func:`~scipy.integrate.solve_ivp` with `t_eval` (so the same numbers);
-    if the right-hand side raises :class:`SimulationDivergedError` the
-    exception gets ``partial``, the states at the `t_eval` samples reached.
-    """
-    METHODS = _compat.ivp_methods()
-    opts = dict(ivp)
-    method = opts.pop('method', 'RK45')
-    method = METHODS.get(method, method) if isinstance(method, str) else method
-    if isinstance(method, str):
-        raise ValueError(f"method must be one of {sorted(METHODS)}; received "
-                         f"{method!r}")
-    ys, i = [], 0
-    status, message = None, ''
-    try:
-        solver = method(rhs, float(a), x, float(b), vectorized=False, **opts)
-        while status is None:
-            message = solver.step() or ''
-            if solver.status == 'finished':
-                status = 0
-            elif solver.status == 'failed':
-                status = -1
-                break
-            j = int(np.searchsorted(t_eval, solver.t, side='right'))
-            if j > i:
-                ys.append(solver.dense_output()(t_eval[i:j]))
-                i = j
-    except SimulationDivergedError as exc:
-        if not ys and t_eval.size and t_eval[0] == a:
-            ys = [np.reshape(x, (-1, 1))]     # the initial state is known
-        exc.partial = (np.hstack(ys) if ys else np.zeros((np.size(x), 0)))
-        raise
-    return OptimizeResult(y=np.hstack(ys) if ys else np.zeros((np.size(x), 0)),
-                          success=status >= 0, message=message)
 
 
 def _outputs_of(sys, ev, T, Xs, Uf, ufun, nu, params, success=True,

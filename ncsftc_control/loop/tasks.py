@@ -13,6 +13,19 @@ and run them with :func:`run_tasks`:
   each task is submitted with ``retries`` (a task on a lost worker is
   re-run elsewhere).
 
+Every wait has a deadline, ``timeout`` seconds: reaching the scheduler
+(a refused port fails at once; a peer that accepts but does not answer as
+a dask scheduler fails after ``timeout``), its first worker, and, while
+the tasks run, a cluster left without a worker (or a scheduler that stopped
+answering): after ``timeout`` seconds in that state the unfinished tasks
+fail with a ``TimeoutError`` (listed in ``failures``, or raised).
+
+An interruption (``KeyboardInterrupt``, or any exception raised while
+waiting) cancels the tasks not yet done: the pool's worker processes are
+terminated, the cluster's futures cancelled, before the exception goes on.
+Pool workers ignore ``SIGINT`` (Ctrl-C reaches the whole process group;
+the parent stops them) and exit when their parent process is gone.
+
 The results come back in task order whatever the order of completion, so a
 study gives the same numbers wherever it runs.  A task that raises either
 stops the run (``on_error='raise'``: its exception propagates) or is listed
@@ -20,16 +33,21 @@ with its error text (``on_error='collect'``: its result is None).
 """
 
 import contextlib
+import logging
 import numbers
 import os
+import queue
+import signal
+import socket
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
 from .._threads import one_blas_thread
 
-__all__ = ['TaskResults', 'run_tasks', 'connect_scheduler', 'local_jobs', 'blas_threads',
-           'progress_bar', 'default_chunk_size']
+__all__ = ['TaskResults', 'run_tasks', 'connect_scheduler', 'close_client', 'local_jobs',
+           'blas_threads', 'progress_bar', 'default_chunk_size']
 
 
 @dataclass
@@ -62,7 +80,10 @@ def connect_scheduler(scheduler, timeout=10.0):
     scheduler : str or distributed.Client
         Address such as ``'tcp://127.0.0.1:8786'``, or a client.
     timeout : float, optional
-        Seconds to wait for the scheduler.
+        Seconds to wait for the scheduler.  A ``tcp://`` address (or one
+        without a scheme) is probed first: a refused port fails at once, a
+        peer that accepts the connection but does not send the scheduler's
+        handshake within `timeout` fails then.
 
     Returns
     -------
@@ -75,7 +96,10 @@ def connect_scheduler(scheduler, timeout=10.0):
         If dask.distributed is not installed (``pip install
         ncsftc_control[dask]``).
     ConnectionError
-        If the scheduler cannot be reached; the message names `scheduler`.
+        If the scheduler cannot be reached within `timeout`; the message
+        names `scheduler`.
+    ValueError
+        If `timeout` is not a positive number.
     """
     try:
         from distributed import Client
@@ -88,13 +112,52 @@ def connect_scheduler(scheduler, timeout=10.0):
         raise TypeError("scheduler must be an address string such as "
                         "'tcp://127.0.0.1:8786' or a distributed.Client; "
                         f"received {scheduler!r}")
+    timeout = _check_timeout(timeout)
+    deadline = time.monotonic() + timeout
     try:
-        return Client(scheduler, timeout=f"{float(timeout)}s",
-                      set_as_default=False)
+        _probe(scheduler, timeout)
+        left = max(deadline - time.monotonic(), 0.1)
+        return Client(scheduler, timeout=f"{left}s", set_as_default=False)
     except (OSError, TimeoutError) as exc:
         raise ConnectionError(
             f"scheduler: cannot reach the dask scheduler at {scheduler!r} "
-            f"within {timeout:g} s ({type(exc).__name__}: {exc})") from None
+            f"(timeout={timeout:g} s; {type(exc).__name__}: {exc})") from None
+
+
+def _check_timeout(timeout):
+    try:
+        value = float(timeout)
+    except (TypeError, ValueError):
+        value = float('nan')
+    if isinstance(timeout, bool) or not value > 0 or value == float('inf'):
+        raise ValueError("timeout must be a positive, finite number of "
+                         f"seconds; received {timeout!r}")
+    return value
+
+
+def _probe(address, timeout):
+    """Open a TCP connection to `address` and wait for its first byte.
+
+    A dask scheduler sends its handshake as soon as it accepts; dask's own
+    connect retries a refused port until its timeout and waits for ever on
+    a peer that accepts and stays silent.  Other schemes are not probed.
+    """
+    scheme, _, rest = address.rpartition('://')
+    host, _, port = rest.rpartition(':')
+    if scheme not in ('', 'tcp') or not port.isdigit() or not host:
+        return
+    deadline = time.monotonic() + timeout
+    with socket.create_connection((host.strip('[]'), int(port)),
+                                  timeout=timeout) as sock:
+        sock.settimeout(max(deadline - time.monotonic(), 0.01))
+        try:
+            first = sock.recv(1)
+        except TimeoutError:
+            raise TimeoutError(f"the peer accepted the connection but sent no "
+                               f"dask handshake in {timeout:g} s") from None
+    if not first:
+        raise ConnectionError("the peer closed the connection without a dask "
+                              "handshake")
 
 
 def _error_text(exc):
@@ -126,44 +189,168 @@ def _run_here(fn, arglists, collect, progress):
 _WORKER_LIMITS = []
 
 
-def _one_blas_thread():
-    """Limit a worker process to one BLAS thread (the workers share the cores)."""
+def _one_blas_thread(parent=None):
+    """Set up a pool worker: one BLAS thread, SIGINT ignored, gone with its parent.
+
+    The workers share the cores; Ctrl-C (sent to the whole process group)
+    is the parent's to handle (it terminates the workers); a worker whose
+    parent died (killed) exits within a second instead of waiting for ever.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)   # not a handler inherited by fork
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)   # blocked by the fork
     _WORKER_LIMITS.append(one_blas_thread())
+    if parent is not None:
+        threading.Thread(target=_exit_with_parent, args=(parent,),
+                         daemon=True).start()
+
+
+#: The signals that stop a run (blocked while the pool's workers are forked).
+_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+@contextlib.contextmanager
+def _blocked(signals):
+    """Block `signals` in this thread (outside the main thread: nothing)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _exit_with_parent(parent):
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os._exit(1)
+
+
+def _stop_pool(pool):
+    """Cancel the queued tasks of `pool` and terminate its worker processes."""
+    # ProcessPoolExecutor has no public way to stop running tasks before
+    # Python 3.14 (terminate_workers); its process table is the only handle.
+    procs = list((getattr(pool, '_processes', None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        with contextlib.suppress(OSError, ValueError):
+            proc.terminate()
+    for proc in procs:
+        with contextlib.suppress(OSError, ValueError, AssertionError):
+            proc.join(2.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(1.0)
 
 
 def _run_pool(fn, arglists, jobs, collect, progress):
-    """Every task in a pool of `jobs` local processes."""
+    """Every task in a pool of `jobs` local processes (stopped on any exception)."""
     results, failures = [None] * len(arglists), []
-    with ProcessPoolExecutor(max_workers=jobs, initializer=_one_blas_thread) as pool:
-        futs = {pool.submit(fn, *args): i for i, args in enumerate(arglists)}
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_one_blas_thread,
+                               initargs=(os.getpid(),))
+    try:
+        # the workers are forked at the first submit: with the stop signals
+        # blocked until their initializer has set their own handlers
+        with _blocked(_STOP_SIGNALS):
+            futs = {pool.submit(fn, *args): i for i, args in enumerate(arglists)}
         for fut in as_completed(futs):
             i = futs[fut]
             _settle(results, failures, i, fut.result, collect)
             if progress is not None:
                 progress(i)
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
     return results, failures
 
 
-def _run_dask(client, fn, arglists, retries, collect, progress, key):
-    """Every task on the cluster of `client`, each submitted with `retries`."""
-    from distributed import as_completed as dask_completed
+def _run_dask(client, fn, arglists, retries, collect, progress, key, timeout):
+    """Every task on the cluster of `client`, each submitted with `retries`.
+
+    A cluster without a worker (none joined yet, or all lost), or a
+    scheduler that does not answer, for `timeout` s fails the unfinished
+    tasks.  The tasks are submitted first, so an adaptive cluster scales up.
+    """
     futs = [client.submit(fn, *args, retries=retries, pure=False,
                           key=f"{key}-{i}-{time.time_ns()}")
             for i, args in enumerate(arglists)]
     index = {fut.key: i for i, fut in enumerate(futs)}
     results, failures = [None] * len(futs), []
-    for fut in dask_completed(futs, loop=client.loop):
-        i = index[fut.key]
-        if collect:
-            _settle(results, failures, i, fut.result, collect)
-        elif fut.status == 'error':
-            break
-        if progress is not None:
-            progress(i)
+    finished = queue.Queue()
+    for fut in futs:
+        fut.add_done_callback(finished.put)
+    pending, lost_since, first_error = set(index.values()), None, len(futs)
+    seen = [False]                  # a worker was seen (or a task came back)
+    try:
+        # without collect: until every task before the first failed one is in
+        while pending and min(pending) < first_error:
+            try:
+                fut = finished.get(timeout=min(0.5, timeout))
+            except queue.Empty:
+                now = time.monotonic()
+                lost_since = (None if _has_workers(client, timeout, seen)
+                              else lost_since or now)
+                if lost_since is not None and now - lost_since >= timeout:
+                    _lost(client, futs, pending, failures, timeout, collect, seen[0])
+                    break
+                continue
+            lost_since, seen[0] = None, True
+            i = index[fut.key]
+            pending.discard(i)
+            if collect:
+                _settle(results, failures, i, fut.result, collect)
+            elif fut.status != 'finished':
+                first_error = min(first_error, i)
+            if progress is not None:
+                progress(i)
+    except BaseException:
+        client.cancel([futs[i] for i in pending])
+        raise
     if not collect:
+        if pending:
+            client.cancel([futs[i] for i in pending])
         # the first error of the tasks in order propagates, as from gather
-        results = client.gather(futs)
+        results = client.gather(futs[:first_error + 1])
     return results, failures
+
+
+def _address(client):
+    return getattr(client.scheduler, 'address', None) or '?'
+
+
+def _has_workers(client, timeout, seen):
+    """True if the scheduler answers within `timeout` and has a worker (then `seen`)."""
+    if client.status != 'running':
+        return False
+    try:
+        info = client.sync(client.scheduler.identity, n_workers=1,
+                           callback_timeout=timeout)
+    except TypeError:       # older schedulers: identity() takes no n_workers
+        info = client.sync(client.scheduler.identity, callback_timeout=timeout)
+    except (OSError, TimeoutError):
+        return False
+    if info.get('n_workers', len(info.get('workers', ()))):
+        seen[0] = True
+        return True
+    return False
+
+
+def _lost(client, futs, pending, failures, timeout, collect, seen):
+    """Fail the `pending` tasks: the cluster had no worker for `timeout` s."""
+    text = (f"TimeoutError: no worker on the dask cluster at "
+            f"{_address(client)} (or no answer from its scheduler) for "
+            f"timeout={timeout:g} s; the task was not finished" if seen else
+            f"TimeoutError: no worker joined the dask scheduler at "
+            f"{_address(client)} within timeout={timeout:g} s; the task was not run")
+    with contextlib.suppress(Exception):
+        client.cancel([futs[i] for i in pending])
+    if not collect:
+        raise TimeoutError(f"task {min(pending)}: {text[len('TimeoutError: '):]}")
+    failures.extend({'task': i, 'error': text} for i in sorted(pending))
+    pending.clear()
 
 
 def run_tasks(fn, arglists, *, scheduler=None, jobs=None, timeout=10.0,
@@ -185,7 +372,11 @@ def run_tasks(fn, arglists, *, scheduler=None, jobs=None, timeout=10.0,
         Without a scheduler: None or 1 runs the tasks in this process, one
         after the other; ``jobs > 1`` in a pool of that many local processes.
     timeout : float, optional
-        Seconds to wait for the scheduler (default 10).
+        Deadline (s, default 10) of every wait on a cluster: reaching the
+        scheduler, and, once the tasks are submitted, a cluster without a
+        worker (none joined yet, or all lost) or a scheduler that does not
+        answer: the unfinished tasks then fail with a ``TimeoutError``
+        (listed in ``failures`` with ``on_error='collect'``, else raised).
     retries : int, optional
         Retries of a failed task on the cluster (default 2).
     on_error : {'raise', 'collect'}, optional
@@ -208,7 +399,13 @@ def run_tasks(fn, arglists, *, scheduler=None, jobs=None, timeout=10.0,
         If `on_error` is not one of its values, or both `scheduler` and
         ``jobs > 1`` are given.
     ConnectionError
-        If the scheduler cannot be reached.
+        If the scheduler cannot be reached within `timeout`.
+    TimeoutError
+        With ``on_error='raise'``, if the cluster has no worker (none joined,
+        or all lost) for `timeout` s before the tasks are done.
+    KeyboardInterrupt
+        Passed on after the unfinished tasks are cancelled (the pool's
+        processes terminated, the cluster's futures cancelled).
 
     Examples
     --------
@@ -223,9 +420,10 @@ def run_tasks(fn, arglists, *, scheduler=None, jobs=None, timeout=10.0,
     arglists = [tuple(args) for args in arglists]
     collect = on_error == 'collect'
     if jobs is not None:
+        if isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral) or jobs < 1:
+            raise ValueError("jobs must be a positive integer (local processes; a "
+                             f"float is not truncated); received {jobs!r}")
         jobs = int(jobs)
-        if jobs < 1:
-            raise ValueError(f"jobs must be a positive integer; received {jobs}")
     if scheduler is None:
         if jobs is None or jobs == 1:
             results, failures = _run_here(fn, arglists, collect, progress)
@@ -235,15 +433,40 @@ def run_tasks(fn, arglists, *, scheduler=None, jobs=None, timeout=10.0,
     if jobs is not None and jobs > 1:
         raise ValueError("give either scheduler (a dask cluster) or jobs > 1 "
                          f"(local processes); received both (jobs={jobs})")
+    timeout = _check_timeout(timeout)
     client = connect_scheduler(scheduler, timeout)
     engine = str(getattr(client.scheduler, 'address', scheduler))
     try:
         results, failures = _run_dask(client, fn, arglists, retries, collect,
-                                      progress, key)
+                                      progress, key, timeout)
     finally:
         if isinstance(scheduler, str):
-            client.close()
+            close_client(client)
     return TaskResults(list(results), _in_order(failures), engine)
+
+
+def close_client(client, timeout=2.0):
+    """Close a dask client; a scheduler gone meanwhile is not logged as an error.
+
+    Closing a client whose scheduler died cancels dask's reconnection
+    attempt, which dask logs (``distributed.client``, ERROR) with a
+    traceback; the failure itself is reported by the tasks (their
+    ``failures``), so that log is silenced during the close.
+
+    Parameters
+    ----------
+    client : distributed.Client
+        The client.
+    timeout : float, optional
+        Seconds to wait for the close (default 2).
+    """
+    log = logging.getLogger('distributed.client')
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        client.close(timeout=timeout)
+    finally:
+        log.setLevel(level)
 
 
 def _in_order(failures):

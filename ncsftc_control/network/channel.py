@@ -30,7 +30,7 @@ import numbers
 import numpy as np
 from control import nlsys
 
-from .._batching import mark_batched
+from .._batching import lit, mark_batched, mark_compiled
 from .._compat import set_mark
 from .._validation import as_scalar, multiple_of, reject_kwargs
 from ..model import check_model
@@ -340,6 +340,31 @@ def create_network_iosystem(model, *, h=0.01, delay=None, loss=None,
     def outfcn(t, x, u, params):
         return np.array(x[:m], dtype=float)
 
+    def packets(times):
+        # the packet applied at step k + 1 of every run (-1: hold), as updfcn reads it
+        k = np.rint(np.asarray(times) / dt).astype(np.int64)
+        applied(int(k.max()) + 1)          # the schedule reaches the last step
+        return sched[k + 1]                # (n, R)
+
+    def emit(cx, params):
+        # the compiled form of updfcn: the same schedule, buffer and rule
+        z = [cx.state(c) for c in range(m)]
+        cx.set_outputs(z)
+
+        def update():
+            u = cx.u
+            k = cx.let(f'int(round(t / {lit(dt)}))', step=True)
+            send = cx.let(f'{k} % {N} == 0', step=True)
+            slot = cx.let(f'({k} // {N}) % {K}', step=True)
+            pk = cx.let(f'{cx.feed(packets)}[kk, r]')
+            for c in range(m):
+                cx.line(f'if {send}: {cx.row(f"{m} + {slot}*{m} + {c}")} = {u[c]}')
+            cx.set_next([cx.let(f'({cx.row(f"{m} + ({pk} % {K})*{m} + {c}")} '
+                                f'if {pk} >= 0 else {z[c]})', ordered=True)
+                         for c in range(m)]
+                        + [None] * (K * m))       # the buffer: written in place
+        return update
+
     if states is None:
         states = ([f'z[{k}]' for k in range(m)]
                   + [f'buf[{j}]' for j in range(K * m)])
@@ -349,4 +374,5 @@ def create_network_iosystem(model, *, h=0.01, delay=None, loss=None,
                 states=states, name=name, dt=dt, params=dict(params or {}))
     set_mark(sys, 'param_schema', {})    # reads no run-time parameters
     sys.channel = chans if batch else chan
+    mark_compiled(sys, emit)
     return mark_batched(sys, feedthrough=(), runs=R if batch else None)

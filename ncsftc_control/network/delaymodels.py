@@ -343,6 +343,9 @@ def effective_delay_samples(network, *, model=None, duration=100.0, dt=0.01,
     else:
         raise TypeError("network must be a NetworkSpec or NetworkChannel; "
                         f"received {type(network).__name__}")
+    skip = as_scalar(skip, 'skip', nonnegative=True, allow_none=True)
+    if skip is not None and skip > duration:
+        raise ValueError(f"skip must be <= duration={duration!r} (s); received {skip!r}")
     first = 0 if skip is None else int(round(skip / chans[0].dt))
     ages = [c.age(nsteps)[first:] for c in chans]
     ages = np.concatenate(ages)

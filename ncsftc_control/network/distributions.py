@@ -18,7 +18,7 @@ import numpy as np
 from scipy import special, stats
 
 from .._docs import inherit_docstrings
-from .._validation import as_scalar
+from .._validation import as_reals, as_scalar
 
 __all__ = ['DelayDistribution', 'Exponential', 'Gamma', 'Erlang', 'Uniform',
            'ConstantDelay', 'LogNormal', 'Empirical', 'check_delays']
@@ -510,7 +510,7 @@ def check_delays(samples, name):
         The delays, flattened, as floats.
 
     """
-    arr = np.asarray(samples, dtype=float).ravel()
+    arr = as_reals(samples, name).ravel()
     if arr.size == 0:
         raise ValueError(f"{name} must hold at least one delay; received none")
     if not np.all(np.isfinite(arr)):

@@ -40,7 +40,6 @@ draws ``fig01.png`` ... ``fig11.png`` after the paper's Figures 1-11 plus
 ``{"runs": [...]}``, and checks the targets (:func:`check_targets`).
 """
 
-import json
 import os
 import time
 import warnings
@@ -49,6 +48,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from .._frames import frame
+from .._outputs import dumps
 from .._validation import as_scalar, finite_or_none, reject_kwargs
 from ..blocks.controllers import create_pi_ftc_iosystem
 from ..blocks.observers import create_adaptive_observer_iosystem, create_learning_observer_iosystem
@@ -203,7 +203,9 @@ def design_report(model=None, **kw):
         "controller": {"L2", "L3", "feedforward"}, "solve_time_s":
         {"observer", "controller"}, "certificate": {...}, "choices",
         "paper_gains": {"fault_dc_gain", "observer_eigs",
-        "controller_eigs"}}``; matrices as nested lists, complex eigenvalues
+        "controller_eigs"}, "gains"}``, ``gains`` the design as
+        :func:`~ncsftc_control.analysis.netdesign.design_from_dict` (and so
+        ``--gains``) reads it; matrices as nested lists, complex eigenvalues
         as ``[re, im]`` pairs.  The paper's gains are diagnosed only for the
         robot (``None`` otherwise).
 
@@ -254,6 +256,7 @@ def design_report(model=None, **kw):
             'assumption_41': info.assumption_41},
         'choices': choices,
         'paper_gains': paper,
+        'gains': gains.as_dict(),       # what --gains reads (design_from_dict)
     }
 
 
@@ -688,9 +691,11 @@ def reproduce(out, json_path=None, *, duration=100.0, scenarios=SCENARIOS,
         bar.set_postfix_str(f"{tasks[i][0]}/{tasks[i][1]}")
         bar.update()
 
-    outs = run_tasks(_task, [(task,) for task in tasks], jobs=jobs,
-                     progress=advance).results
-    bar.close()
+    try:
+        outs = run_tasks(_task, [(task,) for task in tasks], jobs=jobs,
+                         progress=advance).results
+    finally:
+        bar.close()             # also on an interrupt: the bar's line ends
     done = {task[:2]: res for task, res in zip(tasks, outs, strict=True)}
     order = [(sc, cf) for sc in scenarios for cf in configs]
     results = [done[key][0] for key in order]
@@ -702,8 +707,7 @@ def reproduce(out, json_path=None, *, duration=100.0, scenarios=SCENARIOS,
     json_path = os.path.join(out, 'results.json') if json_path is None \
         else json_path
     with open(json_path, 'w', encoding='utf-8') as fh:
-        json.dump(doc, fh, indent=2)
-        fh.write('\n')
+        fh.write(dumps(doc) + '\n')          # strict JSON: NaN as null
     elapsed = time.perf_counter() - t0
     with open(os.path.join(out, 'results.md'), 'w', encoding='utf-8') as fh:
         fh.write(f"# ncsftc reproduce: {len(results)} runs of {duration:g} s "

@@ -166,8 +166,9 @@ def test_design_report_json(robot_gains):
     rep = nc.studies.reproduce.design_report()
     text = json.dumps(rep)
     back = json.loads(text)
+    # 'gains': the design as a gains file, so that --gains reads `ncsftc design --json`
     assert set(back) == {'lambda', 'observer', 'controller', 'solve_time_s',
-                         'certificate', 'choices', 'paper_gains'}
+                         'certificate', 'choices', 'paper_gains', 'gains'}
     assert back['choices']['controller_how'] == 'default'
     assert set(back['observer']) == {'L', 'Gamma', 'K1', 'K2', 'tau1'}
     assert set(back['controller']) == {'L2', 'L3', 'feedforward'}
