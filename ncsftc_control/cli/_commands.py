@@ -40,6 +40,7 @@ from ._common import (
     _UsageError,
     _write_json,
 )
+from ._montecarlo import _check_engine
 
 __all__ = []
 
@@ -66,6 +67,7 @@ def _cmd_diagnose(args):
     if args.duration <= args.window:
         raise _UsageError("argument --duration: expected a multiple of --dt longer "
                      f"than --window; received {args.duration}")
+    engine = _check_engine(args.engine)
     model = _base_model(args)
     net = network_spec(args.network, args.mean_delay, protocol=args.protocol)
     _check_timebase(args.dt, _tau1_of(args, None), args.duration, net)
@@ -78,7 +80,7 @@ def _cmd_diagnose(args):
             network=net, far_per_hour=args.far_per_hour,
             gains=_loop_gains(args, model, None), duration=args.duration,
             dt=args.dt, diagnoser=dg, window=args.window, scheduler=client,
-            network_name=args.network)
+            network_name=args.network, engine=engine)
     finally:
         _close(client)
     report['mean_delay_s'] = args.mean_delay

@@ -244,6 +244,9 @@ def _add_diagnose(sub):
     dg.add_argument('--scheduler', metavar='ADDRESS', type=_scheduler_address,
                     help='dask.distributed scheduler [scheme://]host:port '
                          '(default: in-process)')
+    dg.add_argument('--engine', choices=('numpy', 'compiled'), default='numpy',
+                    help='the batched engine of every run: numpy (default) or '
+                         'compiled (extra ncsftc_control[fast])')
     dg.add_argument('--duration', type=_positive_float, default=100.0)
     dg.add_argument('--dt', type=_positive_float, default=0.01,
                     help='sample time, a divisor of --tau1 (default 0.01)')

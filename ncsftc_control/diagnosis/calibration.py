@@ -119,7 +119,7 @@ def calibrate_threshold(model, *, gains=None, far_per_hour=0.01,
                         network=None, duration=100.0, dt=0.01,
                         diagnoser=None, block_s=None, tail='gumbel',
                         bootstrap=200, chunk_size=100, scheduler=None,
-                        **kwargs):
+                        engine='numpy', **kwargs):
     r"""Calibrate thresholds for a target false-alarm rate per hour from fault-free runs.
 
     The fault-free runs have the scenario's disturbance and noise and no
@@ -175,6 +175,9 @@ def calibrate_threshold(model, *, gains=None, far_per_hour=0.01,
         Runs per task.
     scheduler : str or distributed.Client, optional
         None: in-process.
+    engine : {'numpy', 'compiled'}, optional
+        The batch engine of the runs
+        (:func:`~ncsftc_control.loop.batch.simulate_batch`).
     **kwargs
         Unrecognised keywords raise ``TypeError``.
 
@@ -193,7 +196,7 @@ def calibrate_threshold(model, *, gains=None, far_per_hour=0.01,
     """
     reject_kwargs(kwargs)
     t0 = time.perf_counter()
-    setup = _check_setup(model, gains, scenario, network, dt, diagnoser)
+    setup = _check_setup(model, gains, scenario, network, dt, diagnoser, engine)
     far = as_scalar(far_per_hour, 'far_per_hour', positive=True)
     runs = as_scalar(runs, 'runs', integer=True, positive=True)
     seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)

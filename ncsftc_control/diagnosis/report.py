@@ -111,7 +111,7 @@ def diagnosis_report(model, *, scenario='case2-disturbed', runs=1000,
                      seed=0, network=None, far_per_hour=0.01, gains=None,
                      duration=100.0, dt=0.01, diagnoser=None,
                      fault_sizes=None, window=10.0, scheduler=None,
-                     network_name=None, **kwargs):
+                     network_name=None, engine='numpy', **kwargs):
     """Calibrate thresholds and measure the diagnoser: the ``ncsftc diagnose`` report.
 
     Three sets of `runs` runs: fault-free runs with seeds from `seed`
@@ -151,6 +151,9 @@ def diagnosis_report(model, *, scenario='case2-disturbed', runs=1000,
         Dask scheduler address or client; None (default) runs in-process.
     network_name : str, optional
         Label stored in the report.
+    engine : {'numpy', 'compiled'}, optional
+        The batch engine of every run
+        (:func:`~ncsftc_control.loop.batch.simulate_batch`).
     **kwargs
         Unrecognised keywords raise ``TypeError``.
 
@@ -167,7 +170,7 @@ def diagnosis_report(model, *, scenario='case2-disturbed', runs=1000,
     """
     reject_kwargs(kwargs)
     t0 = time.perf_counter()
-    setup = _check_setup(model, gains, scenario, network, dt, diagnoser)
+    setup = _check_setup(model, gains, scenario, network, dt, diagnoser, engine)
     runs = as_scalar(runs, 'runs', integer=True, positive=True)
     seed = as_scalar(seed, 'seed', integer=True, nonnegative=True)
     onset, channels, sizes = _scenario_steps(setup.model, scenario)
@@ -175,7 +178,7 @@ def diagnosis_report(model, *, scenario='case2-disturbed', runs=1000,
         fault_sizes = sizes
     common = dict(gains=setup.gains, scenario=scenario, network=setup.network,
                   duration=duration, dt=dt, diagnoser=setup.diagnoser,
-                  scheduler=scheduler)
+                  scheduler=scheduler, engine=setup.engine)
     cal = calibrate_threshold(setup.model, far_per_hour=far_per_hour,
                               runs=runs, seed=seed, **common)
     st = diagnosis_study(setup.model, threshold=cal, runs=runs,

@@ -354,3 +354,29 @@ def test_diagnosis_study_passes_the_engine(robot, pp_gains, monkeypatch):
     with pytest.raises(ValueError, match="engine must be one of"):
         nc.diagnosis.diagnosis_study(robot, threshold=1.0, gains=pp_gains, runs=2,
                                      engine='gpu')
+
+
+def test_calibration_and_diagnose_pass_the_engine(robot, pp_gains, monkeypatch, tmp_path):
+    # calibrate_threshold and `ncsftc diagnose --engine compiled` run every
+    # chunk with the engine asked for (recorded; the runs use numpy, so that
+    # this test compiles nothing); numpy is the default
+    import ncsftc_control.diagnosis.runs as runs_mod
+    from ncsftc_control.cli import main
+    from ncsftc_control.diagnosis.calibration import calibrate_threshold
+    seen, real = [], runs_mod.simulate_batch
+
+    def spy(*args, engine='numpy', **kw):
+        seen.append(engine)
+        return real(*args, **kw)
+    monkeypatch.setattr(runs_mod, 'simulate_batch', spy)
+    calibrate_threshold(robot, gains=pp_gains, runs=2, duration=2.0, engine='compiled',
+                        bootstrap=10)
+    assert seen and set(seen) == {'compiled'}
+    seen.clear()
+    calibrate_threshold(robot, gains=pp_gains, runs=2, duration=2.0, bootstrap=10)
+    assert seen and set(seen) == {'numpy'}
+    seen.clear()
+    js = tmp_path / 'diag.json'
+    assert main(['diagnose', '--runs', '2', '--duration', '3', '--window', '1',
+                 '--engine', 'compiled', '--json', str(js)]) == 0
+    assert seen and set(seen) == {'compiled'}
