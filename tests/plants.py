@@ -2,6 +2,9 @@
 
 ``cart_pole``: an inverted pendulum on a cart, m = 1 (see its docstring).
 
+``random_jump_system``: a seeded random jump linear system (a loop with a
+K-tap input buffer), for the moment-operator tests.
+
 ``two_pendulums``: two hanging pendulums (length 1 m, mass 1 kg, damping
 0.5 N m s/rad) coupled by a torsion spring k = 2 N m/rad, a torque motor on
 each, angles measured; faults are additive actuator faults (E = B).  States
@@ -17,6 +20,7 @@ operating region) is 9.81 (1 - cos 0.5) = 1.2.
 import numpy as np
 
 from ncsftc_control import NCSModel
+from ncsftc_control.analysis.jumpsystem import JumpLinearSystem
 
 G0, DAMP, SPRING = 9.81, 0.5, 2.0
 
@@ -149,3 +153,16 @@ def cart_pole_lagrange(lam=20.0):
     E = [[0.0], [1 / CART_M], [0.0], [-1 / (CART_M * POLE_LEN)]]
     return NCSModel.from_iosystem(plant, E=E, lam=lam, region=[1.0, 1.0, 0.3, 1.0],
                                   input_matrix='operating-point')
+
+
+def random_jump_system(rng, nl, m, K, nw=2, scale=0.9):
+    """A random loop with a K-tap input buffer, loop matrix of spectral radius `scale`."""
+    Al = rng.standard_normal((nl, nl))
+    Al *= scale / max(abs(np.linalg.eigvals(Al)))
+    return JumpLinearSystem(
+        Al=Al, Bz=0.3 * rng.standard_normal((nl, m)), Bl=rng.standard_normal((nl, nw)),
+        Cu=0.3 * rng.standard_normal((m, nl)), Du=rng.standard_normal((m, nw)),
+        Ce=rng.standard_normal((1, nl)), De=rng.standard_normal((1, nw)),
+        Cf=np.zeros((0, nl)), K=K, m=m, dt=0.1,
+        loop_states=tuple(f'x{i}' for i in range(nl)),
+        inputs=tuple(f'w{i}' for i in range(nw)), errors=('e[0]',), variant='test')

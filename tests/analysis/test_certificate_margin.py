@@ -24,26 +24,12 @@ import warnings
 
 import numpy as np
 import pytest
+from plants import random_jump_system as random_jls
 
 import ncsftc_control as nc
 from ncsftc_control.analysis import analyze_network
-from ncsftc_control.analysis.jumpsystem import JumpLinearSystem
 from ncsftc_control.analysis.msanalysis import MomentOperator, lyapunov_certificate
 from ncsftc_control.network import Exponential, NetworkSpec
-
-
-def random_jls(rng, nl, m, K, factor=1.0):
-    """A random loop with a K-tap input buffer; loop matrix of spectral radius `factor`."""
-    Al = rng.standard_normal((nl, nl))
-    Al *= factor / max(abs(np.linalg.eigvals(Al)))
-    nw = 2
-    return JumpLinearSystem(
-        Al=Al, Bz=0.3 * rng.standard_normal((nl, m)), Bl=rng.standard_normal((nl, nw)),
-        Cu=0.3 * rng.standard_normal((m, nl)), Du=rng.standard_normal((m, nw)),
-        Ce=rng.standard_normal((1, nl)), De=rng.standard_normal((1, nw)),
-        Cf=np.zeros((0, nl)), K=K, m=m, dt=0.1,
-        loop_states=tuple(f'x{i}' for i in range(nl)),
-        inputs=tuple(f'w{i}' for i in range(nw)), errors=('e[0]',), variant='test')
 
 
 def random_chain(rng, K, renewal):
@@ -85,9 +71,9 @@ def at_rho(seed, nl, m, K, renewal, target):
     lo, hi = 0.05, 3.0
     for _ in range(36):
         mid = (lo + hi) / 2
-        jls = random_jls(np.random.default_rng(seed), nl, m, K, factor=mid)
+        jls = random_jls(np.random.default_rng(seed), nl, m, K, scale=mid)
         lo, hi = (mid, hi) if dense_rho(jls, P, age) < target else (lo, mid)
-    jls = random_jls(np.random.default_rng(seed), nl, m, K, factor=(lo + hi) / 2)
+    jls = random_jls(np.random.default_rng(seed), nl, m, K, scale=(lo + hi) / 2)
     return jls, P, age
 
 

@@ -17,6 +17,7 @@ more states than taps and repeated ages, and the exact 'last' age chain.
 
 import numpy as np
 import pytest
+from plants import random_jump_system as random_jls
 from threadpoolctl import threadpool_limits
 
 import ncsftc_control as nc
@@ -39,19 +40,6 @@ def one_blas_thread():
     """The dense references on one BLAS thread (a second one only contends on a shared machine)."""
     with threadpool_limits(limits=1, user_api='blas'):
         yield
-
-
-def random_jls(rng, nl, m, K, nw=2, scale=0.9):
-    """A random loop with a K-tap input buffer, loop matrix of spectral radius `scale`."""
-    Al = rng.standard_normal((nl, nl))
-    Al *= scale / max(abs(np.linalg.eigvals(Al)))
-    return JumpLinearSystem(
-        Al=Al, Bz=0.3 * rng.standard_normal((nl, m)), Bl=rng.standard_normal((nl, nw)),
-        Cu=0.3 * rng.standard_normal((m, nl)), Du=rng.standard_normal((m, nw)),
-        Ce=rng.standard_normal((1, nl)), De=rng.standard_normal((1, nw)),
-        Cf=np.zeros((0, nl)), K=K, m=m, dt=0.1,
-        loop_states=tuple(f'x{i}' for i in range(nl)),
-        inputs=tuple(f'w{i}' for i in range(nw)), errors=('e[0]',), variant='test')
 
 
 def scaled(jls, factor):
