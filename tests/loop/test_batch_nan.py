@@ -107,3 +107,20 @@ def test_nan_state_is_a_divergence_in_the_compiled_engine():
     assert res.diverged.tolist() == [True, True]
     np.testing.assert_array_equal(res.diverged_at, [T[k], T[k]])
     assert np.all(np.isfinite(res.y[:, :, :k])) and np.all(np.isnan(res.y[:, :, k:]))
+
+
+@pytest.mark.parametrize('engine', ['fast', 'compiled'])
+def test_nan_state_in_continuous_time_has_norm_inf(engine):
+    # continuous simulate: the plant's state turns NaN once t >= TN; the
+    # divergence is reported at the first evaluation on a NaN state (after
+    # the solver's step across TN, whose length it chooses), with the
+    # documented norm inf (never NaN, the value of "no divergence")
+    model = nan_model(2, 1, 1, 1, seed=5)
+    clsys = nc.create_ncs_iosystem(model, gains=nc.design_pole_placement(model),
+                                   scenario='case1')
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', CompiledFallbackWarning)
+        with pytest.raises(nc.SimulationDivergedError) as info:
+            nc.simulate(clsys, np.arange(0, DURATION + 1e-9, DT), engine=engine)
+    assert info.value.norm == np.inf
+    assert TN < info.value.time < DURATION

@@ -105,6 +105,7 @@ class CompiledEvaluator:
             rows, bound, block = self._norm
             xp = x[rows.start:rows.stop]
             nrm = math.sqrt(float(xp @ xp))
+            nrm = nrm if math.isfinite(nrm) else math.inf   # as the plant's state_norm
             if not nrm <= bound:
                 raise SimulationDivergedError(t, nrm, bound, block)
         return self._xd[:, 0].copy()
