@@ -2,8 +2,9 @@
 
 ``cart_pole``: an inverted pendulum on a cart, m = 1 (see its docstring).
 
-``random_jump_system``: a seeded random jump linear system (a loop with a
-K-tap input buffer), for the moment-operator tests.
+``random_jump_system``, ``random_chain``: a seeded random jump linear system
+(a loop with a K-tap input buffer) and a random age chain, for the
+moment-operator tests.
 
 ``two_pendulums``: two hanging pendulums (length 1 m, mass 1 kg, damping
 0.5 N m s/rad) coupled by a torsion spring k = 2 N m/rad, a torque motor on
@@ -166,3 +167,32 @@ def random_jump_system(rng, nl, m, K, nw=2, scale=0.9):
         Cf=np.zeros((0, nl)), K=K, m=m, dt=0.1,
         loop_states=tuple(f'x{i}' for i in range(nl)),
         inputs=tuple(f'w{i}' for i in range(nw)), errors=('e[0]',), variant='test')
+
+
+def stationary(P):
+    w, v = np.linalg.eig(P.T)
+    pi = np.real(v[:, np.argmin(abs(w - 1))])
+    return pi / pi.sum()
+
+
+def random_chain(rng, K, kind, S=None):
+    """(P, pi, age): 'renewal' (the 'newest' form), 'dense', or 'ages' (S > K states, repeated ages)."""
+    if kind == 'renewal':
+        # P_ij = a_j (i >= j), the rest of row i to i + 1 (the age grows)
+        a = rng.uniform(0.05, 0.5, K)
+        a /= a.sum()
+        P = np.zeros((K, K))
+        for i in range(K):
+            P[i, :i + 1] = a[:i + 1]
+            if i < K - 1:
+                P[i, i + 1] = 1 - a[:i + 1].sum()
+        age = np.arange(1, K + 1)
+    elif kind == 'dense':
+        P = rng.uniform(0, 1, (K, K))
+        P /= P.sum(axis=1, keepdims=True)
+        age = np.arange(1, K + 1)
+    else:
+        P = rng.uniform(0, 1, (S, S)) ** 4
+        P /= P.sum(axis=1, keepdims=True)
+        age = rng.integers(1, K + 1, S)
+    return P, stationary(P), age

@@ -24,28 +24,13 @@ import warnings
 
 import numpy as np
 import pytest
+from plants import random_chain
 from plants import random_jump_system as random_jls
 
 import ncsftc_control as nc
 from ncsftc_control.analysis import analyze_network
 from ncsftc_control.analysis.msanalysis import MomentOperator, lyapunov_certificate
 from ncsftc_control.network import Exponential, NetworkSpec
-
-
-def random_chain(rng, K, renewal):
-    """A row-stochastic (P, age): the 'newest' renewal form or a dense chain."""
-    if renewal:
-        a = rng.uniform(0.05, 0.5, K)
-        a /= a.sum()
-        P = np.zeros((K, K))
-        for i in range(K):
-            P[i, :i + 1] = a[:i + 1]
-            if i < K - 1:
-                P[i, i + 1] = 1 - a[:i + 1].sum()
-    else:
-        P = rng.uniform(0, 1, (K, K))
-        P /= P.sum(axis=1, keepdims=True)
-    return P, np.arange(1, K + 1)
 
 
 def modes(jls, age):
@@ -67,7 +52,8 @@ def dense_rho(jls, P, age):
 @functools.cache
 def at_rho(seed, nl, m, K, renewal, target):
     """A random system whose loop matrix is scaled until its dense rho equals `target`."""
-    P, age = random_chain(np.random.default_rng(seed + 1), K, renewal)
+    P, _, age = random_chain(np.random.default_rng(seed + 1), K,
+                             'renewal' if renewal else 'dense')
     lo, hi = 0.05, 3.0
     for _ in range(36):
         mid = (lo + hi) / 2

@@ -17,6 +17,7 @@ more states than taps and repeated ages, and the exact 'last' age chain.
 
 import numpy as np
 import pytest
+from plants import random_chain
 from plants import random_jump_system as random_jls
 from threadpoolctl import threadpool_limits
 
@@ -47,35 +48,6 @@ def scaled(jls, factor):
     kw = {f: getattr(jls, f) for f in jls.__dataclass_fields__}
     kw['Al'] = jls.Al * factor
     return JumpLinearSystem(**kw)
-
-
-def stationary(P):
-    w, v = np.linalg.eig(P.T)
-    pi = np.real(v[:, np.argmin(abs(w - 1))])
-    return pi / pi.sum()
-
-
-def random_chain(rng, K, kind, S=None):
-    """(P, pi, age): 'renewal' (the 'newest' form), 'dense', or 'ages' (S > K states, repeated ages)."""
-    if kind == 'renewal':
-        # P_ij = a_j (i >= j), the rest of row i to i + 1 (the age grows)
-        a = rng.uniform(0.05, 0.5, K)
-        a /= a.sum()
-        P = np.zeros((K, K))
-        for i in range(K):
-            P[i, :i + 1] = a[:i + 1]
-            if i < K - 1:
-                P[i, i + 1] = 1 - a[:i + 1].sum()
-        age = np.arange(1, K + 1)
-    elif kind == 'dense':
-        P = rng.uniform(0, 1, (K, K))
-        P /= P.sum(axis=1, keepdims=True)
-        age = np.arange(1, K + 1)
-    else:
-        P = rng.uniform(0, 1, (S, S)) ** 4
-        P /= P.sum(axis=1, keepdims=True)
-        age = rng.integers(1, K + 1, S)
-    return P, stationary(P), age
 
 
 def last_chain():

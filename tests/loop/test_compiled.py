@@ -232,7 +232,8 @@ def test_g_that_numba_cannot_compile_falls_back(robot, pp_gains):
     assert got.engine == 'numpy'
 
 
-def test_without_numba_the_error_names_the_extra(robot, pp_gains, monkeypatch):
+def hide_numba(monkeypatch):
+    """Make ``import numba`` fail, as on a machine without the extra."""
     import builtins
     real = builtins.__import__
 
@@ -241,6 +242,10 @@ def test_without_numba_the_error_names_the_extra(robot, pp_gains, monkeypatch):
             raise ImportError("No module named 'numba'")
         return real(name, *args, **kwargs)
     monkeypatch.setattr(builtins, '__import__', no_numba)
+
+
+def test_without_numba_the_error_names_the_extra(robot, pp_gains, monkeypatch):
+    hide_numba(monkeypatch)
     with pytest.raises(ImportError, match=r'ncsftc_control\[fast\]'):
         simulate_batch(robot, runs=1, gains=pp_gains, duration=0.1,
                        engine='compiled')
@@ -322,14 +327,7 @@ def test_cli_engine_compiled(tmp_path, monkeypatch):
             if isinstance(value, float) and np.isfinite(value):
                 assert abs(a[key] - value) <= TOL * max(abs(value), 1.0), key
     # without numba the command line refuses before any work (exit status 2)
-    import builtins
-    real = builtins.__import__
-
-    def no_numba(name, *args, **kwargs):
-        if name == 'numba' or name.startswith('numba.'):
-            raise ImportError("No module named 'numba'")
-        return real(name, *args, **kwargs)
-    monkeypatch.setattr(builtins, '__import__', no_numba)
+    hide_numba(monkeypatch)
     js = tmp_path / 'none.json'
     assert main(['montecarlo', '--runs', '2', '--duration', '1', '--engine', 'compiled',
                  '--json', str(js)]) == 2
